@@ -559,11 +559,12 @@ def test_dotted_names_and_subfolders_load(tmp_path: Path) -> None:
     _, data = triangle_doc()
     p = external(tmp_path, "A..B.bin")
     (p.parent / "A..B.bin").write_bytes(data)
-    assert read_gltf(p).meshes[0].primitives[0].positions.shape == (3, 3)
+    want = np.frombuffer(data, dtype="<f4").reshape(3, 3)
+    np.testing.assert_array_equal(read_gltf(p).meshes[0].primitives[0].positions, want)
     p = external(tmp_path, "sub%20dir/x.bin")
     (p.parent / "sub dir").mkdir()
     (p.parent / "sub dir" / "x.bin").write_bytes(data)
-    read_gltf(p)
+    np.testing.assert_array_equal(read_gltf(p).meshes[0].primitives[0].positions, want)
 
 
 def test_external_file_shorter_than_bytelength(tmp_path: Path) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 import warnings
 from pathlib import Path
 
@@ -14,9 +13,9 @@ from scipy.spatial.transform import Rotation, Slerp
 import animkit.io
 from _helpers import DATA, shared_file
 from animkit.io.gltf import bake, read_gltf, sample_sampler
+from animkit.skinning import SkinWeights, skin
 
 G = DATA / "gltf"
-HAVE_SKELETON = hasattr(importlib.import_module("animkit.rig"), "Skeleton")
 INTERP = G / "InterpolationTest" / "glTF-Binary" / "InterpolationTest.glb"
 
 
@@ -118,8 +117,7 @@ def test_fox_clip_names_and_durations() -> None:
     anims = scene.extras["animations"]
     assert [a.name for a in anims] == ["Survey", "Walk", "Run"]
     assert_allclose([a.duration for a in anims], [3.4166667, 0.7083333, 1.1583333], atol=1e-6)
-    if HAVE_SKELETON:
-        assert len(scene.skeletons) == 1 and scene.skeleton.n_bones == 24
+    assert len(scene.skeletons) == 1 and scene.skeleton.n_bones == 24
     mesh = scene.meshes[0]
     assert mesh.positions.shape == (1728, 3) and mesh.joints.shape == (1728, 4)
     assert_allclose(mesh.weights.sum(axis=1), 1.0, atol=1e-12)
@@ -179,7 +177,7 @@ def test_simple_morph_base_plus_weighted_deltas() -> None:
 def test_recursive_skeletons_84_skins() -> None:
     scene = animkit.io.load(model("RecursiveSkeletons"))
     doc = scene.extras["document"]
-    assert len(doc.skins) == 84 and len(scene.skeletons) == (84 if HAVE_SKELETON else 0)
+    assert len(doc.skins) == 84 and len(scene.skeletons) == 84
 
 
 def test_brainstem_59_primitives_local_only() -> None:
@@ -189,3 +187,13 @@ def test_brainstem_59_primitives_local_only() -> None:
     b = bake(doc, times=[1.0])
     assert sum(k.startswith("vertices_") for k in b) == 59
     assert all(np.isfinite(v).all() for v in b.values() if v.dtype.kind == "f")
+    # one skinned primitive against the library's LBS kernel fed the spec's joint matrices (World(joint) IBM)
+    node = next(i for i, n in enumerate(doc.nodes) if n.skin is not None and n.mesh is not None)
+    nd = doc.nodes[node]
+    sk = doc.skins[nd.skin]
+    pr = doc.meshes[nd.mesh].primitives[3]
+    world = doc.world_matrices(0, [1.0])[0]
+    mats = world[list(sk.joints)] @ sk.inverse_bind_matrices
+    w = SkinWeights(pr.joints.astype(np.int32), pr.weights, len(sk.joints))
+    assert_allclose(b[f"vertices_n{node}_p3"][0], skin(pr.positions, w, mats), atol=1e-9)
+    assert_allclose(b[f"vertices_n{node}_p3"][0], skin_reference(doc, node, 3, 1.0), atol=1e-9)

@@ -60,6 +60,10 @@ def test_gif_from_a_stream(tmp_path):
     save_animation(tmp_path / "s.gif", stream, fps=25)
     frames, durations = _gif_frames(tmp_path / "s.gif")
     assert frames.shape[0] == 4 and durations == [40] * 4
+    # the streamed frames are the same pictures as one batched render (up to the GIF palette)
+    whole = np.asarray(render_frames(Mesh(positions, box.triangles), size=(40, 30), backend="numpy"))
+    assert np.abs(frames.astype(int) - whole.astype(int)).mean() < 4.0
+    assert frames.reshape(4, -1).astype(float).var(axis=1).min() > 100.0
 
 
 def test_gif_durations_keep_the_average_rate():
@@ -100,6 +104,13 @@ def test_mp4_when_available(tmp_path, moving_frames):
     save_animation(out, moving_frames[:, :71, :95], fps=12)  # odd size: padded to even
     back = iio.imread(out)
     assert back.shape[0] == 6 and back.shape[1:3] == (72, 96)
+    # lossy H.264, but each decoded frame is the render it came from (padding by edge pixels kept aside)
+    src = np.asarray(moving_frames)[:, :71, :95].astype(int)
+    err = np.abs(back[:, :71, :95].astype(int) - src).mean(axis=(1, 2, 3))
+    assert err.max() < 6.0, err
+    # and the frames are in order: each decoded frame is closest to its own source frame
+    d = np.abs(back[:, None, :71, :95].astype(int) - src[None]).mean(axis=(2, 3, 4))
+    np.testing.assert_array_equal(d.argmin(axis=1), np.arange(6))
 
 
 def test_failed_write_leaves_nothing_and_keeps_the_old_file(tmp_path, moving_frames):

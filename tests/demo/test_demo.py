@@ -159,7 +159,7 @@ def test_cli_runs_and_reports(tmp_path):
 
 
 def test_runs_without_the_viz_extra(tmp_path):
-    """A bare ``pip install -e .`` (no matplotlib, Pillow, imageio, moderngl, numba): numpy render, PNG frames."""
+    """A trimmed install (no matplotlib, Pillow, imageio, moderngl, numba): numpy render, PNG frames, hints."""
     code = textwrap.dedent(f"""
         import sys
         for m in ("matplotlib", "PIL", "imageio", "imageio_ffmpeg", "moderngl", "numba"):

@@ -114,7 +114,7 @@ def test_plot_without_matplotlib_raises_missing_dependency(monkeypatch):
         return real(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", fake)
-    with pytest.raises(MissingDependencyError, match=r"pip install animkit\[viz\]"):
+    with pytest.raises(MissingDependencyError, match=r"pip install matplotlib"):
         plot.plot_splines(["linear"])
 
 

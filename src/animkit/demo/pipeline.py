@@ -403,7 +403,7 @@ def _write_animation(files: dict[str, Path], out: Path, frames: Any, fps: float,
         seq.mkdir(exist_ok=True)
         paths = [write_png(seq / f"frame_{k:04d}.png", fr) for k, fr in enumerate(np.asarray(frames))]
         files["frames"] = paths[0]
-        notes.append("GIF skipped (Pillow missing: pip install 'animkit[viz]'); wrote a PNG sequence in frames/")
+        notes.append("GIF skipped (Pillow missing: pip install pillow); wrote a PNG sequence in frames/")
     if _has("imageio_ffmpeg"):
         files["mp4"] = save_animation(out / "demo.mp4", frames, fps)[0]
     else:
@@ -559,7 +559,7 @@ def run_demo(
                 ("lights/key/intensity", None, "light intensity"),
             ], title=f"keyed channels ({kind}): keys, values, first derivatives")
         else:
-            notes.append("curves plot skipped (matplotlib missing: pip install 'animkit[viz]')")
+            notes.append("curves plot skipped (matplotlib missing: pip install matplotlib)")
         timed("plots", t0)
 
         step("report")

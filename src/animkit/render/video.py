@@ -30,7 +30,7 @@ def _pil() -> Any:
     try:
         from PIL import Image
     except ImportError as err:
-        raise MissingDependencyError("writing images needs Pillow: pip install 'animkit[viz]'") from err
+        raise MissingDependencyError("writing images needs Pillow (a core dependency of animkit; this install lacks it): pip install pillow") from err
     return Image
 
 

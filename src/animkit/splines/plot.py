@@ -1,4 +1,4 @@
-"""Plots of spline kinds side by side (matplotlib, imported lazily: ``pip install animkit[viz]``)."""
+"""Plots of spline kinds side by side (matplotlib, a core dependency, imported lazily)."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def _pyplot() -> Any:
             matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as err:
-        raise MissingDependencyError("plotting needs matplotlib: pip install animkit[viz]") from err
+        raise MissingDependencyError("plotting needs matplotlib (a core dependency of animkit; this install lacks it): pip install matplotlib") from err
     return plt
 
 

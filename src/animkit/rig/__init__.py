@@ -1,8 +1,10 @@
 """Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`.
 
-See :mod:`animkit.rig.skeleton` for the model and :mod:`animkit.rig.fk` for the transform formula.
+See :mod:`animkit.rig.skeleton` for the model, :mod:`animkit.rig.fk` for the transform formula and
+:mod:`animkit.rig.angles` for its inverse (:func:`joint_angles_from_local`, with the one continuity rule).
 """
 
+from .angles import joint_angles_from_local, joint_rotations
 from .fk import (
     BindPose,
     FKResult,
@@ -22,6 +24,8 @@ __all__ = [
     "bind_pose",
     "chain_transforms",
     "forward_kinematics",
+    "joint_angles_from_local",
+    "joint_rotations",
     "lecture_axes",
     "numba_available",
     "parent_from_bone_transforms",

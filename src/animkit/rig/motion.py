@@ -16,8 +16,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
-from ..transforms.euler import euler_from_matrix, matrix_from_euler, matrix_from_euler_seq
 from ..transforms.quaternion import matrix_from_quat, quat_from_matrix, quat_slerp
+from .angles import joint_angles_from_local, joint_euler_from_matrix, joint_rotations, matrix_from_joint_euler
 from .fk import FKResult, forward_kinematics
 from .skeleton import Skeleton
 
@@ -27,59 +27,24 @@ __all__ = ["Motion", "euler_from_quat_per_joint", "joint_euler_from_matrix", "ma
 Array = NDArray[np.floating[Any]]
 
 
-def matrix_from_joint_euler(angles: ArrayLike, order: str) -> Array:
-    """Rotation matrices (..., 3, 3) of pose components (..., 3) of a joint with Euler ``order``.
-
-    Tait-Bryan orders read the angles by axis, proper Euler orders in sequence (see
-    :func:`animkit.rig.skeleton.euler_angle_index`).
-    """
-    if len(set(order)) == 3:
-        return matrix_from_euler(angles, order)
-    return matrix_from_euler_seq(angles, order)
-
-
-def joint_euler_from_matrix(m: ArrayLike, order: str) -> Array:
-    """Inverse of :func:`matrix_from_joint_euler` (no gimbal-lock warning; proper orders via scipy)."""
-    if len(set(order)) == 3:
-        return euler_from_matrix(m, order, warn=False)
-    from scipy.spatial.transform import Rotation
-
-    mm = np.asarray(m, dtype=float)
-    flat = mm.reshape(-1, 3, 3)
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # scipy warns at gimbal lock
-        out = Rotation.from_matrix(flat).as_euler(order) if len(flat) else np.zeros((0, 3))
-    return out.reshape(*mm.shape[:-2], 3)
-
-
 def quat_from_euler_per_joint(skeleton: Skeleton, rotations: ArrayLike) -> Array:
-    """Quaternions (..., J, 4) of per-joint Euler angles (..., J, 3) in each joint's order (axes frame)."""
-    r = np.asarray(rotations, dtype=float)
-    out = np.empty((*r.shape[:-1], 4))
-    for order in set(skeleton.euler_orders):
-        idx = [j for j, o in enumerate(skeleton.euler_orders) if o == order]
-        out[..., idx, :] = quat_from_matrix(matrix_from_joint_euler(r[..., idx, :], order))
-    return out
+    """Joint-rotation quaternions (..., J, 4) of pose rows (..., J, 3), in each joint's axes frame.
+
+    The rotation forward kinematics applies (:func:`animkit.rig.angles.joint_rotations`): the Euler product of a
+    ball / free joint, the rotation of a hinge about its axis, identity for pistons and fixed joints.
+    """
+    return quat_from_matrix(joint_rotations(skeleton, rotations))
 
 
 def euler_from_quat_per_joint(skeleton: Skeleton, quats: ArrayLike, reference: ArrayLike | None = None) -> Array:
-    """Per-joint Euler angles (..., J, 3) in each joint's order of quaternions (..., J, 4).
+    """Pose rows (..., J, 3) of joint-rotation quaternions (..., J, 4) (inverse of :func:`quat_from_euler_per_joint`).
 
-    With ``reference`` (..., J, 3), each angle is shifted by a multiple of 2 pi to lie closest to it (keeps
-    curves continuous).  Components outside ``skeleton.dof_mask`` are set to 0 (joints with 1 or 2 channels).
+    Each entry independently (no time axis): the principal values, or with ``reference`` (..., J, 3) the
+    representation nearest to it (:func:`animkit.rig.joint_angles_from_local` with ``frame="joint"``,
+    ``chain=False``).  Components outside ``skeleton.dof_mask`` are 0; pistons get 0 (a rotation holds no length).
     """
-    q = np.asarray(quats, dtype=float)
-    out = np.empty((*q.shape[:-1], 3))
-    m = matrix_from_quat(q)
-    for order in set(skeleton.euler_orders):
-        idx = [j for j, o in enumerate(skeleton.euler_orders) if o == order]
-        out[..., idx, :] = joint_euler_from_matrix(m[..., idx, :, :], order)
-    if reference is not None:
-        ref = np.asarray(reference, dtype=float)
-        out = out + 2 * np.pi * np.round((ref - out) / (2 * np.pi))
-    return np.where(skeleton.dof_mask, out, 0.0)
+    return joint_angles_from_local(skeleton, matrix_from_quat(np.asarray(quats, dtype=float)), frame="joint",
+                                   reference=reference, chain=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +123,8 @@ class Motion:
         return self.root_translation + self.skeleton.offsets[self.skeleton.roots[0]]
 
     def quaternions(self) -> Array:
-        """Joint rotations as quaternions (F, J, 4) (x, y, z, w), in each joint's axes frame."""
+        """Joint rotations as quaternions (F, J, 4) (x, y, z, w), in each joint's axes frame (as FK applies them:
+        see :func:`quat_from_euler_per_joint`)."""
         return quat_from_euler_per_joint(self.skeleton, self.rotations)
 
     def fk(self, frames: ArrayLike | slice | None = None, *, backend: str = "auto") -> FKResult:
@@ -190,9 +156,10 @@ class Motion:
     def sample(self, times: ArrayLike) -> tuple[Array, Array | None]:
         """Rotations (T, J, 3) and translations at arbitrary times (seconds), clamped to the clip.
 
-        Rotations interpolate by slerp of the joint quaternions (shortest path) and are converted back to each
-        joint's Euler order, unwrapped towards the linear interpolation of the stored angles; translations
-        interpolate linearly.  A time equal to a frame time returns that frame (up to Euler round-off).
+        Rotations interpolate by slerp of the joint rotations (shortest path; a hinge's angle therefore
+        linearly) and are converted back to pose rows nearest to the linear interpolation of the stored rows
+        (:func:`animkit.rig.joint_angles_from_local`); piston lengths and translations interpolate linearly.  A
+        time equal to a frame time returns that frame exactly.
         """
         ts = as_float_array("times", times, min_ndim=1).reshape(-1)
         F = self.n_frames
@@ -204,6 +171,8 @@ class Motion:
         qs = quat_slerp(q[k0], q[k1], w)
         lin = self.rotations[k0] * (1 - w[..., None]) + self.rotations[k1] * w[..., None]
         rot = euler_from_quat_per_joint(self.skeleton, qs, reference=lin)
+        piston = [j for j, k in enumerate(self.skeleton.joint_kinds) if k == "piston"]
+        rot[:, piston, 0] = lin[:, piston, 0]
         exact = w[:, 0] == 0.0
         rot[exact] = self.rotations[k0[exact]]
         tr = None

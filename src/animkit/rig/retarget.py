@@ -15,9 +15,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InvalidInputError
-from ..transforms.quaternion import quat_from_matrix
+from .angles import joint_angles_from_local, joint_rotations
 from .fk import bind_pose
-from .motion import Motion, joint_euler_from_matrix, matrix_from_joint_euler
+from .motion import Motion
 from .skeleton import Skeleton
 
 __all__ = ["leg_length", "retarget"]
@@ -93,24 +93,20 @@ def retarget(
     F = motion.n_frames
     rot = np.zeros((F, target.n_bones, 3))
     # delta rotation of each matched source joint in its parent frame, after its rest: D = A R A^T
-    delta = np.empty((F, len(pairs), 3, 3))
-    for k, (sj, _) in enumerate(pairs):
-        A = np.asarray(src.axes[sj])
-        delta[:, k] = A @ matrix_from_joint_euler(motion.rotations[:, sj], src.euler_orders[sj]) @ A.T
-    for k, (sj, tj) in enumerate(pairs):
-        kind = target.joint_kinds[tj]
-        A = np.asarray(target.axes[tj])
-        local = A.T @ delta[:, k] @ A  # in the target joint's axes frame
-        if kind in ("ball", "free"):
-            if target.euler_orders[tj] == src.euler_orders[sj] and np.allclose(A, src.axes[sj]):
-                rot[:, tj] = motion.rotations[:, sj]  # exact copy, no Euler round trip
-            else:
-                rot[:, tj] = joint_euler_from_matrix(local, target.euler_orders[tj])
-        elif kind == "hinge":
-            q = quat_from_matrix(local)
-            ax = np.asarray(target.joint_axis[tj])
-            rot[:, tj, 0] = 2.0 * np.arctan2(q[:, :3] @ ax, q[:, 3])
-            rot[:, tj, 0] = (rot[:, tj, 0] + np.pi) % (2 * np.pi) - np.pi
+    src_r = joint_rotations(src, motion.rotations, joints=[sj for sj, _ in pairs])  # (F, k, 3, 3)
+    a_src = np.asarray(src.axes)[[sj for sj, _ in pairs]]
+    a_tgt = np.asarray(target.axes)[[tj for _, tj in pairs]]
+    delta = a_src @ src_r @ np.swapaxes(a_src, -1, -2)
+    local = np.swapaxes(a_tgt, -1, -2) @ delta @ a_tgt  # in each target joint's axes frame
+    tjs = [tj for _, tj in pairs]
+    rot[:, tjs] = joint_angles_from_local(target, local, frame="joint", joints=tjs)
+    for sj, tj in pairs:
+        same = (target.joint_kinds[tj] in ("ball", "free") and src.joint_kinds[sj] in ("ball", "free")
+                and target.euler_orders[tj] == src.euler_orders[sj] and np.allclose(target.axes[tj], src.axes[sj]))
+        if same:
+            rot[:, tj] = motion.rotations[:, sj]  # exact copy, no Euler round trip
+        elif target.joint_kinds[tj] not in ("ball", "free", "hinge"):
+            rot[:, tj] = 0.0  # pistons and fixed joints stay at rest
     rot = np.where(target.dof_mask, rot, 0.0)
     trans: Array | None = None
     if motion.translations is not None:

@@ -217,7 +217,7 @@ def test_json_round_trip(rng, tmp_path):
     path = tmp_path / "rig.clip.json"
     save_clip(clip, path)
     doc = json.loads(path.read_text())
-    assert doc["format"] == "animkit.clip" and doc["version"] == 1
+    assert doc["format"] == "animkit.clip" and doc["version"] == 2
     back = load_clip(path)
     assert back.paths == clip.paths and back.duration == clip.duration and back.name == clip.name
     tq = rng.uniform(-1, 3, 50)

@@ -26,11 +26,13 @@ from .._fileio import atomic_write
 from .._shapes import as_float_array
 from ..errors import InputFileError, InvalidInputError
 from .channel import VALUE_TYPES, Channel
+from .paths import upgrade_channel
 
 __all__ = ["CLIP_FORMAT", "CLIP_VERSION", "Clip", "ClipSample", "Layout", "load_clip", "save_clip"]
 
 CLIP_FORMAT = "animkit.clip"
-CLIP_VERSION = 1
+# 2: the channel-path grammar of animkit.animation.paths (version 1 files are converted on load)
+CLIP_VERSION = 2
 _MAX_FRAMES = 10_000_000  # resample() refuses more frames than this (a typo in fps must not exhaust memory)
 
 
@@ -397,6 +399,10 @@ def save_clip(clip: Clip, path: str | os.PathLike[str], *, indent: int | None = 
 def load_clip(path: str | os.PathLike[str]) -> Clip:
     """Read a clip JSON file.
 
+    Files of an older version are converted to the current channel-path grammar on load
+    (:func:`animkit.animation.paths.upgrade_channel`): version 1's float ``bones/<b>/rotation`` becomes
+    ``bones/<b>/pose`` and its ``bones/<b>/translation`` (offset included) ``bones/<b>/position``.
+
     Raises
     ------
     InputFileError
@@ -448,6 +454,7 @@ def _clip_from_doc(doc: Any, path: str | os.PathLike[str] | None) -> Clip:
         ptr = f"/channels/{i}"
         if not isinstance(cd, dict):
             raise fail(f"a channel must be a JSON object, got {type(cd).__name__}", ptr)
+        cd = upgrade_channel(cd, ver)
         for key, typ in (("path", str), ("times", list), ("values", list)):
             if key not in cd:
                 raise fail(f"channel is missing {key!r}", ptr)

@@ -173,9 +173,8 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
     InvalidInputError
         The document has no skin (BVH needs a skeleton).
     """
-    from ..rig import Skeleton
+    from ..rig import Skeleton, joint_angles_from_local
     from ..rig.motion import Motion
-    from ..transforms import euler_from_matrix
     from ._gltf_anim import local_matrices, world_from_local
 
     if not doc.skins:
@@ -244,8 +243,7 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
     rmat = anim_local[..., :3, :3] / np.where(sc > 0, sc, 1.0)[..., None, :]
     offsets = rest_local[:, :3, 3]
     skel = Skeleton.from_arrays(names, parents, offsets)
-    ang = euler_from_matrix(rmat, "ZYX", warn=False)  # (T, J, 3)
-    ang = np.unwrap(ang, axis=0)
+    ang = joint_angles_from_local(skel, rmat)  # (T, J, 3): ZYX, continuous over the frames
     trans = anim_local[..., :3, 3] - offsets
     # float noise of re-derived locals is not motion: joints that barely move get no position channels
     scale_len = max(float(np.abs(offsets).max(initial=0.0)), 1e-9)

@@ -1,32 +1,33 @@
 """Bridge between glTF documents and animkit's rig, mesh and clip types.
 
-Channel paths (the convention animkit's glTF reader writes and its writer reads):
+Channel paths follow the grammar of :mod:`animkit.animation.paths` (names escaped, see ``docs/animation.md``):
 
-* ``bones/<bone>/translation`` (3,), ``bones/<bone>/rotation`` (4,) quaternion (x, y, z, w), ``bones/<bone>/scale``
-  (3,): the bone node's full local TRS, as glTF stores it (offset and rest rotation included).
-* ``bones/<bone>/rotation`` with 3 values per key (or ``bones/<bone>/euler``): joint Euler angles in radians in the
-  bone's ``euler_orders`` order, applied on top of the rest rotation (``R_rest A R(euler) A^T``, the rig's model);
-  converted to a quaternion track on export (baked at ``fps``) by the rig's own bone-to-parent transform, so hinges
-  (any axis), fixed joints and non-identity joint ``axes`` are exported as FK computes them; a piston's value
-  (component 0) becomes a translation track ``offset + value * R_rest A axis``.  Two channels animating the same
-  node property are refused.
-* ``nodes/<node>/...``: the same for glTF nodes that are not skin joints; ``nodes/<node>/weights`` (M,) morph
-  weights.
-
-Names with whitespace are written with ``_`` in paths (channel paths may not contain whitespace).
+* reading: a skin joint's node animates ``bones/<bone>/rotation`` (the joint rotation relative to the rest,
+  ``q_rest_node^-1 q_node``), ``bones/<bone>/translation`` (the Motion translation row: the node translation minus
+  its rest, in the skeleton's parent frame) and ``bones/<bone>/scale`` (the node scale); every other node
+  ``nodes/<node>/translation|rotation|scale|weights`` as glTF stores it.  Both conversions are exact (a constant
+  rotation and offset of the keys and tangents).
+* writing (:func:`document_from_rig`): ``bones/<bone>/rotation`` becomes the node rotation ``q_rest A q A^T``;
+  ``bones/<bone>/euler`` / ``angle`` (and ``pose``) are baked at ``fps`` to quaternion tracks by the rig's own
+  bone-to-parent transform, so hinges (any axis), fixed joints and non-identity joint ``axes`` are exported as FK
+  computes them; a piston's ``length`` becomes a translation track ``offset + value * R_rest A axis``;
+  ``translation`` becomes ``offset + row`` (``position``: the node translation itself).  Two channels animating
+  the same node property are refused.
 """
 
 from __future__ import annotations
 
-import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import InvalidInputError
-from ..transforms import quat_from_matrix, quat_normalize
+from ..animation.binding import bind, channel_path, find_bone, legacy_name, parse_path
+from ..animation.channel import Channel
+from ..animation.clip import Clip
+from ..errors import AnimkitError, InvalidInputError
+from ..transforms import matrix_from_quat, quat_conjugate, quat_from_matrix, quat_multiply, quat_normalize
 from ._gltf_types import (
     GltfAnimation,
     GltfChannel,
@@ -38,72 +39,104 @@ from ._gltf_types import (
     GltfSkin,
 )
 
-__all__ = ["clips_from_document", "document_from_rig", "path_name"]
+__all__ = ["JointRest", "clips_from_document", "document_from_rig"]
 
 Array = NDArray[np.float64]
 
 
-def path_name(name: str) -> str:
-    """A node or bone name as it appears inside a channel path (whitespace -> ``_``, ``/`` -> ``_``)."""
-    return re.sub(r"[\s/]", "_", name) or "_"
+class JointRest:
+    """What the reader needs of a skin joint: its bone name and the skeleton's rest rotation (x, y, z, w) of it."""
+
+    __slots__ = ("name", "rest_rotation")
+
+    def __init__(self, name: str, rest_rotation: Any) -> None:
+        self.name = name
+        self.rest_rotation = quat_normalize(np.asarray(rest_rotation, dtype=float))
 
 
 # ------------------------------------------------------------------------------------------------ glTF -> Clip
 
 
-def clips_from_document(doc: GltfDocument, bone_names: dict[int, str] | None = None,
-                        rotation_fps: float = 60.0) -> list[Any]:
-    """One :class:`animkit.animation.Clip` per glTF animation.
+def clips_from_document(doc: GltfDocument, joints: Mapping[int, JointRest] | None = None,
+                        rotation_fps: float = 60.0) -> list[Clip]:
+    """One :class:`animkit.animation.Clip` per glTF animation (paths and values: see the module docstring).
 
-    STEP -> ``"step"``; LINEAR -> ``"linear"`` (``"slerp"`` for rotations); CUBICSPLINE floats -> ``"hermite"``
-    with the file's in/out tangents (exact); CUBICSPLINE rotations are sampled at ``rotation_fps`` (and at every key)
-    by the spec formula and keyed as slerp (an approximation between samples).
+    ``joints`` maps a skin joint's node to its bone (name and the skeleton's rest rotation).  STEP -> ``"step"``;
+    LINEAR -> ``"linear"`` (``"slerp"`` for rotations); CUBICSPLINE floats -> ``"hermite"`` with the file's in/out
+    tangents (exact); CUBICSPLINE rotations are sampled at ``rotation_fps`` (and at every key) by the spec formula
+    and keyed as slerp (an approximation between samples).  A channel that cannot be read is skipped with a
+    :class:`GltfWarning`.
     """
     import warnings
 
-    from ..animation.channel import Channel
-    from ..animation.clip import Clip
-    from ..errors import AnimkitError
     from ._gltf_anim import sample_sampler
     from ._gltf_read import GltfWarning
 
-    names = bone_names or {}
+    jr = joints or {}
     clips = []
     for a in doc.animations:
         chans = []
         seen: set[str] = set()
         for c in a.channels:
             s = a.samplers[c.sampler]
-            prefix = f"bones/{path_name(names[c.node])}" if c.node in names else \
-                f"nodes/{path_name(doc.nodes[c.node].name)}"
-            path = f"{prefix}/{c.path}"
-            if path in seen:  # two channels on one target: the spec leaves it undefined; keep the first
-                continue
-            seen.add(path)
+            nd = doc.nodes[c.node]
+            joint = jr.get(c.node)
             try:
-                chans.append(_channel_of(Channel, sample_sampler, path, s, c.path == "rotation", rotation_fps))
+                path = (channel_path("bones", joint.name, c.path) if joint is not None and c.path != "weights"
+                        else channel_path("nodes", nd.name, c.path))
+                if path in seen:  # two channels on one target: the spec leaves it undefined; keep the first
+                    continue
+                seen.add(path)
+                left = right = None
+                offset = None
+                if joint is not None and c.path == "rotation":
+                    left = quat_conjugate(quat_normalize(np.asarray(nd.rotation, dtype=float)))
+                elif joint is not None and c.path == "translation":
+                    # M_R = R_rest(skeleton) R_rest(node)^-1 turns node-frame displacements into the parent's
+                    m_r = quat_multiply(joint.rest_rotation, quat_conjugate(quat_normalize(
+                        np.asarray(nd.rotation, dtype=float))))
+                    right = matrix_from_quat(m_r)
+                    offset = -np.asarray(nd.translation, dtype=float)
+                chans.append(_channel_of(sample_sampler, path, s, c.path == "rotation", rotation_fps, left, right,
+                                         offset))
             except AnimkitError as err:  # keep the rest of the clip
-                warnings.warn(f"animation {a.name!r}: channel {path!r} skipped: {err}", GltfWarning, stacklevel=2)
+                warnings.warn(f"animation {a.name!r}: channel on node {nd.name!r} ({c.path}) skipped: {err}",
+                              GltfWarning, stacklevel=2)
         clips.append(Clip(a.name, a.duration, chans))
     return clips
 
 
-def _channel_of(Channel: Any, sample_sampler: Any, path: str, s: GltfSampler, rot: bool, rotation_fps: float
-                ) -> Any:
-    """The Channel reproducing one glTF sampler (see :func:`clips_from_document`)."""
+def _channel_of(sample_sampler: Any, path: str, s: GltfSampler, rot: bool, rotation_fps: float,
+                left: Array | None, lin: Array | None, offset: Array | None) -> Channel:
+    """The Channel reproducing one glTF sampler (see :func:`clips_from_document`).
+
+    Rotations: keys ``left * q`` (a constant rotation applied to every key keeps slerp and step exact).  Floats:
+    ``lin @ (v + offset)``, tangents ``lin @ tangent`` (exact for every interpolation).
+    """
+    def floats(v: Array, shift: bool) -> Array:
+        out = np.asarray(v, dtype=float)
+        if shift and offset is not None:
+            out = out + offset
+        return out if lin is None else out @ lin.T
+
+    def quats(q: Array) -> Array:
+        return q if left is None else quat_multiply(left, q)
+
     vt = "quat" if rot else "float"
     if s.interpolation == "STEP":
-        return Channel(path, s.input, s.output, "step", value_type=vt)
+        return Channel(path, s.input, quats(s.output) if rot else floats(s.output, True), "step", value_type=vt)
     if s.interpolation == "LINEAR":
-        return Channel(path, s.input, s.output, "slerp" if rot else "linear", value_type=vt)
+        if rot:
+            return Channel(path, s.input, quats(s.output), "slerp", value_type=vt)
+        return Channel(path, s.input, floats(s.output, True), "linear", value_type=vt)
     if not rot:
         assert s.in_tangents is not None and s.out_tangents is not None
-        return Channel(path, s.input, s.output, "hermite", value_type="float", tangents=s.out_tangents,
-                       in_tangents=s.in_tangents)
+        return Channel(path, s.input, floats(s.output, True), "hermite", value_type="float",
+                       tangents=floats(s.out_tangents, False), in_tangents=floats(s.in_tangents, False))
     t0, t1 = float(s.input[0]), float(s.input[-1])
     grid = np.arange(int(np.floor((t1 - t0) * rotation_fps)) + 1) / rotation_fps + t0
     t = np.unique(np.concatenate([s.input, grid[grid < t1]]))
-    return Channel(path, t, sample_sampler(s, t, rotation=True), "slerp", value_type="quat")
+    return Channel(path, t, quats(sample_sampler(s, t, rotation=True)), "slerp", value_type="quat")
 
 
 # ------------------------------------------------------------------------------------------------ rig -> glTF
@@ -126,9 +159,15 @@ def _bone_rotations(skel: Any, bone: int, angles: Array) -> Array:
     return np.asarray(parent_from_bone_transforms(skel, pose)[:, bone, :3, :3], dtype=float)
 
 
-def _sampler_for(channel: Any, prop: str, cubic: str, fps: float, euler: tuple[Any, int] | None
+def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int] | None = None, *,
+                 offset: Array | None = None, left: Array | None = None, right: Array | None = None
                  ) -> GltfSampler:
-    """A glTF sampler reproducing ``channel`` (see the module docstring for the path conventions)."""
+    """A glTF sampler reproducing ``channel`` (see the module docstring for the path conventions).
+
+    ``euler=(skeleton, bone)``: the channel holds the bone's pose values (a row (3,), or a hinge angle ()); they
+    are baked to the node's rotation.  Quaternion keys become ``left * q * right``; float values get ``offset``
+    added (both exact: slerp and step commute with constant rotations, splines with constant offsets).
+    """
     times = np.asarray(channel.times, dtype=float)
     t0, t1 = float(times[0]), float(times[-1])
     if t0 < 0:
@@ -139,6 +178,8 @@ def _sampler_for(channel: Any, prop: str, cubic: str, fps: float, euler: tuple[A
         skel, bone = euler
         t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)])) if times.size > 1 else times
         ang = np.asarray(channel.sample(t), dtype=float)
+        if ang.ndim == 1:  # a hinge angle: component 0 of the pose row
+            ang = np.stack([ang, np.zeros_like(ang), np.zeros_like(ang)], axis=-1)
         local = _bone_rotations(skel, bone, ang)
         q = quat_from_matrix(local)
         # keep the track on one hemisphere so LINEAR slerp takes the short way between neighbours
@@ -148,17 +189,26 @@ def _sampler_for(channel: Any, prop: str, cubic: str, fps: float, euler: tuple[A
         return GltfSampler(t, q, "LINEAR" if t.size > 1 else "STEP")
     kind = channel.kind
     if channel.value_type == "quat":
-        vals = quat_normalize(np.asarray(channel.values, dtype=float))
+        def frame(q: Array) -> Array:
+            q = quat_normalize(q)
+            if left is not None:
+                q = quat_multiply(left, q)
+            if right is not None:
+                q = quat_multiply(q, right)
+            return q
+
+        vals = frame(np.asarray(channel.values, dtype=float))
         if kind == "step" or times.size == 1:
             return GltfSampler(times, vals, "STEP")
         if kind in ("slerp", "linear"):
             return GltfSampler(times, vals, "LINEAR")
         t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)]))
-        return GltfSampler(t, quat_normalize(np.asarray(channel.sample(t), dtype=float)), "LINEAR")
+        return GltfSampler(t, frame(np.asarray(channel.sample(t), dtype=float)), "LINEAR")
     if channel.value_type != "float":
         raise InvalidInputError(f"channel {channel.path!r}: glTF animates numbers only, got {channel.value_type}")
     width = int(np.prod(channel.value_shape)) if channel.value_shape else 1
-    vals = np.asarray(channel.values, dtype=float).reshape(times.size, width)
+    shift = 0.0 if offset is None else np.asarray(offset, dtype=float).reshape(1, width)
+    vals = np.asarray(channel.values, dtype=float).reshape(times.size, width) + shift
     if kind == "step" or times.size == 1:
         return GltfSampler(times, vals, "STEP")
     if kind == "linear":
@@ -179,13 +229,13 @@ def _sampler_for(channel: Any, prop: str, cubic: str, fps: float, euler: tuple[A
         in_t[1:] = 3 * c[0] * h**2 + 2 * c[1] * h + c[2]
         in_t[0] = out_t[0]
         out_t[-1] = in_t[-1]
-        return GltfSampler(kn, v, "CUBICSPLINE", in_t, out_t)
+        return GltfSampler(kn, v + shift, "CUBICSPLINE", in_t, out_t)
     t = _frame_grid(t0, t1, fps)
     t = np.unique(np.concatenate([times, t]))
-    return GltfSampler(t, np.asarray(channel.sample(t), dtype=float).reshape(t.size, width), "LINEAR")
+    return GltfSampler(t, np.asarray(channel.sample(t), dtype=float).reshape(t.size, width) + shift, "LINEAR")
 
 
-def _piston_sampler(channel: Any, skel: Any, bone: int, fps: float) -> GltfSampler:
+def _piston_sampler(channel: Channel, skel: Any, bone: int, fps: float) -> GltfSampler:
     """Translation track ``offset + value * (R_rest A axis)`` of a piston joint's DoF channel (component 0)."""
     from ..rig.fk import parent_from_bone_transforms
 
@@ -298,14 +348,11 @@ def document_from_rig(
         raise InvalidInputError(f"fps must be positive, got {fps}")
     nodes: list[GltfNode] = []
     parents: list[int] = []
-    bone_node: dict[str, int] = {}
     skins: list[GltfSkin] = []
-    by_path: dict[str, int] = {}
-    euler_info: dict[int, tuple[Any, int]] = {}
+    base = 0
     if skeleton is not None:
         j = len(skeleton.names)
         roots = [b for b in range(j) if skeleton.parents[b] < 0]
-        base = 0
         if len(roots) > 1:
             nodes.append(GltfNode("Armature", -1, (), np.zeros(3), np.array([0.0, 0, 0, 1]), np.ones(3)))
             parents.append(-1)
@@ -317,9 +364,6 @@ def document_from_rig(
             nodes.append(GltfNode(skeleton.names[b], parent_node, (), np.asarray(skeleton.offsets[b], dtype=float),
                                   rest_q[b], np.ones(3)))
             parents.append(parent_node)
-            bone_node[skeleton.names[b]] = b + base
-            by_path[path_name(skeleton.names[b])] = b + base
-            euler_info[b + base] = (skeleton, b)
         joints = np.arange(base, base + j, dtype=np.int64)
     gmeshes: list[GltfMesh] = []
     for mi, m in enumerate(meshes):
@@ -351,7 +395,6 @@ def document_from_rig(
         nodes.append(GltfNode(name, -1, (), np.zeros(3), np.array([0.0, 0, 0, 1]), np.ones(3), None, mi,
                               skin_index, mw))
         parents.append(-1)
-        by_path.setdefault(path_name(name), len(nodes) - 1)
         if skinned and not skins:
             skins.append(_rest_skin(nodes, parents, joints, roots))
     if skeleton is not None and not skins:
@@ -364,45 +407,69 @@ def document_from_rig(
             kids[p].append(i)
     nodes = [GltfNode(n.name, n.parent, tuple(kids[i]), n.translation, n.rotation, n.scale, n.matrix, n.mesh,
                       n.skin, n.weights) for i, n in enumerate(nodes)]
-    anims: list[GltfAnimation] = []
-    for clip in clips:
-        samplers: list[GltfSampler] = []
-        chans: list[GltfChannel] = []
-        targets: dict[tuple[int, str], str] = {}
-        for ch in clip.channels:
-            parts = ch.path.split("/")
-            if len(parts) != 3 or parts[0] not in ("bones", "nodes"):
-                raise InvalidInputError(
-                    f"clip {clip.name!r}: channel path {ch.path!r} is not bones/<name>/<property> or "
-                    "nodes/<name>/<property>")
-            _, who, prop = parts
-            if who not in by_path:
-                raise InvalidInputError(f"clip {clip.name!r}: channel {ch.path!r} names no bone or node")
-            node = by_path[who]
-            euler = None
-            if prop == "euler" or (prop == "rotation" and ch.value_type == "float" and tuple(ch.value_shape) == (3,)):
-                if node not in euler_info:
-                    raise InvalidInputError(f"channel {ch.path!r}: Euler angles need a skeleton bone")
-                euler, prop = euler_info[node], "rotation"
-            if prop not in ("translation", "rotation", "scale", "weights"):
-                raise InvalidInputError(f"channel {ch.path!r}: glTF animates translation, rotation, scale, weights")
-            if euler is not None and euler[0].joint_kinds[euler[1]] == "piston":
-                # a piston's DoF slides the joint along its axis: a translation track (its rotation stays the rest)
-                sampler, prop = _piston_sampler(ch, euler[0], euler[1], fps), "translation"
-            else:
-                sampler = _sampler_for(ch, prop, cubic, fps, euler)
-            if (node, prop) in targets:
-                raise InvalidInputError(
-                    f"clip {clip.name!r}: channels {targets[(node, prop)]!r} and {ch.path!r} both animate the "
-                    f"{prop} of node {nodes[node].name!r}")
-            targets[(node, prop)] = ch.path
-            samplers.append(sampler)
-            chans.append(GltfChannel(len(samplers) - 1, node, prop))
-        anims.append(GltfAnimation(clip.name, tuple(chans), tuple(samplers)))
+    node_of: dict[str, int] = {}
+    for i, n in enumerate(nodes):
+        node_of.setdefault(n.name, i)
+    anims = [_animation(clip, skeleton, base, nodes, node_of, cubic, fps) for clip in clips]
     par = np.array(parents, dtype=np.int64)
     order = np.array(_order(par), dtype=np.int64)
     roots_all = tuple(int(i) for i in np.nonzero(par < 0)[0])
     return GltfDocument(tuple(nodes), tuple(gmeshes), tuple(skins), tuple(anims), (roots_all,), 0, order, par)
+
+
+def _animation(clip: Clip, skeleton: Any, base: int, nodes: list[GltfNode], node_of: dict[str, int], cubic: str,
+               fps: float) -> GltfAnimation:
+    """The glTF animation of one clip: a sampler and a channel per clip channel (paths: the module docstring)."""
+    # the binding validates the bone channels (bones, value shapes, joint kinds) and reads legacy forms
+    bound = {b.position: b.prop for b in bind(clip, skeleton).channels} if skeleton is not None else {}
+    samplers: list[GltfSampler] = []
+    chans: list[GltfChannel] = []
+    targets: dict[tuple[int, str], str] = {}
+    for i, ch in enumerate(clip.channels):
+        family = ch.path.split("/", 1)[0]
+        if family not in ("bones", "nodes"):
+            raise InvalidInputError(f"clip {clip.name!r}: channel path {ch.path!r} is not bones/<name>/<property> or "
+                                    "nodes/<name>/<property>")
+        cp = parse_path(ch.path)
+        if family == "nodes":
+            node = node_of.get(cp.name)
+            if node is None:
+                alias = [k for k, n in enumerate(nodes) if legacy_name(n.name) == cp.name]
+                if len(alias) != 1:
+                    raise InvalidInputError(f"clip {clip.name!r}: channel {ch.path!r} names no node of the document")
+                node = alias[0]
+            prop, sampler = cp.prop, _sampler_for(ch, cubic, fps)
+        else:
+            if skeleton is None:
+                raise InvalidInputError(f"clip {clip.name!r}: channel {ch.path!r} needs a skeleton")
+            b = find_bone(skeleton, cp.name, ch.path)
+            node = b + base
+            what = bound.get(i, cp.prop)  # "scale" is not a pose value: not bound
+            piston = skeleton.joint_kinds[b] == "piston"
+            if what == "length" or (what == "pose" and piston):
+                # a piston's DoF slides the joint along its axis: a translation track (its rotation stays the rest)
+                prop, sampler = "translation", _piston_sampler(ch, skeleton, b, fps)
+            elif what in ("euler", "angle", "pose"):
+                prop, sampler = "rotation", _sampler_for(ch, cubic, fps, (skeleton, b))
+            elif what == "rotation":
+                # node rotation = R_rest A R_joint A^T: constant factors on both sides of every key
+                q_a = quat_from_matrix(np.asarray(skeleton.axes[b], dtype=float))
+                left = quat_multiply(quat_normalize(np.asarray(skeleton.rest_rotations[b], dtype=float)), q_a)
+                prop, sampler = "rotation", _sampler_for(ch, cubic, fps, left=left, right=quat_conjugate(q_a))
+            elif what == "translation":
+                prop = "translation"
+                sampler = _sampler_for(ch, cubic, fps, offset=np.asarray(skeleton.offsets[b], dtype=float))
+            else:  # position (the node translation itself), scale
+                prop = "translation" if what == "position" else what
+                sampler = _sampler_for(ch, cubic, fps)
+        if (node, prop) in targets:
+            raise InvalidInputError(
+                f"clip {clip.name!r}: channels {targets[(node, prop)]!r} and {ch.path!r} both animate the "
+                f"{prop} of node {nodes[node].name!r}")
+        targets[(node, prop)] = ch.path
+        samplers.append(sampler)
+        chans.append(GltfChannel(len(samplers) - 1, node, prop))
+    return GltfAnimation(clip.name, tuple(chans), tuple(samplers))
 
 
 def _order(parents: NDArray[np.int64]) -> list[int]:

@@ -38,6 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._fileio import atomic_write
+from ..animation.binding import clip_from_motion as _clip_from_motion
+from ..animation.clip import Clip
 from ..errors import AnimkitWarning, InputFileError, InvalidInputError
 from ..rig.motion import Motion
 from ..rig.skeleton import Skeleton
@@ -730,17 +732,16 @@ def _plain_motion(motion: Motion) -> Motion:
     """``motion`` re-expressed on a BVH-plain skeleton (identity axes and rest rotations; hinges and pistons as
     ball joints with position channels): each joint's parent-from-bone transform from forward kinematics becomes
     ``translate(offset + position) rotate(Euler in the joint's order)``, so world transforms are unchanged."""
+    from ..rig.angles import joint_angles_from_local
     from ..rig.fk import forward_kinematics
-    from ..transforms.euler import euler_from_matrix
 
     skel = motion.skeleton
     pfb = forward_kinematics(skel, motion.rotations, motion.translations).parent_from_bone  # (F, J, 4, 4)
     offsets = np.asarray(skel.offsets, dtype=float)
     orders = tuple(o if len(set(o)) == 3 else "ZYX" for o in skel.euler_orders)
-    rot = np.empty(motion.rotations.shape)
-    for j in range(skel.n_bones):
-        rot[:, j] = euler_from_matrix(pfb[:, j, :3, :3], orders[j], warn=False)
-    rot = _continuous_euler(rot, orders)
+    # every joint a 3-DoF ball of the plain rig first: its Euler angles, continuous over the frames
+    balls = Skeleton.from_arrays(skel.names, skel.parents, offsets, skel.extents, euler_orders=orders)
+    rot = joint_angles_from_local(balls, pfb[..., :3, :3])
     pos = pfb[..., :3, 3] - offsets
     scale = 1.0 + float(np.abs(offsets).max(initial=0.0))
     pos[np.abs(pos) < 1e-12 * scale] = 0.0  # no position channels from rounding noise
@@ -752,30 +753,6 @@ def _plain_motion(motion: Motion) -> Motion:
                                  euler_orders=orders, radii=skel.radii)
     trans = pos if motion.translations is not None or np.any(pos != 0) else None
     return Motion.from_arrays(plain, rot, trans, frame_time=motion.frame_time, name=motion.name)
-
-
-def _continuous_euler(rot: np.ndarray, orders: Sequence[str]) -> np.ndarray:
-    """Euler angles (F, J, 3) made continuous over frames without changing a matrix.
-
-    Each rotation has two Euler branches, (a, b, c) and (a + pi, pi - b, c + pi) with b the middle axis.  Where
-    the other branch of frame f is closer (mod 2 pi) to frame f-1 than frame f's own, the branch flipped there;
-    the parity of the flips so far picks the branch per frame, then ``np.unwrap`` removes 2 pi jumps.  Vectorized.
-    """
-    if rot.shape[0] < 2:
-        return rot
-    mid = np.zeros(rot.shape[1:], dtype=bool)
-    for j, o in enumerate(orders):
-        mid[j, "XYZ".index(o[1])] = True
-    alt = np.where(mid, np.pi - rot, rot + np.pi)
-
-    def dist(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        d = np.remainder(u - v + np.pi, 2.0 * np.pi) - np.pi
-        return np.abs(d).sum(axis=-1)
-
-    flip = dist(alt[1:], rot[:-1]) < dist(rot[1:], rot[:-1]) - 1e-9  # (F-1, J)
-    odd = np.concatenate([np.zeros((1, rot.shape[1]), dtype=bool), np.cumsum(flip, axis=0) % 2 == 1])
-    chosen = np.where(odd[..., None], alt, rot)
-    return np.asarray(np.unwrap(chosen, axis=0))
 
 
 _MIN_FRAME_TIME = 1e-9  # 1 GHz sampling; smaller values are corrupt headers (1 / 1e-320 overflows to inf fps)
@@ -901,38 +878,27 @@ def load_scene(path: str | os.PathLike[str], *, clip: bool = True, **options: An
 
     ``skeletons[0]`` is the hierarchy, ``extras["motion"]`` the :class:`~animkit.rig.motion.Motion`,
     ``extras["bvh"]`` the :class:`BVHData` (layout for writing back), and with ``clip=True`` ``clips[0]`` an
-    :class:`animkit.animation.Clip` with channels ``bones/<joint>/rotation`` (quaternions, x y z w, linear =
-    slerp) for every joint and ``bones/<joint>/translation`` (OFFSET + position channels, linear) for joints
-    with position channels, keyed at every frame.  Other options are those of :func:`read_bvh`.
+    :class:`animkit.animation.Clip` with channels ``bones/<joint>/rotation`` (joint-rotation quaternions, x y z
+    w, linear = slerp) for every joint with rotation channels and ``bones/<joint>/translation`` (the position
+    channels: the Motion translation rows) for the root and joints whose translations move, keyed at every frame
+    (:func:`clip_from_motion`).  Other options are those of :func:`read_bvh`.
     """
     data = read_bvh(path, **options)
-    clips: list[Any] = []
+    clips: list[Clip] = []
     if clip and data.motion.n_frames > 0:  # a 0-frame file has a skeleton but nothing to play
         clips.append(clip_from_motion(data.motion))
     return Scene(skeletons=[data.skeleton], clips=clips, source=Path(path), format="bvh",
                  extras={"motion": data.motion, "bvh": data})
 
 
-def clip_from_motion(motion: Motion, *, name: str | None = None) -> Any:
-    """An :class:`animkit.animation.Clip` sampling ``motion`` at its frames (see :func:`load_scene`)."""
-    from ..animation import Clip
+def clip_from_motion(motion: Motion, *, name: str | None = None) -> Clip:
+    """An :class:`animkit.animation.Clip` keying ``motion`` at its frames (see :func:`load_scene`).
 
-    sk = motion.skeleton
-    if motion.n_frames == 0:
-        raise InvalidInputError("a motion with 0 frames cannot become a clip")
-    q = motion.quaternions()
-    samples: dict[str, Any] = {}
-    for j, nm in enumerate(sk.names):
-        samples[f"bones/{nm}/rotation"] = q[:, j]
-    if motion.translations is not None:
-        moving = np.flatnonzero(np.any(motion.translations != 0, axis=(0, 2)) | (sk.parents < 0))
-        for jm in moving.tolist():
-            samples[f"bones/{sk.names[jm]}/translation"] = motion.translations[:, jm] + sk.offsets[jm]
-    times = motion.times
-    if motion.n_frames == 1:  # a clip needs increasing key times: hold the single frame for one frame time
-        times = np.array([0.0, motion.frame_time])
-        samples = {k: np.concatenate([v, v]) for k, v in samples.items()}
-    return Clip.from_samples(times, samples, kind="linear", name=name or motion.name or "motion")
+    :func:`animkit.animation.clip_from_motion` with ``rotation="quat"``: ``bones/<joint>/rotation`` quaternions
+    (slerp) for the joints that rotate, ``bones/<joint>/translation`` rows (position channels) for the root and
+    joints whose translations move.
+    """
+    return _clip_from_motion(motion, rotation="quat", name=name)
 
 
 def _as_stream(text: str | bytes) -> IO[bytes]:

@@ -23,8 +23,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..rig.skeleton import Skeleton
 from ._gltf_anim import local_matrices, morph, sample_pose, sample_sampler, skin_vertices, world_from_local
 from ._gltf_read import DEFAULT_MAX_DEPTH, GltfWarning, read_document
+from ._gltf_rig import JointRest, clips_from_document
 from ._gltf_types import (
     GltfAnimation,
     GltfChannel,
@@ -140,11 +142,10 @@ class SkinnedMesh:
 
 
 def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None = None
-                        ) -> tuple[Any, NDArray[np.int64]]:
+                        ) -> tuple[Skeleton, NDArray[np.int64]]:
     """An :class:`animkit.rig.Skeleton` of a skin's joints, ordered parents first; returns (skeleton, order)
     where ``order[b]`` is the skin joint index of bone b.  Non-joint nodes between joints are folded into the
     child's rest offset and rotation; scale is dropped (kept in the document)."""
-    from ..rig import Skeleton  # type: ignore[attr-defined]
     from ..transforms import quat_from_matrix
 
     if world is None:
@@ -217,25 +218,26 @@ def load_scene(
     Returns
     -------
     Scene
-        ``skeletons``: one :class:`animkit.rig.Skeleton` per skin (when the rig package is present;
-        ``extras["skeleton_joint_order"][i][b]`` is the skin joint of bone b); ``meshes``: one
-        :class:`SkinnedMesh` per (mesh node, primitive); ``clips``: one :class:`animkit.animation.Clip` per glTF
-        animation, channels ``bones/<joint node>/translation|rotation|scale`` and ``nodes/<other node>/...``
-        (see :mod:`animkit.io._gltf_rig`); ``extras["document"]``: the :class:`GltfDocument`;
+        ``skeletons``: one :class:`animkit.rig.Skeleton` per skin (``extras["skeleton_joint_order"][i][b]`` is
+        the skin joint of bone b); ``meshes``: one :class:`SkinnedMesh` per (mesh node, primitive); ``clips``: one
+        :class:`animkit.animation.Clip` per glTF animation, channels ``bones/<bone>/rotation`` (the joint rotation
+        relative to the rest), ``bones/<bone>/translation`` (the Motion translation row), ``bones/<bone>/scale``
+        and ``nodes/<other node>/translation|rotation|scale|weights`` (see :mod:`animkit.io._gltf_rig` and the
+        grammar in ``docs/animation.md``); ``extras["document"]``: the :class:`GltfDocument`;
         ``extras["animations"]``: the :class:`GltfAnimation` list; ``extras["sampled"]``: per animation a dict
         ``times (T,), translation (T, N, 3), rotation (T, N, 4), scale (T, N, 3)`` over all nodes.
     """
     doc = read_document(path, max_depth=max_depth)
-    skeletons: list[Any] = []
+    skeletons: list[Skeleton] = []
     joint_orders: list[NDArray[np.int64]] = []
     rest_world = world_from_local(doc, doc.rest_local_matrices()[None])[0] if doc.skins else None
+    joints: dict[int, JointRest] = {}
     for skin in doc.skins:
-        try:
-            skel, order = _skeleton_from_skin(doc, skin, rest_world)
-        except (ImportError, AttributeError):
-            break
+        skel, order = _skeleton_from_skin(doc, skin, rest_world)
         skeletons.append(skel)
         joint_orders.append(order)
+        for b, k in enumerate(order.tolist()):  # a joint shared by several skins: the first skin's bone
+            joints.setdefault(int(skin.joints[k]), JointRest(skel.names[b], skel.rest_rotations[b]))
     meshes: list[SkinnedMesh] = []
     for ni, nd in enumerate(doc.nodes):
         if nd.mesh is None:
@@ -251,14 +253,7 @@ def load_scene(
                 None if sk is None else sk.inverse_bind_matrices, nd.skin,
                 None if sk is None else sk.joints, pr.morph_positions, pr.morph_normals, mw,
             ))
-    clips: list[Any] = []
-    try:
-        from ._gltf_rig import clips_from_document
-
-        joint_nodes = {int(j): doc.nodes[int(j)].name for sk in doc.skins for j in sk.joints}
-        clips = clips_from_document(doc, joint_nodes)
-    except ImportError:  # the animation package is not there
-        clips = []
+    clips = clips_from_document(doc, joints)
     sampled = {}
     if sample_fps:
         for a in doc.animations:

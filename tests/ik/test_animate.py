@@ -47,9 +47,12 @@ def test_animate_clip_and_motion():
     skel = chain(3)
     t, vals = _keys()
     anim = animate(skel, {"c2": {"times": t, "values": vals, "kind": "linear"}}, times=np.linspace(0, 2, 21))
-    clip = anim.clip()
+    from animkit.animation import clip_from_poses, sample_pose
+
+    clip = clip_from_poses(anim.skeleton, anim.times, anim.poses, anim.translations, name="ik")
     s = clip.sample(anim.times)
     assert_allclose(np.stack([s[f"bones/c{j}/euler"] for j in range(3)], 1), anim.poses, atol=1e-12)
+    assert_allclose(sample_pose(clip, skel, anim.times)[0], anim.poses, atol=1e-12)
     assert anim.motion().rotations.shape == (21, 3, 3)
     # unlimited joints are unwrapped in time: no 2 pi jumps
     assert np.abs(np.diff(anim.poses, axis=0)).max() < np.pi

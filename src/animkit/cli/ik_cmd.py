@@ -191,12 +191,11 @@ def ik(rig_file: Path, handles: tuple[str, ...], method: str, pose_file: Path | 
         write_bvh(out, Motion.from_arrays(skel, res.pose[None], None if res.translations is None
                                           else res.translations[None], name=rig_file.stem))
     else:
-        from ..animation import Clip
+        from ..animation import clip_from_poses
         from ..io.gltf import export_glb
 
-        samples = {f"bones/{n}/euler": np.stack([res.pose[j], res.pose[j]])
-                   for j, n in enumerate(skel.names) if skel.joint_kinds[j] != "fixed"}
-        clip = Clip.from_samples([0.0, 1.0 / 30.0], samples, name="ik", value_types=dict.fromkeys(samples, "float"))
+        # the solved pose held for one frame: bones/<b>/euler, .../angle, .../length (the binding's channels)
+        clip = clip_from_poses(skel, [0.0, 1.0 / 30.0], np.stack([res.pose, res.pose]), name="ik")
         export_glb(out, skel, clips=[clip])
     click.echo(f"loss {float(res.loss):.6g}  steps {int(res.steps)}  status {res.status.name}  "
                f"error {float(res.error):.3g}")

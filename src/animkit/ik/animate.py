@@ -53,33 +53,18 @@ class IKAnimation:
         """Solved poses (F, J, 3), radians."""
         return self.result.pose
 
-    def clip(self, name: str = "ik", kind: str = "linear") -> Any:
-        """The animation as an :class:`animkit.animation.Clip`.
-
-        Channels ``bones/<bone>/euler`` (3,) joint values in radians in the bone's Euler order (the rig's pose
-        layout, keyed at every frame), and ``bones/<bone>/translation`` (offset + translation) for free roots.
-        """
-        from ..animation import Clip
-
-        sk = self.skeleton
-        samples: dict[str, Array] = {}
-        mask: Array = np.asarray(np.asarray(sk.dof_mask).any(axis=-1))
-        for j, nm in enumerate(sk.names):
-            if mask[j]:
-                samples[f"bones/{nm}/euler"] = self.result.pose[:, j]
-        if self.result.translations is not None:
-            for j, nm in enumerate(sk.names):
-                if sk.joint_kinds[j] == "free":
-                    samples[f"bones/{nm}/translation"] = self.result.translations[:, j] + sk.offsets[j]
-        times = self.times
-        if times.shape[0] == 1:
-            times = np.array([0.0, 1.0 / 30.0])
-            samples = {k: np.concatenate([v, v]) for k, v in samples.items()}
-        return Clip.from_samples(times, samples, kind=kind, name=name,
-                                 value_types=dict.fromkeys(samples, "float"))
+    @property
+    def translations(self) -> Array | None:
+        """Solved joint translations (F, J, 3) (free roots), or None when the solve had no translations."""
+        return self.result.translations
 
     def motion(self, name: str = "ik") -> Any:
-        """The animation as an :class:`animkit.rig.motion.Motion` (for :func:`animkit.io.bvh.write_bvh`)."""
+        """The animation as an :class:`animkit.rig.motion.Motion` (for :func:`animkit.io.bvh.write_bvh`), frames
+        one ``times`` step apart from 0.
+
+        A clip of the solve: ``animkit.animation.clip_from_poses(anim.skeleton, anim.times, anim.poses,
+        anim.translations)`` (``ik`` sits below ``animation``: the binding makes clips, not this module).
+        """
         from ..rig.motion import Motion
 
         ft = float(self.times[1] - self.times[0]) if self.times.shape[0] > 1 else 1.0 / 30.0
@@ -158,7 +143,8 @@ def animate(
     Returns
     -------
     IKAnimation
-        Times, sampled targets, the per-frame :class:`IKResult` and ``clip()`` / ``motion()`` converters.
+        Times, sampled targets, the per-frame :class:`IKResult` (``poses``, ``translations``) and ``motion()``;
+        :func:`animkit.animation.clip_from_poses` makes a clip of it.
     """
     if not isinstance(handle_keys, Mapping) or not handle_keys:
         raise InvalidInputError("handle_keys must be a non-empty mapping bone -> keys")

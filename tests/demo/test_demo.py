@@ -187,7 +187,7 @@ def test_every_spline_kind_keys_the_demo(kind):
     clip = demo_keys(ch, 2.0, kind)
     t = np.linspace(0.0, 2.0, 9)
     s = clip.sample(t, backend="numpy")
-    assert clip["bones/spine/rotation"].kind == kind or kind in ("bspline", "eased")
+    assert clip["bones/spine/euler"].kind == kind or kind in ("bspline", "eased")
     assert np.isfinite(np.concatenate([np.ravel(v) for v in s.values()])).all()
     zoom, light = s["cameras/main/zoom"], s["lights/key/intensity"]
     assert np.ptp(zoom) > 0.05 and np.ptp(light) > 0.2  # camera and light are animated

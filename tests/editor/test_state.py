@@ -215,10 +215,10 @@ def test_save_and_reload_clip_and_glb(st: EditorState, tmp_path: os.PathLike[str
     doc = json.loads(cj.read_text())
     assert doc
     clip = load_clip(cj)
-    ch = clip["bones/forearm_l/rotation"]
+    ch = clip["bones/forearm_l/angle"]  # a hinge: its angle (the binding's grammar)
     np.testing.assert_allclose(ch.times, [12 / 30.0])
-    np.testing.assert_allclose(ch.values[0], [-0.8, 0, 0])
-    assert "bones/hips/translation" in clip
+    np.testing.assert_allclose(ch.values, [-0.8])
+    assert "bones/hips/translation" in clip and "bones/hips/euler" in clip
     again = EditorState.from_file(cj, ik_backend="numpy")
     assert again.key_frames(b) == [12]
     again.set_frame(12)
@@ -232,6 +232,42 @@ def test_save_and_reload_clip_and_glb(st: EditorState, tmp_path: os.PathLike[str
 
     scene = load(glb)
     assert scene.skeleton.names == st.skeleton.names and scene.clips
+
+
+def test_clip_saved_by_animkit_0_1_opens_with_the_same_poses() -> None:
+    """tests/data/clips/editor_v1.clip.json was saved by the editor of animkit 0.1 (float rotation pose rows, the
+    hips translation with its offset): it opens with the same interpolated poses as that editor computed."""
+    from _helpers import DATA
+
+    exp = np.load(DATA / "clips" / "v1_expected.npz")
+    st = EditorState.from_file(DATA / "clips" / "editor_v1.clip.json", ik_backend="numpy")
+    pose, trans = st.pose_at(exp["editor_frames"])
+    np.testing.assert_allclose(pose, exp["editor_pose"], atol=1e-12)
+    np.testing.assert_allclose(trans, exp["editor_trans"], atol=1e-12)
+    assert st.property_key_frames("lights/key/intensity") == [0, 12]
+    # and saving it again writes the current grammar, which reopens the same
+    again = EditorState(st.skeleton, ik_backend="numpy")
+    again._import_clip(st.to_clip())
+    np.testing.assert_allclose(again.pose_at(exp["editor_frames"])[0], exp["editor_pose"], atol=1e-12)
+
+
+def test_quaternion_clip_is_keyed_as_joint_angles() -> None:
+    """A clip of joint-rotation quaternions (glTF / BVH style) on every joint kind: keys become pose rows."""
+    from animkit.animation import clip_from_poses
+
+    sk = Skeleton.from_arrays(["root", "elbow", "wrist"], [-1, 0, 1], [[0, 0, 0], [0, 1, 0], [0, 1, 0]],
+                              joint_kinds=["free", "hinge", "ball"], joint_axis=[[1, 0, 0], [0, 0, 1], [1, 0, 0]],
+                              euler_orders=["ZYX", "ZYX", "ZXZ"])
+    t = np.array([0.0, 0.5, 1.0])
+    rot = np.zeros((3, 3, 3))
+    rot[:, 0] = [[0, 0, 0], [0.2, 0.1, 0.3], [0.4, -0.2, 0.1]]
+    rot[:, 1, 0] = [0.0, 0.8, 1.5]
+    rot[:, 2] = [[0.3, 0.4, 0.1], [0.5, 0.6, -0.2], [0.2, 0.9, 0.3]]
+    st = EditorState(sk, ik_backend="numpy")
+    st._import_clip(clip_from_poses(sk, t, rot, rotation="quat"))
+    assert st.key_frames("elbow") == [0, 15, 30] and st.key_frames("wrist") == [0, 15, 30]
+    pose, _ = st.pose_at([0, 15, 30])
+    np.testing.assert_allclose(pose, rot, atol=1e-9)
 
 
 def test_bones_only_document() -> None:

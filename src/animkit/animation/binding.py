@@ -106,7 +106,8 @@ class KeyRows(NamedTuple):
     """A bound channel's keys as pose-row or translation-row values (see :meth:`ClipBinding.key_rows`).
 
     ``part`` is ``"pose"`` (values are pose rows: the joint's FK values) or ``"translation"`` (Motion translation
-    rows); ``values`` (n_keys, 3) at ``times`` (n_keys,); ``kind`` is the channel's interpolation.
+    rows); ``values`` (n_keys, 3) at ``times`` (n_keys,); ``kind`` is the channel's interpolation, ``prop`` its
+    property (``pose`` for a legacy float rotation).
     """
 
     joint: int
@@ -115,6 +116,7 @@ class KeyRows(NamedTuple):
     values: Array
     kind: str
     path: str
+    prop: str
 
 
 def find_bone(skeleton: Skeleton, name: str, path: str) -> int:
@@ -302,17 +304,20 @@ class ClipBinding:
             else:  # position
                 rows = v.reshape(-1, 3) - np.asarray(sk.offsets[b.joint])
             part = "translation" if b.prop in _TRANSLATION_PROPS else "pose"
-            out.append(KeyRows(b.joint, part, np.asarray(ch.times, dtype=float), rows, ch.kind, b.path))
+            out.append(KeyRows(b.joint, part, np.asarray(ch.times, dtype=float), rows, ch.kind, b.path, b.prop))
         return out
 
 
-def bind(clip: Clip, skeleton: Skeleton) -> ClipBinding:
+def bind(clip: Clip, skeleton: Skeleton, *, strict: bool = True) -> ClipBinding:
     """Resolve ``clip``'s ``bones/<bone>/<property>`` and ``handles/<bone>/target`` channels against ``skeleton``.
 
     Parameters
     ----------
     clip : Clip
     skeleton : Skeleton
+    strict : bool
+        True (default): a channel naming no bone of the skeleton is an error.  False: it is left unbound (a glTF
+        file's clip animating several skins, bound to one of them).
 
     Returns
     -------
@@ -344,7 +349,13 @@ def bind(clip: Clip, skeleton: Skeleton) -> ClipBinding:
             unbound.append(ch.path)
             continue
         cp = parse_path(ch.path)
-        j = find_bone(skeleton, cp.name, ch.path)
+        try:
+            j = find_bone(skeleton, cp.name, ch.path)
+        except InvalidInputError:
+            if strict:
+                raise
+            unbound.append(ch.path)
+            continue
         if family == "handles":
             _expect(cp.spec, ch)
             handles[j] = ch.path
@@ -378,17 +389,18 @@ def bind(clip: Clip, skeleton: Skeleton) -> ClipBinding:
     return ClipBinding(clip, skeleton, tuple(bound), handles, tuple(unbound))
 
 
-def sample_pose(clip: Clip, skeleton: Skeleton, times: ArrayLike, *, backend: str | None = None
-                ) -> tuple[Array, Array]:
-    """``bind(clip, skeleton).sample(times)``: rotations ``S + (J, 3)`` and translations ``S + (J, 3)``."""
-    return bind(clip, skeleton).sample(times, backend=backend)
+def sample_pose(clip: Clip, skeleton: Skeleton, times: ArrayLike, *, strict: bool = True,
+                backend: str | None = None) -> tuple[Array, Array]:
+    """``bind(clip, skeleton, strict=strict).sample(times)``: rotations ``S + (J, 3)`` and translations
+    ``S + (J, 3)`` (see :meth:`ClipBinding.sample`)."""
+    return bind(clip, skeleton, strict=strict).sample(times, backend=backend)
 
 
-def motion_from_clip(clip: Clip, skeleton: Skeleton, *, fps: float | None = None, backend: str | None = None
-                     ) -> Motion:
-    """``bind(clip, skeleton).motion(fps)``: the clip sampled at ``k / fps`` as a Motion (see
+def motion_from_clip(clip: Clip, skeleton: Skeleton, *, fps: float | None = None, strict: bool = True,
+                     backend: str | None = None) -> Motion:
+    """``bind(clip, skeleton, strict=strict).motion(fps)``: the clip sampled at ``k / fps`` as a Motion (see
     :meth:`ClipBinding.motion`)."""
-    return bind(clip, skeleton).motion(fps, backend=backend)
+    return bind(clip, skeleton, strict=strict).motion(fps, backend=backend)
 
 
 # ---------------------------------------------------------------------------------------------------------------

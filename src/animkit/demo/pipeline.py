@@ -6,8 +6,9 @@
    (Euler angles per joint, the rig's pose layout) and the hips' translation, interpolated with the chosen
    spline kind (``spline=``, any float kind of :func:`animkit.splines.make`); samples outside a joint's limits
    (spline overshoot) are clamped to the limits.
-2. **"Keyframe anything"**: the same clip keys a camera zoom (``cameras/main/zoom``, a distance scale), a light
-   intensity (``lights/key/intensity``) and the IK handle's target path (``handles/hand_r/target``).
+2. **"Keyframe anything"**: the same clip keys a camera zoom (``cameras/main/zoom``, a magnification: the camera
+   distance is divided by it), a light intensity (``lights/key/intensity``) and the IK handle's target path
+   (``handles/hand_r/target``); every path comes from the binding's grammar (:mod:`animkit.animation.paths`).
 3. **IK reach** (:func:`animkit.ik.solve`, damped least squares): the right hand's tip follows the handle to the
    doorknob and turns it; every frame is solved from the previous frame's answer (warm start) on the arm chain
    (upper arm, elbow hinge, wrist) placed where the keyed body puts the shoulder.
@@ -41,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._fileio import atomic_write
+from ..animation.paths import bone_path, channel_path, parse_path
 from ..errors import InvalidInputError, MissingDependencyError
 
 __all__ = ["DEMO_SPLINES", "DOOR", "DemoResult", "demo_keys", "plot_curves", "run_demo", "write_png"]
@@ -59,10 +61,13 @@ HEAT_BONE = "forearm_l"
 
 # key times as fractions of the clip, and the keyed values at each
 _KEY_U = (0.0, 0.28, 0.52, 0.76, 1.0)
-_ZOOM = (1.0, 0.96, 0.84, 0.8, 0.92)
+_ZOOM = (1.0, 1 / 0.96, 1 / 0.84, 1 / 0.8, 1 / 0.92)  # magnification (the camera distance divides by it)
 _LIGHT = (0.55, 0.85, 1.05, 1.15, 0.75)
 
 _D = math.pi / 180.0
+ZOOM = channel_path("cameras", "main", "zoom")
+LIGHT = channel_path("lights", "key", "intensity")
+TARGET = channel_path("handles", HAND, "target")
 _MAX_FRAME_BYTES = 1 << 30  # every frame is held for the GIF writer: bound the memory
 
 
@@ -254,14 +259,15 @@ def _key_frames(n_frames: int) -> NDArray[np.int64]:
 def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_times: Any = None) -> Any:
     """The demo's keyed :class:`animkit.animation.Clip` for ``character`` (the default humanoid).
 
-    Channels (times in seconds, ``key_times`` default: five keys spread over ``[0, duration]``):
-    ``bones/<bone>/rotation`` Euler (3,) radians for the keyed bones, ``bones/hips/translation`` (3,) (rest offset
-    + keyed shift), ``cameras/main/zoom`` (distance scale), ``lights/key/intensity``, and
+    Channels (times in seconds, ``key_times`` default: five keys spread over ``[0, duration]``), made by
+    :func:`animkit.animation.bone_channels`: ``bones/<bone>/euler`` (3,) and ``bones/<hinge>/angle`` radians for
+    the keyed bones, ``bones/hips/translation`` (3,) (the keyed shift from the rest offset), ``cameras/main/zoom``
+    (magnification), ``lights/key/intensity``, and
     ``handles/hand_r/target`` (3,) world-space IK target (from the hand's rest position to the doorknob, a turn
     of the knob, back on the knob).  Every channel uses ``spline`` except the handle path, which uses
     Catmull-Rom when ``spline`` does not interpolate its keys (B-spline): the hand has to reach the knob.
     """
-    from ..animation import Channel, Clip
+    from ..animation import Channel, Clip, bone_channels
     from ..rig import forward_kinematics
 
     sk = character.skeleton
@@ -272,12 +278,11 @@ def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_
     pose0 = sk.zero_pose()
     for bone, keys in _body_keys().items():
         vals = np.asarray(keys, dtype=float) * _D
-        chans.append(Channel(f"bones/{bone}/rotation", kt, vals, kind, value_type="float", **opts))
+        chans += bone_channels(sk, bone, kt, vals, kind=kind, **opts)
         pose0[sk.index(bone)] = vals[0]
-    hips = sk.index("hips")
-    chans.append(Channel("bones/hips/translation", kt, np.asarray(_HIPS) + sk.offsets[hips], kind, **opts))
-    chans.append(Channel("cameras/main/zoom", kt, np.asarray(_ZOOM), kind, **opts))
-    chans.append(Channel("lights/key/intensity", kt, np.asarray(_LIGHT), kind, **opts))
+    chans += bone_channels(sk, "hips", kt, None, np.asarray(_HIPS), kind=kind, **opts)
+    chans.append(Channel(ZOOM, kt, np.asarray(_ZOOM), kind, **opts))
+    chans.append(Channel(LIGHT, kt, np.asarray(_LIGHT), kind, **opts))
     # the handle path: hand's start position -> above the knob -> knob -> knob turned down -> knob
     tip0 = forward_kinematics(sk, pose0, backend="numpy").tips[sk.index(HAND)]
     knob = np.asarray(DOOR["knob"])
@@ -285,7 +290,7 @@ def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_
                      knob + np.array([0.0, -0.045, -0.01]),
                      knob])
     hkind = kind if kind in _INTERPOLATING else "catmull-rom"
-    chans.append(Channel(f"handles/{HAND}/target", kt, path, hkind, **_options(hkind)))
+    chans.append(Channel(TARGET, kt, path, hkind, **_options(hkind)))
     return Clip("demo-keys", duration, chans)
 
 
@@ -457,7 +462,7 @@ def run_demo(
     out.mkdir(parents=True, exist_ok=True)
     if model is not None:
         return _run_model(Path(model), out, n_frames, fps_v, wh, progress, backend)
-    from ..animation import save_clip
+    from ..animation import sample_pose, save_clip
     from ..characters import default_character
     from ..characters.humanoid import numpy_kernels
     from ..render import Mesh, box_mesh, capsule_mesh, fit_camera, iter_frames
@@ -485,21 +490,16 @@ def run_demo(
         kf = _key_frames(n_frames)
         clip = demo_keys(ch, duration, kind, key_times=np.asarray(kf, dtype=float) / fps_v)
         sampled = clip.sample(times, backend="numpy")
-        body = sk.zero_pose((n_frames,))
-        for bone in _body_keys():
-            body[:, sk.index(bone)] = sampled[f"bones/{bone}/rotation"]
+        body, trans = sample_pose(clip, sk, times, backend="numpy")  # the keyed bones and the hips' shift
         clamped = sk.clamp_pose(body)
         n_clamped = int(np.count_nonzero(np.abs(clamped - body) > 1e-12))
         if n_clamped:
             notes.append(f"{n_clamped} sampled joint value(s) overshot their limits ({kind} spline) and were "
                          "clamped to them")
         body = clamped
-        hips = sk.index("hips")
-        trans = np.zeros((n_frames, sk.n_bones, 3))
-        trans[:, hips] = sampled["bones/hips/translation"] - sk.offsets[hips]
-        zoom = np.maximum(np.asarray(sampled["cameras/main/zoom"]), 0.2)
-        light = np.maximum(np.asarray(sampled["lights/key/intensity"]), 0.0)
-        targets = np.asarray(sampled[f"handles/{HAND}/target"])
+        zoom = np.clip(np.asarray(sampled[ZOOM]), 0.2, 5.0)
+        light = np.maximum(np.asarray(sampled[LIGHT]), 0.0)
+        targets = np.asarray(sampled[TARGET])
         timed("keys", t0)
 
         step("IK reach")
@@ -522,7 +522,7 @@ def run_demo(
         body_mesh = Mesh(verts, ch.triangles, ch.colors)
         pts = np.concatenate([verts.reshape(-1, 3), np.asarray(door.positions)[0]])
         cam = fit_camera(pts, aspect=wh[0] / wh[1], azimuth=50 * _D, elevation=12 * _D, margin=0.03)
-        cams = [cam.with_distance(float(s)) for s in zoom]
+        cams = [cam.with_distance(1.0 / float(s)) for s in zoom]  # zoom: magnification
         stream = iter_frames([body_mesh, door, knob], camera=cams, size=wh, backend=backend,
                              light_intensity=light, ambient=0.35)
         chunks: list[NDArray[np.uint8]] = []
@@ -551,12 +551,12 @@ def run_demo(
         _weights_png(files, out, ch, wh, backend)
         if _has("matplotlib"):
             files["curves"] = plot_curves(clip, out / "curves.png", channels=[
-                ("bones/spine/rotation", 1, "spine twist (y) [rad]"),
-                ("bones/forearm_l/rotation", 0, "left elbow (hinge) [rad]"),
-                ("bones/hips/translation", 1, "hips height [m]"),
-                (f"handles/{HAND}/target", 2, "IK target z [m]"),
-                ("cameras/main/zoom", None, "camera zoom"),
-                ("lights/key/intensity", None, "light intensity"),
+                (bone_path("spine", "euler"), 1, "spine twist (y) [rad]"),
+                (bone_path("forearm_l", "angle"), None, "left elbow (hinge) [rad]"),
+                (bone_path("hips", "translation"), 1, "hips shift up [m]"),
+                (TARGET, 2, "IK target z [m]"),
+                (ZOOM, None, "camera zoom"),
+                (LIGHT, None, "light intensity"),
             ], title=f"keyed channels ({kind}): keys, values, first derivatives")
         else:
             notes.append("curves plot skipped (matplotlib missing: pip install 'animkit[viz]')")
@@ -610,19 +610,13 @@ def run_demo(
 def _export(out: Path, ch: Any, poses: Array, trans: Array, times: Array, fps: float, clip: Any, door: Any,
             knob: Any) -> tuple[Path, Path]:
     """glb (rig + skinned mesh + door + baked animation) and the keyed clip as JSON."""
-    from ..animation import Clip, save_clip
+    from ..animation import clip_from_poses, save_clip
     from ..io.gltf import export_glb
     from ..skinning import vertex_normals
 
     sk = ch.skeleton
-    samples: dict[str, Any] = {}
-    for j, name in enumerate(sk.names):
-        if sk.dof_mask[j].any():
-            samples[f"bones/{name}/rotation"] = poses[:, j]
-    hips = sk.index("hips")
-    samples["bones/hips/translation"] = trans[:, hips] + sk.offsets[hips]
-    baked = Clip.from_samples(times, samples, kind="linear", name="demo",
-                              value_types=dict.fromkeys(samples, "float"))
+    # every frame a key: bones/<b>/euler (ball), .../angle (hinge), bones/hips/translation
+    baked = clip_from_poses(sk, times, poses, trans, kind="linear", name="demo")
     dpos = np.concatenate([np.asarray(door.positions)[0], np.asarray(knob.positions)[0]])
     dtri = np.concatenate([np.asarray(door.triangles), np.asarray(knob.triangles) + door.n_vertices])
     meshes = [
@@ -635,6 +629,12 @@ def _export(out: Path, ch: Any, poses: Array, trans: Array, times: Array, fps: f
     cpath = out / "demo_keys.clip.json"
     save_clip(clip, cpath)
     return glb, cpath
+
+
+def _label(path: str) -> str:
+    """A plot label for a channel path: ``"<name> <property>"`` for the grammar's paths."""
+    cp = parse_path(path, strict=False)
+    return path if cp is None else f"{cp.name} {cp.prop}"
 
 
 def _weights_png(files: dict[str, Path], out: Path, ch: Any, wh: tuple[int, int], backend: str) -> None:
@@ -706,7 +706,7 @@ def _run_model(path: Path, out: Path, n_frames: int, fps: float, wh: tuple[int, 
             save_scene(files["glb"], scene)
         if scene.clips and _has("matplotlib"):
             clip = scene.clips[0]
-            chans = [(c.path, 0 if c.value_shape else None, c.path.replace("bones/", "")) for c in clip.channels
+            chans = [(c.path, 0 if c.value_shape else None, _label(c.path)) for c in clip.channels
                      if c.value_type == "float" and c.n_keys > 1][:4]
             if chans:
                 files["curves"] = plot_curves(clip, out / "curves.png", channels=chans, title=path.name)

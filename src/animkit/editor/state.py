@@ -17,9 +17,10 @@
 Moving the timeline (:meth:`EditorState.set_frame`) sets every keyed bone to its interpolated value; bones without
 keys keep their current value (as in Scotty3D).  Saving writes the clip as JSON (:func:`animkit.animation.save_clip`)
 and the rig + skin + clip as ``.glb`` (:func:`animkit.io.gltf.export_glb`); both writes are atomic (temp file,
-fsync, rename).  In a saved clip a bone's keys are the channel ``bones/<bone>/rotation`` (Euler / hinge values,
-radians, ``value_type="float"``, the demo's convention) and, for free roots, ``bones/<bone>/translation`` (offset +
-translation, the glTF node translation).
+fsync, rename).  A saved clip keys each bone through the binding (:func:`animkit.animation.bone_channels`):
+``bones/<bone>/euler`` (ball / free), ``bones/<bone>/angle`` (hinge), ``bones/<bone>/length`` (piston), radians,
+and for free roots ``bones/<bone>/translation`` (the translation row); opening a clip reads any bone channel the
+binding resolves (quaternion rotations included).
 """
 
 from __future__ import annotations
@@ -551,10 +552,11 @@ class EditorState:
         joint allows; returns the new pose row (3,).
 
         The joint rotation is ``A^T R_rest^T R_parent^T R A`` (``A`` the joint axes); ball / free joints take its
-        Euler angles in their order, hinges the angle about their axis (the rest of the rotation is dropped);
-        the result is clamped to the limits.  A gizmo drag is one undo step.
+        Euler angles in their order, hinges the twist about their axis (the rest of the rotation is dropped), the
+        pose row nearest the current one (:func:`animkit.rig.joint_angles_from_local`); the result is clamped to
+        the limits.  A gizmo drag is one undo step.
         """
-        from ..transforms.euler import euler_from_matrix
+        from ..rig import joint_angles_from_local
 
         b = self.selected if bone is None else self.bone_index(bone)
         r = np.asarray(world_rotation, dtype=float)
@@ -571,21 +573,8 @@ class EditorState:
         fk = self.fk()
         p = int(sk.parents[b])
         r_parent = np.asarray(fk.world_from_bone)[p, :3, :3] if p >= 0 else np.eye(3)
-        from ..transforms.quaternion import matrix_from_quat
-
-        r_rest = matrix_from_quat(np.asarray(sk.rest_rotations[b], dtype=float))
-        a = np.asarray(sk.axes[b], dtype=float)
-        r_joint = a.T @ r_rest.T @ r_parent.T @ r @ a
-        row = self.doc.pose[b].copy()
-        if kind == "hinge":
-            axis = np.asarray(sk.joint_axis[b], dtype=float)
-            w = 0.5 * np.array([r_joint[2, 1] - r_joint[1, 2], r_joint[0, 2] - r_joint[2, 0],
-                                r_joint[1, 0] - r_joint[0, 1]])
-            row[0] = np.arctan2(float(axis @ w), 0.5 * (np.trace(r_joint) - 1.0))
-        else:
-            if len(set(sk.euler_orders[b])) != 3:
-                raise InvalidInputError(f"bone {sk.names[b]!r}: the FK gizmo supports Tait-Bryan Euler orders only")
-            row = np.asarray(euler_from_matrix(r_joint, sk.euler_orders[b], warn=False), dtype=float)
+        # the joint's local rotation; its pose row nearest the current one (a drag moves smoothly)
+        row = joint_angles_from_local(sk, (r_parent.T @ r)[None], joints=[b], reference=self.doc.pose[b][None])[0]
         row = np.where(sk.dof_mask[b], np.clip(row, sk.lower[b], sk.upper[b]), 0.0)
         self._edit(("rot", b))
         self.doc.pose[b] = row
@@ -751,12 +740,12 @@ class EditorState:
 
     # ------------------------------------------------------------------ clips and files
     def to_clip(self, *, scene: bool = True) -> Any:
-        """The keys as an :class:`animkit.animation.Clip` (seconds; rotation channels are Euler floats).
+        """The keys as an :class:`animkit.animation.Clip` (seconds; bone channels by :func:`animkit.animation.bone_channels`).
 
         With ``scene=True`` the clip also holds the keyed properties (``lights/key/intensity``, ...) and the keyed IK
         targets (``handles/<bone>/target``), interpolated linearly.
         """
-        from ..animation import Channel, Clip
+        from ..animation import Channel, Clip, bone_channels, channel_path
 
         sk = self.skeleton
         chans = []
@@ -765,12 +754,11 @@ class EditorState:
             frames = sorted(keys)
             t = np.asarray(frames, dtype=float) / self.doc.fps
             vals = np.stack([keys[f] for f in frames])
-            kind = self.kind(b)
-            name = sk.names[b]
-            chans.append(_channel(Channel, f"bones/{name}/rotation", t, vals[:, :3], kind))
-            if sk.joint_kinds[b] == "free":
-                chans.append(_channel(Channel, f"bones/{name}/translation", t,
-                                      vals[:, 3:] + np.asarray(sk.offsets[b]), kind))
+            tr = vals[:, 3:] if sk.joint_kinds[b] == "free" else None
+            try:
+                chans += bone_channels(sk, b, t, vals[:, :3], tr, kind=self.kind(b))
+            except InvalidInputError:  # too few keys for this kind: fall back to linear
+                chans += bone_channels(sk, b, t, vals[:, :3], tr, kind="linear")
         if scene:
             fps = self.doc.fps
             for path, keys in sorted(self.doc.prop_keys.items()):
@@ -780,56 +768,49 @@ class EditorState:
                                      "linear", value_type="float"))
             for b, keys in sorted(self.doc.handle_keys.items()):
                 frames = sorted(keys)
-                chans.append(Channel(f"handles/{sk.names[b]}/target", np.asarray(frames, float) / fps,
+                chans.append(Channel(channel_path("handles", sk.names[b], "target"), np.asarray(frames, float) / fps,
                                      np.stack([keys[f] for f in frames]), "linear", value_type="float"))
         duration = self.doc.end / self.doc.fps
         return Clip(self.model.name, duration, chans)
 
     def _import_clip(self, clip: Any, *, replace: bool = True) -> None:
-        """Keys from a clip: Euler ``(3,)`` rotation channels and ``(3,)`` translation channels are keyed at
-        their own key frames (times rounded to frames); quaternion rotations of ball / free joints (Tait-Bryan
-        orders) become Euler keys at their key times; hinge and piston quaternion channels are not imported."""
+        """Keys from a clip, through the binding (:func:`animkit.animation.bind`, bones of other skeletons
+        skipped): every bone channel is keyed at its own key frames (times rounded to frames) as the bone's pose
+        row or translation row (:meth:`animkit.animation.ClipBinding.key_rows`; quaternion rotations become joint
+        angles within the limits); scene properties and IK handle targets are keyed too."""
+        from ..animation import bind
+        from ..splines import KINDS
+
         sk = self.skeleton
-        names = set(sk.names)
+        binding = bind(clip, sk, strict=False)
         keys: dict[int, dict[int, Array]] = {}
         kinds: dict[int, str] = {}
         prop_keys: dict[str, dict[int, Array]] = {}
         handle_keys: dict[int, dict[int, Array]] = {}
-        for ch in clip.channels:
-            parts = ch.path.split("/")
-            frames = np.rint(np.asarray(ch.times) * self.doc.fps).astype(int).tolist()
-            vals = np.asarray(ch.values, dtype=float).reshape(len(frames), -1)
-            if ch.path in PROPERTIES and vals.shape[1] == len(PROPERTIES[ch.path]):
-                prop_keys[ch.path] = {f: v.copy() for f, v in zip(frames, vals)}
-            elif len(parts) == 3 and parts[0] == "handles" and parts[1] in names and vals.shape[1] == 3:
-                handle_keys[sk.index(parts[1])] = {f: v.copy() for f, v in zip(frames, vals)}
-        for ch in clip.channels:
-            parts = ch.path.split("/")
-            if len(parts) != 3 or parts[0] != "bones" or parts[1] not in names:
-                continue
-            b = sk.index(parts[1])
-            if parts[2] == "rotation" and ch.value_type == "float" and ch.value_shape == (3,):
-                col = slice(0, 3)
-                vals = np.asarray(ch.values, dtype=float)
-            elif (parts[2] == "rotation" and ch.value_type == "quat" and sk.joint_kinds[b] in ("ball", "free")
-                  and len(set(sk.euler_orders[b])) == 3):
-                # a full local rotation (glTF / BVH): R_local = R_rest A R_joint A^T, solved for the Euler angles
-                col = slice(0, 3)
-                vals = self._euler_from_local(b, np.asarray(ch.values, dtype=float))
-            elif parts[2] == "translation" and ch.value_shape == (3,):
-                col = slice(3, 6)
-                vals = np.asarray(ch.values, dtype=float) - np.asarray(sk.offsets[b])
-            else:
-                continue
-            frames = np.rint(np.asarray(ch.times) * self.doc.fps).astype(int)
-            d = keys.setdefault(b, {})
-            for f, v in zip(frames.tolist(), vals):
-                row = d.setdefault(int(f), np.concatenate([self.doc.pose[b], self.doc.translations[b]]))
-                row[col] = v
-            from ..splines import KINDS
 
-            if ch.kind in KINDS:
-                kinds[b] = ch.kind
+        def frames_of(times: Any) -> list[int]:
+            return [int(f) for f in np.rint(np.asarray(times) * self.doc.fps).astype(int).tolist()]
+
+        for path in binding.unbound:
+            ch = clip[path]
+            vals = np.asarray(ch.values, dtype=float).reshape(ch.n_keys, -1)
+            if path in PROPERTIES and vals.shape[1] == len(PROPERTIES[path]):
+                prop_keys[path] = {f: v.copy() for f, v in zip(frames_of(ch.times), vals)}
+        for b, path in binding.handles.items():
+            ch = clip[path]
+            handle_keys[b] = {f: v.copy() for f, v in zip(frames_of(ch.times), np.asarray(ch.values, dtype=float))}
+        for kr in binding.key_rows():
+            b = kr.joint
+            col = slice(3, 6) if kr.part == "translation" else slice(0, 3)
+            vals = kr.values
+            if kr.prop == "rotation":  # rotations from quaternions: the joint angles within the limits
+                vals = np.clip(vals, sk.lower[b], sk.upper[b])
+            d = keys.setdefault(b, {})
+            for f, v in zip(frames_of(kr.times), vals):
+                row = d.setdefault(f, np.concatenate([self.doc.pose[b], self.doc.translations[b]]))
+                row[col] = v
+            if kr.kind in KINDS:
+                kinds[b] = kr.kind
         if replace:
             self._edit()
             self.doc.keys = keys
@@ -845,19 +826,6 @@ class EditorState:
             if last > self.doc.end:
                 self.doc.end = int(last)
         self.set_frame(self.frame)
-
-    def _euler_from_local(self, b: int, quats: Array) -> Array:
-        """Joint angles (n, 3) of bone ``b`` from local rotations (n, 4) (x, y, z, w), within the limits."""
-        from ..transforms.euler import euler_from_matrix
-        from ..transforms.quaternion import matrix_from_quat
-
-        sk = self.skeleton
-        r_local = matrix_from_quat(quats / np.linalg.norm(quats, axis=-1, keepdims=True))
-        r_rest = matrix_from_quat(np.asarray(sk.rest_rotations[b], dtype=float))
-        a = np.asarray(sk.axes[b], dtype=float)
-        r_joint = a.T @ r_rest.T @ r_local @ a
-        ang = np.asarray(euler_from_matrix(r_joint, sk.euler_orders[b], warn=False))
-        return np.clip(ang, sk.lower[b], sk.upper[b])
 
     def load_clip(self, path: str | os.PathLike[str]) -> None:
         """Replace the keys by those of a clip JSON file (:func:`animkit.animation.load_clip`); one undo step."""
@@ -951,9 +919,3 @@ class EditorState:
         return copy.deepcopy({"pose": self.doc.pose, "translations": self.doc.translations, "keys": self.doc.keys,
                               "kinds": self.doc.kinds, "handles": self.doc.handles, "frame": self.frame})
 
-
-def _channel(channel_type: Any, path: str, t: Array, vals: Array, kind: str) -> Any:
-    try:
-        return channel_type(path, t, vals, kind, value_type="float")
-    except InvalidInputError:
-        return channel_type(path, t, vals, "linear", value_type="float")

@@ -13,9 +13,13 @@ vectors with translation in ``[..., :3, 3]``; batch dimensions lead, item dimens
 
 from __future__ import annotations
 
-from typing import Any
+import os
+from typing import TYPE_CHECKING, Any
 
 from .errors import AnimkitError, AnimkitWarning, InputFileError, InvalidInputError, MissingDependencyError
+
+if TYPE_CHECKING:  # the io package is imported on the first load() (nothing heavy at import time)
+    from .io.scene import Scene
 
 __version__ = "0.1.0"
 
@@ -30,10 +34,11 @@ __all__ = [
 ]
 
 
-def load(path: Any, **options: Any) -> Any:
+def load(path: str | os.PathLike[str], **options: Any) -> Scene:
     """Read a JSON rig, a BVH file or a glTF 2.0 file into a :class:`animkit.io.Scene`.
 
-    See :func:`animkit.io.load` for the options.
+    The scene holds ``skeletons``, ``clips``, ``meshes`` and, for BVH, ``motion`` (a
+    :class:`animkit.rig.motion.Motion`).  See :func:`animkit.io.load` for the options.
     """
     from .io import load as _load
 

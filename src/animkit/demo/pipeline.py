@@ -715,7 +715,7 @@ def _run_model(path: Path, out: Path, n_frames: int, fps: float, wh: tuple[int, 
         skinned = [m for m in scene.meshes if getattr(m, "joints", None) is not None]
         if skinned and scene.skeletons:
             m = skinned[0]
-            tot = np.zeros(int(np.max(m.joints)) + 1)
+            tot = np.zeros(int(np.max(np.asarray(m.joints))) + 1)
             np.add.at(tot, np.asarray(m.joints), np.asarray(m.weights))
             order = scene.extras.get("skeleton_joint_order") or []
             doc = scene.extras.get("document")

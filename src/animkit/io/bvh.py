@@ -876,7 +876,7 @@ def _write(fh: IO[str], data: BVHData, precision: int) -> None:
 def load_scene(path: str | os.PathLike[str], *, clip: bool = True, **options: Any) -> Scene:
     """Read a BVH file into a :class:`Scene`.
 
-    ``skeletons[0]`` is the hierarchy, ``extras["motion"]`` the :class:`~animkit.rig.motion.Motion`,
+    ``skeletons[0]`` is the hierarchy, ``motion`` (also ``extras["motion"]``) the :class:`~animkit.rig.motion.Motion`,
     ``extras["bvh"]`` the :class:`BVHData` (layout for writing back), and with ``clip=True`` ``clips[0]`` an
     :class:`animkit.animation.Clip` with channels ``bones/<joint>/rotation`` (joint-rotation quaternions, x y z
     w, linear = slerp) for every joint with rotation channels and ``bones/<joint>/translation`` (the position
@@ -887,7 +887,7 @@ def load_scene(path: str | os.PathLike[str], *, clip: bool = True, **options: An
     clips: list[Clip] = []
     if clip and data.motion.n_frames > 0:  # a 0-frame file has a skeleton but nothing to play
         clips.append(clip_from_motion(data.motion))
-    return Scene(skeletons=[data.skeleton], clips=clips, source=Path(path), format="bvh",
+    return Scene(skeletons=[data.skeleton], clips=clips, source=Path(path), format="bvh", motion=data.motion,
                  extras={"motion": data.motion, "bvh": data})
 
 

@@ -461,8 +461,8 @@ def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> Gl
     if isinstance(doc, GltfDocument):
         save_glb(path, doc)
         return doc
-    motion = scene.extras.get("motion")
-    if motion is not None and hasattr(motion, "rotations"):  # a BVH scene: the sampled motion is exact
+    motion = scene.motion
+    if motion is not None:  # a BVH scene: the sampled motion is exact
         from ._gltf_convert import document_from_motion
 
         doc = document_from_motion(motion, with_mesh=bool(options.get("with_mesh", True)))

@@ -345,7 +345,7 @@ def bind(clip: Clip, skeleton: Skeleton, *, strict: bool = True) -> ClipBinding:
     owner: dict[tuple[int, str], str] = {}
     for i, ch in enumerate(clip.channels):
         family = ch.path.split("/", 1)[0]
-        if family not in ("bones", "handles"):
+        if family not in ("bones", "handles"):  # scene properties and the caller's own paths: not bone values
             unbound.append(ch.path)
             continue
         cp = parse_path(ch.path)

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..animation.paths import channel_path
 from ..errors import InvalidInputError
 
 __all__ = ["PAINT_MODES", "PROPERTIES", "EditorState", "default_document"]
@@ -44,9 +45,9 @@ Array = NDArray[np.float64]
 PAINT_MODES = ("add", "subtract", "smooth", "set")
 # keyable scene properties besides the bones: path -> default value (linear interpolation)
 PROPERTIES: dict[str, tuple[float, ...]] = {
-    "lights/key/intensity": (1.0,),
-    "cameras/main/zoom": (1.0,),
-    "materials/skin/color": (0.75, 0.67, 0.59),
+    channel_path("lights", "key", "intensity"): (1.0,),
+    channel_path("cameras", "main", "zoom"): (1.0,),
+    channel_path("materials", "skin", "color"): (0.75, 0.67, 0.59),
 }
 _DEFAULT_KIND = "catmull-rom"
 _UNDO_LIMIT = 200

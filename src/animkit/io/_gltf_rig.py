@@ -426,12 +426,11 @@ def _animation(clip: Clip, skeleton: Any, base: int, nodes: list[GltfNode], node
     chans: list[GltfChannel] = []
     targets: dict[tuple[int, str], str] = {}
     for i, ch in enumerate(clip.channels):
-        family = ch.path.split("/", 1)[0]
-        if family not in ("bones", "nodes"):
+        cp = parse_path(ch.path, strict=False)
+        if cp is None or cp.family not in ("bones", "nodes"):
             raise InvalidInputError(f"clip {clip.name!r}: channel path {ch.path!r} is not bones/<name>/<property> or "
                                     "nodes/<name>/<property>")
-        cp = parse_path(ch.path)
-        if family == "nodes":
+        if cp.family == "nodes":
             node = node_of.get(cp.name)
             if node is None:
                 alias = [k for k, n in enumerate(nodes) if legacy_name(n.name) == cp.name]

@@ -54,7 +54,7 @@ def kinds_clip() -> tuple[Clip, dict[str, np.ndarray]]:
     vals = {n: rng.uniform(-1.2, 1.2, (4, 3)) for n in NAMES[:5]}
     for n in ("hinge_y", "hinge_z", "piston_z"):
         vals[n][:, 1:] = 0.0  # only component 0 is a hinge's / piston's DoF
-    chans = [Channel(f"bones/{n}/rotation", T_KEYS, vals[n], "linear") for n in NAMES[:5]]
+    chans = [Channel(f"bones/{n}/pose", T_KEYS, vals[n], "linear") for n in NAMES[:5]]
     return Clip("kinds", None, chans), vals
 
 
@@ -62,7 +62,7 @@ def animkit_world_positions(skel: Skeleton, clip: Clip, t: np.ndarray) -> np.nda
     s = clip.sample(t)
     pose = np.zeros((t.size, len(NAMES), 3))
     for j, n in enumerate(NAMES[:5]):
-        pose[:, j] = s[f"bones/{n}/rotation"]
+        pose[:, j] = s[f"bones/{n}/pose"]
     return np.asarray(forward_kinematics(skel, pose).positions)
 
 
@@ -103,8 +103,8 @@ def test_hinge_about_y_is_not_a_rotation_about_x(tmp_path: Path) -> None:
     """The demo author's report: a hinge's DoF is an angle about its own axis, not an Euler x angle."""
     skel = Skeleton.from_arrays(["a", "b", "c"], [-1, 0, 1], [[0, 0, 0], [1, 0, 0], [1, 0, 0]],
                                 joint_kinds=["hinge", "hinge", "fixed"], joint_axis=[[0, 1, 0], [0, 0, 1], [1, 0, 0]])
-    clip = Clip("h", None, [Channel("bones/a/rotation", [0.0, 1.0], [[0, 0, 0], [np.pi / 2, 0, 0]], "linear"),
-                            Channel("bones/b/rotation", [0.0, 1.0], [[0, 0, 0], [np.pi / 2, 0, 0]], "linear")])
+    clip = Clip("h", None, [Channel("bones/a/pose", [0.0, 1.0], [[0, 0, 0], [np.pi / 2, 0, 0]], "linear"),
+                            Channel("bones/b/pose", [0.0, 1.0], [[0, 0, 0], [np.pi / 2, 0, 0]], "linear")])
     p = tmp_path / "h.glb"
     export_glb(p, skel, [], [clip])
     back = read_gltf(p)
@@ -118,7 +118,7 @@ def test_two_channels_on_one_target_refused(tmp_path: Path) -> None:
     from animkit.errors import InvalidInputError
 
     skel = kinds_rig()
-    clip = Clip("dup", None, [Channel("bones/piston_z/rotation", [0.0, 1.0], [[0.0, 0, 0], [1.0, 0, 0]], "linear"),
+    clip = Clip("dup", None, [Channel("bones/piston_z/pose", [0.0, 1.0], [[0.0, 0, 0], [1.0, 0, 0]], "linear"),
                               Channel("bones/piston_z/translation", [0.0, 1.0], [[0.0, 0, 0], [1.0, 0, 0]], "linear")])
     with pytest.raises(InvalidInputError, match="both animate the translation"):
         export_glb(tmp_path / "d.glb", skel, [], [clip])

@@ -63,7 +63,7 @@ def clip() -> Clip:
     quats = Rotation.from_rotvec(rng.uniform(-1, 1, (4, 3))).as_quat()
     return Clip("wave", None, [
         Channel("bones/root/translation", t, trans, "natural"),
-        Channel("bones/upper_arm/rotation", t, euler, "catmull-rom"),
+        Channel("bones/upper_arm/euler", t, euler, "catmull-rom"),
         Channel("bones/fore/rotation", t, quats, "slerp"),
         Channel("bones/fore/scale", t[:2], [[1, 1, 1], [1.2, 1, 1]], "step"),
     ])
@@ -138,7 +138,7 @@ def test_euler_channel_becomes_quaternion_track(exported: tuple[Path, object]) -
     k = next(i for i, ch in enumerate(a.channels) if ch.node == node and ch.path == "rotation")
     s = a.samplers[a.channels[k].sampler]
     assert s.interpolation == "LINEAR" and s.input.size > 4
-    c = clip()["bones/upper_arm/rotation"]
+    c = clip()["bones/upper_arm/euler"]
     rest = Rotation.from_quat(arm().rest_rotations[1])
     # Rz Ry Rx (the skeleton's "ZYX") after the rest rotation, at the written sample times
     ang = c.sample(s.input)

@@ -19,6 +19,7 @@ __all__ = [
     "quat_exp",
     "quat_from_axis_angle",
     "quat_from_matrix",
+    "quat_from_two_vectors",
     "quat_identity",
     "quat_log",
     "quat_multiply",
@@ -149,6 +150,31 @@ def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
     unit = axis / np.where(n > _TINY, n, 1.0)
     half = 0.5 * angle[..., None]
     return np.concatenate([unit * np.sin(half), np.cos(half)], axis=-1)
+
+
+def quat_from_two_vectors(a: ArrayLike, b: ArrayLike) -> Array:
+    """Shortest-arc rotations (..., 4) taking the directions ``a`` to ``b`` (..., 3) (normalized first).
+
+    ``q = normalize((a x b, 1 + a . b))`` for unit ``a``, ``b``: the rotation about ``a x b`` by the angle between
+    them (three.js ``setFromUnitVectors``).  Opposite directions turn by pi about an axis perpendicular to ``a``
+    (``a x e_x``, or ``a x e_y`` when ``a`` is nearly parallel to ``e_x``); a zero vector gives the identity.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    na = np.linalg.norm(a, axis=-1, keepdims=True)
+    nb = np.linalg.norm(b, axis=-1, keepdims=True)
+    ua = a / np.where(na > _TINY, na, 1.0)
+    ub = b / np.where(nb > _TINY, nb, 1.0)
+    w = 1.0 + np.sum(ua * ub, axis=-1, keepdims=True)
+    xyz = np.cross(ua, ub)
+    opposite = w < 1e-12
+    if np.any(opposite):
+        alt = np.cross(ua, np.array([1.0, 0.0, 0.0]))
+        alt = np.where(np.linalg.norm(alt, axis=-1, keepdims=True) > 1e-6, alt,
+                       np.cross(ua, np.array([0.0, 1.0, 0.0])))
+        xyz = np.where(opposite, alt, xyz)
+        w = np.where(opposite, 0.0, w)
+    return quat_normalize(np.concatenate([xyz, w], axis=-1))
 
 
 def quat_exp(rotvec: ArrayLike) -> Array:

@@ -132,7 +132,7 @@ def test_cloth_batch_and_compiled_twin_agree(monkeypatch):
         ends = dc.pairs[color].reshape(-1)
         assert np.unique(ends).size == ends.size
     system = ParticleSystem(np.full(len(pos), 0.002), [Gravity()], [Pin([0, 19]), dc, SphereCollider((0.2, -0.2, 0.15), 0.1)])
-    x0 = np.stack([pos, pos + [0.0, 0.0, 0.01]])  # two independent cloths
+    x0 = np.stack([pos, pos + np.array([0.0, 0.0, 0.01])])  # two independent cloths
     st = system.state(x0)
     a = system.step(st, 1 / 30, substeps=8, backend="numpy")
     one = system.step(system.state(x0[1]), 1 / 30, substeps=8, backend="numpy")

@@ -72,6 +72,7 @@ def spring_steps(anchor, local, col, center, chain, prev_joint, axis, length, st
                         tmp[i] = cw + coef[k] * inertia + scale[s, k] * force
                     _on_sphere(tmp, pos, L, aw, nxt)
                     for _ in range(passes):
+                        pushed = False
                         for m in range(M):
                             if not mask[k, m]:
                                 continue
@@ -109,6 +110,9 @@ def spring_steps(anchor, local, col, center, chain, prev_joint, axis, length, st
                                 else:
                                     tmp[0], tmp[1], tmp[2] = nxt[0], nxt[1], nxt[2]
                                 _on_sphere(tmp, pos, L, aw, nxt)
+                                pushed = True
+                        if not pushed:
+                            break
                 # store the tail in centre space: R^T (next - t)
                 for i in range(3):
                     p[i] = nxt[i] - center[b, s, c, i, 3]

@@ -36,7 +36,7 @@ from ..errors import AnimkitError, InvalidInputError
 
 __all__ = ["METHODS", "SimulationDivergedError", "integrate"]
 
-Array = NDArray[np.float64]
+Array = NDArray[np.floating[Any]]
 Accel = Callable[[Array, Array, float], ArrayLike]
 
 METHODS = ("euler", "symplectic-euler", "verlet", "rk4")

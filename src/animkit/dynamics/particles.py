@@ -70,7 +70,7 @@ __all__ = [
     "simulate",
 ]
 
-Array = NDArray[np.float64]
+Array = NDArray[np.floating[Any]]
 IntArray = NDArray[np.int64]
 Points = ArrayLike | Callable[[float], ArrayLike]
 
@@ -117,7 +117,7 @@ class _Track:
         self.fn: Callable[[float], ArrayLike] | None = value if callable(value) else None
         self.fixed: Array | None = None
         if self.fn is None:
-            self.fixed = np.asarray(_ro(as_float_array(name, value, trailing=(3,))))
+            self.fixed = np.asarray(_ro(as_float_array(name, value, trailing=(3,))))  # type: ignore[arg-type]
             if count is not None and self.fixed.shape[-2:] != (count, 3) and self.fixed.shape != (3,):
                 raise InvalidInputError(f"{name} must have shape ({count}, 3), got {self.fixed.shape}")
 
@@ -626,15 +626,14 @@ def simulate(
     if ts.size and (np.any(np.diff(ts) < 0) or ts[0] < start):
         raise InvalidInputError(f"times must be non-decreasing and >= t0={start:g}")
     state = system.state(x0, v0, start)
-    x, v = state.x, state.v
-    out_x = np.empty((ts.size, *x.shape))
-    out_v = np.empty((ts.size, *x.shape))
+    out_x = np.empty((ts.size, *state.x.shape))
+    out_v = np.empty((ts.size, *state.x.shape))
     k = 0  # grid index of the current state
     prev: tuple[Array, Array] | None = None
     cur = state
     for o, t in enumerate(ts):
         grid = (t - start) / h
-        need = int(math.ceil(grid - 1e-9))
+        need = math.ceil(grid - 1e-9)
         while k < need:
             prev = (cur.x, cur.v)
             cur = system.step(cur, h, substeps, iterations, backend=backend)

@@ -68,15 +68,18 @@ __all__ = [
     "simulate_spring_bones",
 ]
 
-Array = NDArray[np.float64]
+Array = NDArray[Any]
 IntArray = NDArray[np.int64]
 
 MODES = ("spec", "substep")
 _CHUNK = 512  # sub-steps whose parent transforms are evaluated at once (bounds memory for long clips)
 
-# work unit: one joint update of one system (batch x joints x steps); measured with benchmarks/bench_dynamics.py
-SPRING_KERNEL = _backend.Kernel("dynamics.springbone", "animkit.dynamics._spring_numba", numpy_seconds=1.5e-6,
-                                numba_seconds=6e-8, compile_seconds=4.0, load_seconds=0.2, min_work=5_000)
+# work unit: one microsecond of estimated numpy time: ~600 us per chain level and step (small-array overhead, with
+# collider passes) plus ~0.5 us per joint update; the compiled loop takes ~0.05 us per joint update
+# (benchmarks/bench_dynamics.py)
+SPRING_KERNEL = _backend.Kernel("dynamics.springbone", "animkit.dynamics._spring_numba", numpy_seconds=1e-6,
+                                numba_seconds=1e-7, compile_seconds=4.0, load_seconds=0.2)
+_LEVEL_US, _JOINT_US = 600.0, 0.5
 
 
 # ------------------------------------------------------------------------------------------------ model
@@ -200,22 +203,22 @@ class SpringBones:
         col_off = np.zeros((M, 3))
         col_tail = np.zeros((M, 3))
         col_r = np.zeros(M)
-        for m, c in enumerate(self.colliders):
-            col_bone[m] = bone_index(c.bone, f"collider {m}")
-            col_off[m] = as_float_array(f"collider {m} offset", c.offset, trailing=(3,))
-            if c.tail is not None:
+        for m, cl in enumerate(self.colliders):
+            col_bone[m] = bone_index(cl.bone, f"collider {m}")
+            col_off[m] = as_float_array(f"collider {m} offset", cl.offset, trailing=(3,))
+            if cl.tail is not None:
                 col_kind[m] = 1
-                col_tail[m] = as_float_array(f"collider {m} tail", c.tail, trailing=(3,))
+                col_tail[m] = as_float_array(f"collider {m} tail", cl.tail, trailing=(3,))
             else:
                 col_tail[m] = col_off[m]
-            r = float(c.radius)
+            r = float(cl.radius)
             if not (math.isfinite(r) and r >= 0):
-                raise InvalidInputError(f"collider {m} radius must be >= 0, got {c.radius!r}")
+                raise InvalidInputError(f"collider {m} radius must be >= 0, got {cl.radius!r}")
             col_r[m] = r
         for g, grp in enumerate(self.collider_groups):
-            for m in grp.colliders:
-                if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 0 <= int(m) < M:
-                    raise InvalidInputError(f"collider group {g} ({grp.name!r}) names collider {m!r}; there are {M}")
+            for mi in grp.colliders:
+                if isinstance(mi, bool) or not isinstance(mi, (int, np.integer)) or not 0 <= int(mi) < M:
+                    raise InvalidInputError(f"collider group {g} ({grp.name!r}) names collider {mi!r}; there are {M}")
 
         bind = forward_kinematics(sk, sk.zero_pose(), backend="numpy").local_from_bone  # (J, 4, 4)
         inv_bind = np.linalg.inv(bind)
@@ -569,7 +572,7 @@ def simulate_spring_bones(
         coef = 1.0 - drag
         scale = np.concatenate([[0.0], np.diff(ts)])[:, None] * np.ones_like(drag)  # (S, K)
     else:
-        n_grid = int(math.ceil((ts[-1] - ts[0]) / h - 1e-9))
+        n_grid = math.ceil((ts[-1] - ts[0]) / h - 1e-9)
         step_times = ts[0] + h * np.arange(n_grid + 1)
         coef = (1.0 - drag) ** (h / delta)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -625,7 +628,8 @@ def _run(springs: SpringBones, src: Any, step_times: Array, coef: Array, scale: 
             local = np.linalg.inv(w[:, :, where["prev"]]) @ w[:, :, where["joint"]]
         else:
             local = np.broadcast_to(springs.rest_local, (1, 1, K, 4, 4))
-        choice = _backend.choose(SPRING_KERNEL, nb * tt.size * K, backend)
+        work = tt.size * (len(springs._levels) * _LEVEL_US + nb * K * _JOINT_US)
+        choice = _backend.choose(SPRING_KERNEL, work, backend)
         sw, tl = _steps(springs, anchor, local, col, center, has_center, coef, scale[a:a + _CHUNK], passes, state,
                         a == 0, choice)
         out_s.append(sw.reshape(*batch, tt.size, K, 4))
@@ -661,8 +665,14 @@ def _steps(springs: SpringBones, anchor: Array, local: Array, col: Array, center
     world_j = np.zeros((B, K, 4, 4))
     axis = springs.bone_axis
     length = springs.length
+    # colliders any joint of each level tests (keyed by the level's first joint)
+    used = {int(lv[0]): [m for m in range(len(springs.colliders)) if springs.collider_mask[lv, m].any()]
+            for lv in springs._levels}
     for s in range(T):
         init = first and s == 0
+        cw = col[:, s]  # (B, M, 4, 4)
+        heads = np.einsum("bmij,mj->bmi", cw[..., :3, :3], springs.collider_offset) + cw[..., :3, 3]
+        ends = np.einsum("bmij,mj->bmi", cw[..., :3, :3], springs.collider_tail) + cw[..., :3, 3]
         for lv in springs._levels:
             ch = springs.joint_chain[lv]
             pj = springs.joint_prev[lv]
@@ -689,17 +699,20 @@ def _steps(springs: SpringBones, anchor: Array, local: Array, col: Array, center
                      + (springs.gravity_power[lv][:, None] * springs.gravity_dir[lv])[None])
             nxt = cur_w + coef[lv][:, None] * inertia + scale[s, lv][:, None] * force
             nxt = _on_sphere(nxt, pos, length[lv], axis_w)
-            for _ in range(passes):
-                for m in range(len(springs.colliders)):
+            for _ in range(passes if len(used[lv[0]]) else 0):
+                pushed = False
+                for m in used[lv[0]]:
                     hit = springs.collider_mask[lv, m]
-                    if not hit.any():
-                        continue
-                    direction, dist = _collide(springs, m, col[:, s, m], nxt, springs.hit_radius[lv])
+                    direction, dist = _collide(int(springs.collider_kind[m]), float(springs.collider_radius[m]),
+                                               heads[:, m], ends[:, m], nxt, springs.hit_radius[lv])
                     push = (dist < 0.0) & hit[None, :]
                     if push.any():
+                        pushed = True
                         moved = nxt - direction * dist[..., None]
                         moved = _on_sphere(moved, pos, length[lv], axis_w)
                         nxt = np.where(push[..., None], moved, nxt)
+                if not pushed:  # nothing moved: further passes would not either
+                    break
             prev[:, lv] = cur[:, lv]
             cur[:, lv] = np.einsum("bnji,bnj->bni", rc, nxt - mc[..., :3, 3])
             to = np.einsum("bnji,bnj->bni", rot, nxt - pos)
@@ -715,26 +728,25 @@ def _steps(springs: SpringBones, anchor: Array, local: Array, col: Array, center
 def _on_sphere(p: Array, center: Array, radius: Array, fallback: Array) -> Array:
     """``center + radius * normalize(p - center)`` (along ``fallback`` when ``p`` is at the centre)."""
     d = p - center
-    n = np.linalg.norm(d, axis=-1, keepdims=True)
+    n = np.sqrt(np.sum(d * d, axis=-1, keepdims=True))
     unit = np.where(n > 1e-12, d / np.where(n > 1e-12, n, 1.0), fallback)
     return center + unit * radius[..., None]
 
 
-def _collide(springs: SpringBones, m: int, world: Array, p: Array, hit_radius: Array) -> tuple[Array, Array]:
-    """Push direction (B, n, 3) and signed distance (B, n) of tails ``p`` (B, n, 3) to collider ``m``."""
-    rot = world[:, None, :3, :3]
-    head = np.einsum("bnij,j->bni", rot, springs.collider_offset[m]) + world[:, None, :3, 3]
-    d = p - head
-    if springs.collider_kind[m] == 1:
-        tail = np.einsum("bnij,j->bni", rot, springs.collider_tail[m]) + world[:, None, :3, 3]
-        seg = tail - head
+def _collide(kind: int, radius: float, head: Array, tail: Array, p: Array, hit_radius: Array
+             ) -> tuple[Array, Array]:
+    """Push direction (B, n, 3) and signed distance (B, n) of tails ``p`` (B, n, 3) to one collider whose
+    sphere centre / capsule head and capsule end are ``head``, ``tail`` (B, 3) (the spec's shape tests)."""
+    d = p - head[:, None]
+    if kind == 1:
+        seg = (tail - head)[:, None]
         len2 = np.sum(seg * seg, axis=-1)
         dot = np.sum(seg * d, axis=-1)
         u = np.where(dot <= 0.0, 0.0, np.where(len2 <= dot, 1.0, dot / np.where(len2 > 0, len2, 1.0)))
         d = d - u[..., None] * seg
-    dist_c = np.linalg.norm(d, axis=-1)
-    dist = dist_c - hit_radius[None, :] - springs.collider_radius[m]
-    direction = np.where(dist_c[..., None] > 0, d / np.where(dist_c > 0, dist_c, 1.0)[..., None], 0.0)
+    dist_c = np.sqrt(np.sum(d * d, axis=-1))
+    dist = dist_c - hit_radius[None, :] - radius
+    direction = d / np.where(dist_c > 0, dist_c, np.inf)[..., None]
     return direction, dist
 
 

@@ -23,6 +23,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "demo": ("animkit.demo.cli", "demo", "Run the end-to-end demo on the built-in character."),
     "render": ("animkit.cli.render_cmd", "render", "Render a glTF or BVH animation to PNG, GIF or MP4."),
     "splines": ("animkit.cli.splines_cmd", "splines", "Spline property report and plots."),
+    "dynamics": ("animkit.cli.dynamics_cmd", "dynamics", "Integrator report (order, energy drift, cost per step)."),
     "info": ("animkit.cli.rig_cmd", "info", "Print a file's hierarchy, channels, frame count and duration."),
     "bake": ("animkit.cli.rig_cmd", "bake", "Bake joint world transforms of a BVH or glTF file to .npz."),
     "ik": ("animkit.cli.ik_cmd", "ik", "Solve inverse kinematics for bone-tip handles; write the pose."),

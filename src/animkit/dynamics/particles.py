@@ -192,7 +192,7 @@ class Attachment:
     ``p'`` is its forward difference over the sub-step.  ``stiffness`` k in N/m, ``damping`` c in kg/s.
     """
 
-    particles: IntArray
+    particles: Any  # (A,) int, stored as a read-only int64 array
     targets: Any
     stiffness: float
     damping: float = 0.0
@@ -265,7 +265,7 @@ class Pin:
     are in the state the simulation starts from.
     """
 
-    particles: IntArray
+    particles: Any  # (P,) int, stored as a read-only int64 array
     targets: Any = None
 
     def __post_init__(self) -> None:

@@ -119,7 +119,7 @@ class SpringChain:
     (>= 0, rig units).  ``collider_groups``: indices into :attr:`SpringBones.collider_groups`.  ``center``: a
     bone (the first bone or an ancestor) whose frame the inertia lives in, or None (world).  ``tail``: a bone
     below the last one whose origin is the last bone's tail (VRM's final joint); default: the last bone's tip
-    (``skeleton.extents``).
+    (``skeleton.extents``); or a point (3,) in the last bone's frame (rig units).
     """
 
     bones: tuple[str, ...]
@@ -130,7 +130,7 @@ class SpringChain:
     hit_radius: float | Sequence[float] = 0.0
     collider_groups: tuple[int, ...] = ()
     center: str | None = None
-    tail: str | None = None
+    tail: str | Sequence[float] | None = None
     name: str = ""
 
 
@@ -258,6 +258,8 @@ class SpringBones:
             for k, j in enumerate(idx):
                 if k + 1 < n:
                     tail = (inv_bind[j] @ bind[idx[k + 1]])[:3, 3]
+                elif ch.tail is not None and not isinstance(ch.tail, str):
+                    tail = as_float_array(f"spring {label!r} tail", ch.tail, trailing=(3,)).reshape(3)
                 elif ch.tail is not None:
                     tj = bone_index(ch.tail, f"spring {label!r} tail")
                     if j not in sk.chain(tj)[:-1]:

@@ -198,8 +198,13 @@ def _times32(t: NDArray[Any], where: str) -> NDArray[np.float32]:
     return t32
 
 
-def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None) -> bytes:
-    """Serialize ``doc`` (after :func:`prepare_for_export`) to GLB bytes."""
+def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
+                 extensions: dict[str, Any] | None = None) -> bytes:
+    """Serialize ``doc`` (after :func:`prepare_for_export`) to GLB bytes.
+
+    ``extensions``: root-level extension objects by name (e.g. ``VRMC_springBone``), written under
+    ``extensions`` and declared in ``extensionsUsed``.
+    """
     doc = prepare_for_export(doc)
     b = _Builder()
     nodes_json: list[dict[str, Any]] = []
@@ -298,6 +303,9 @@ def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None) -> bytes:
         out["skins"] = skins_json
     if anims_json:
         out["animations"] = anims_json
+    if extensions:
+        out["extensionsUsed"] = sorted(extensions)
+        out["extensions"] = dict(extensions)
     if b.accessors:
         out["accessors"] = b.accessors
         out["bufferViews"] = b.views

@@ -52,6 +52,7 @@ __all__ = [
     "bake_to_npz",
     "deformed_vertices",
     "export_glb",
+    "export_motion_glb",
     "load_scene",
     "read_gltf",
     "sample_pose",
@@ -222,6 +223,8 @@ def load_scene(
         :class:`SkinnedMesh` per (mesh node, primitive); ``clips``: one :class:`animkit.animation.Clip` per glTF
         animation, channels ``bones/<joint node>/translation|rotation|scale`` and ``nodes/<other node>/...``
         (see :mod:`animkit.io._gltf_rig`); ``extras["document"]``: the :class:`GltfDocument`;
+        ``extras["spring_bones"]``: the ``VRMC_springBone`` extension as :class:`animkit.dynamics.SpringBones` on
+        ``skeletons[0]`` (None when absent);
         ``extras["animations"]``: the :class:`GltfAnimation` list; ``extras["sampled"]``: per animation a dict
         ``times (T,), translation (T, N, 3), rotation (T, N, 4), scale (T, N, 3)`` over all nodes.
     """
@@ -265,8 +268,16 @@ def load_scene(
             times = frame_times(a, fps=sample_fps)
             tr, rot, sc, w = sample_pose(doc, doc.animations.index(a), times)
             sampled[a.name] = {"times": times, "translation": tr, "rotation": rot, "scale": sc, "weights": w}
+    springs = None
+    if skeletons and "VRMC_springBone" in ((doc.json or {}).get("extensions") or {}):
+        from ._gltf_vrm import spring_bones_from_document
+
+        skin0, order0 = doc.skins[0], joint_orders[0]
+        springs = spring_bones_from_document(
+            doc, skeletons[0], {int(skin0.joints[k]): skeletons[0].names[b] for b, k in enumerate(order0)})
     extras = {
         "document": doc,
+        "spring_bones": springs,
         "animations": list(doc.animations),
         "sampled": sampled,
         "skeleton_joint_order": joint_orders,
@@ -405,17 +416,19 @@ def bake_to_npz(
     return arrays
 
 
-def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None) -> None:
+def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None,
+             extensions: dict[str, Any] | None = None) -> None:
     """Write ``document`` to ``path`` as ``.glb`` (atomic: temp file, fsync, rename).
 
     The output passes the Khronos glTF-Validator with no errors or warnings: skinned mesh nodes are moved to the
     scene root without transform (their vertices do not move: the spec ignores that transform), skin weights are
     written with float32 sums of exactly 1 and unused slots at joint 0 / weight 0, every POSITION and animation
     input accessor has min/max, views are 4-byte aligned.  Materials, textures and cameras are not written.
+    ``extensions``: root-level extension objects by name (declared in ``extensionsUsed``).
     """
     from ._gltf_write import write_glb
 
-    write_glb(path, document, generator=generator)
+    write_glb(path, document, generator=generator, extensions=extensions)
 
 
 def export_glb(
@@ -426,6 +439,7 @@ def export_glb(
     *,
     cubic: str = "exact",
     fps: float = 30.0,
+    spring_bones: Any = None,
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -446,6 +460,9 @@ def export_glb(
         glTF scales by the key interval) or baked to LINEAR keys at ``fps``.
     fps : float
         Rate of every baked track.
+    spring_bones : animkit.dynamics.SpringBones, optional
+        Spring chains and colliders on ``skeleton``, written as the ``VRMC_springBone`` 1.0 extension (see
+        :mod:`animkit.io._gltf_vrm`).
     """
     from ._gltf_rig import document_from_rig
 
@@ -454,8 +471,35 @@ def export_glb(
     if not isinstance(clips, (list, tuple)):
         clips = [clips]
     doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps)
-    save_glb(path, doc)
+    doc, ext = _spring_extension(doc, skeleton, spring_bones)
+    save_glb(path, doc, extensions=ext)
     return doc
+
+
+def export_motion_glb(path: str | os.PathLike[str], motion: Any, *, spring_bones: Any = None,
+                      with_mesh: bool = True, name: str | None = None) -> GltfDocument:
+    """Write a :class:`animkit.rig.motion.Motion` (e.g. a spring-bone bake) to ``.glb``; returns the document.
+
+    One node per joint, a rotation track per joint (its full local rotation, one key per frame, LINEAR = slerp),
+    translation tracks where the motion has them, optionally a bone mesh; ``spring_bones`` (on the motion's
+    skeleton) is written as the ``VRMC_springBone`` extension.
+    """
+    from ._gltf_convert import document_from_motion
+
+    doc = document_from_motion(motion, with_mesh=with_mesh, name=name)
+    doc, ext = _spring_extension(doc, motion.skeleton, spring_bones)
+    save_glb(path, doc, extensions=ext)
+    return doc
+
+
+def _spring_extension(doc: GltfDocument, skeleton: Any, spring_bones: Any) -> tuple[GltfDocument, Any]:
+    if spring_bones is None:
+        return doc, None
+    from ._gltf_vrm import add_spring_bones, bone_nodes
+
+    if skeleton is None or not spring_bones.skeleton.same_as(skeleton):
+        raise InvalidInputError("spring_bones must be built on the exported skeleton")
+    return add_spring_bones(doc, spring_bones, bone_nodes(doc, skeleton))
 
 
 def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> GltfDocument:

@@ -54,7 +54,15 @@ from .._shapes import as_float_array
 from ..errors import InvalidInputError
 from ..rig import Skeleton, forward_kinematics
 from ..rig.motion import Motion, euler_from_quat_per_joint
-from ..transforms import matrix_from_quat, quat_from_matrix, quat_from_two_vectors, quat_slerp
+from ..transforms import (
+    matrix_from_quat,
+    quat_conjugate,
+    quat_from_matrix,
+    quat_from_two_vectors,
+    quat_multiply,
+    quat_normalize,
+    quat_slerp,
+)
 from .integrate import SimulationDivergedError, check_step
 
 __all__ = [
@@ -75,11 +83,11 @@ MODES = ("spec", "substep")
 _CHUNK = 512  # sub-steps whose parent transforms are evaluated at once (bounds memory for long clips)
 
 # work unit: one microsecond of estimated numpy time: ~600 us per chain level and step (small-array overhead, with
-# collider passes) plus ~0.5 us per joint update; the compiled loop takes ~0.05 us per joint update
-# (benchmarks/bench_dynamics.py)
+# collider passes) plus ~6 us per joint update; the compiled loop takes ~0.3 us per joint update, about 1/20 of
+# numpy's time or less (benchmarks/bench_dynamics.py)
 SPRING_KERNEL = _backend.Kernel("dynamics.springbone", "animkit.dynamics._spring_numba", numpy_seconds=1e-6,
-                                numba_seconds=1e-7, compile_seconds=4.0, load_seconds=0.2)
-_LEVEL_US, _JOINT_US = 600.0, 0.5
+                                numba_seconds=5e-8, compile_seconds=4.0, load_seconds=0.2)
+_LEVEL_US, _JOINT_US = 600.0, 6.0
 
 
 # ------------------------------------------------------------------------------------------------ model
@@ -356,31 +364,39 @@ def _rigid_parts(world: Array) -> tuple[Array, Array]:
 
 
 class _FrameSource:
-    """World transforms of bones sampled at frame times, interpolated at any time (clamped to the frames)."""
+    """World transforms of bones sampled at frame times, interpolated at any time (clamped to the frames).
+
+    Times that are frame times return the frames themselves; others are interpolated from splines built (once per
+    set of bones) over the bones asked for only.
+    """
 
     def __init__(self, times: Array, world: Array, interpolation: str) -> None:
-        from ..splines import make
-
         self.times = times
-        self.batch = world.shape[:-4]
-        pos, q = _rigid_parts(world)
-        vals = np.concatenate([pos, q], axis=-1)  # (..., F, J, 7)
-        self.key_vals = vals
-        self.spline: Any = None
-        if times.size > 1:
-            kind = "catmull-rom" if interpolation == "catmull-rom" else "linear"
-            self.spline = make(kind, times, np.moveaxis(vals, -3, 0))
+        self.world = world  # (..., F, J, 4, 4)
+        self.kind = "catmull-rom" if interpolation == "catmull-rom" else "linear"
+        self._splines: dict[bytes, Any] = {}
 
     def __call__(self, ts: Array, bones: IntArray) -> Array:
-        if self.spline is None:
-            v = np.broadcast_to(self.key_vals[..., :1, :, :], (*self.batch, ts.size, *self.key_vals.shape[-2:]))
-        else:
-            v = np.moveaxis(np.asarray(self.spline(np.clip(ts, self.times[0], self.times[-1]))), 0, -3)
-        v = v[..., bones, :]
+        F = self.times.size
+        k = np.clip(np.searchsorted(self.times, ts), 0, F - 1)
+        if F == 1 or np.array_equal(self.times[k], ts):
+            return np.asarray(self.world[..., k, :, :, :][..., bones, :, :])
+        key = bones.tobytes()
+        if key not in self._splines:
+            from ..splines import make
+
+            pos, q = _rigid_parts(self.world[..., bones, :, :])
+            vals = np.concatenate([pos, q], axis=-1)  # (..., F, n, 7)
+            self._splines = {key: make(self.kind, self.times, np.moveaxis(vals, -3, 0))}
+        v = np.moveaxis(np.asarray(self._splines[key](np.clip(ts, self.times[0], self.times[-1]))), 0, -3)
         out = np.zeros((*v.shape[:-1], 4, 4))
-        out[..., :3, :3] = matrix_from_quat(v[..., 3:] / np.linalg.norm(v[..., 3:], axis=-1, keepdims=True))
+        out[..., :3, :3] = matrix_from_quat(v[..., 3:])
         out[..., :3, 3] = v[..., :3]
         out[..., 3, 3] = 1.0
+        # frame times keep the frames' own transforms exactly
+        exact = self.times[k] == ts
+        if exact.any():
+            out[..., exact, :, :, :] = self.world[..., k[exact], :, :, :][..., bones, :, :]
         return out
 
 
@@ -759,26 +775,31 @@ def _resample(ts: Array, grid: Array, h: float, swing: Array, tails: Array) -> t
     frac = np.clip(u - k0, 0.0, 1.0)
     frac = np.where(frac < 1e-9, 0.0, frac)
     k1 = np.minimum(k0 + 1, grid.size - 1)
-    s0, s1 = swing[..., k0, :, :], swing[..., k1, :, :]
-    f = np.broadcast_to(frac[:, None], s0.shape[:-1])
-    sw = np.where((frac > 0)[:, None, None], quat_slerp(s0, s1, f), s0)
-    tl = tails[..., k0, :, :] + frac[:, None, None] * (tails[..., k1, :, :] - tails[..., k0, :, :])
+    sw = swing[..., k0, :, :]
+    tl = tails[..., k0, :, :]
+    between = np.flatnonzero(frac > 0)
+    if between.size:  # frames between two sub-steps: slerp the swing, lerp the tail
+        a, b = k0[between], k1[between]
+        f = np.broadcast_to(frac[between][:, None], sw[..., between, :, 0].shape)
+        sw[..., between, :, :] = quat_slerp(swing[..., a, :, :], swing[..., b, :, :], f)
+        tl[..., between, :, :] += frac[between][:, None, None] * (tails[..., b, :, :] - tails[..., a, :, :])
     return sw, tl
 
 
 def _joint_rotations(springs: SpringBones, src: Any, ts: Array, swing: Array, rest: str) -> Array:
-    """Joint quaternions as FK applies them: ``R_joint = A^T R_rest^T (R_local0 S) A`` per spring bone."""
+    """Joint quaternions as FK applies them: ``R_joint = A^T R_rest^T (R_local0 S) A`` per spring bone (with
+    ``R_local0 = R_rest`` for ``rest="bind"``), as quaternion products."""
     sk = springs.skeleton
     j = springs.joint_bone
-    A = np.asarray(sk.axes)[j]  # (K, 3, 3)
-    r_rest = matrix_from_quat(np.asarray(sk.rest_rotations)[j])
-    s = matrix_from_quat(swing)
+    qa = quat_from_matrix(np.asarray(sk.axes)[j])  # (K, 4)
     if rest == "animated":
         bones, where = _needed_bones(springs, rest)
         w = src(ts, bones)
         loc = np.linalg.inv(w[..., where["parent"], :, :]) @ w[..., where["joint"], :, :]
-        r0 = loc[..., :3, :3] @ s
-        r = np.swapaxes(A, -1, -2) @ np.swapaxes(r_rest, -1, -2) @ r0 @ A
+        q_rest = quat_normalize(np.asarray(sk.rest_rotations)[j])
+        r = quat_multiply(quat_conjugate(q_rest), quat_multiply(quat_from_matrix(loc[..., :3, :3]), swing))
     else:
-        r = np.swapaxes(A, -1, -2) @ s @ A
-    return quat_from_matrix(r)
+        r = swing
+    if not np.allclose(qa, [0.0, 0.0, 0.0, 1.0], atol=0.0, rtol=0.0):
+        r = quat_multiply(quat_conjugate(qa), quat_multiply(r, qa))
+    return quat_normalize(r)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from animkit.characters import BONE_NAMES, default_character, humanoid_mesh, humanoid_skeleton
+from animkit.characters import BONE_NAMES, PONYTAIL, default_character, humanoid_mesh, humanoid_skeleton
 from animkit.errors import InvalidInputError
 from animkit.rig import forward_kinematics, lecture_axes
 
@@ -18,7 +18,10 @@ def char():
 
 def test_rig_is_a_lecture_rig_with_human_limits():
     sk = humanoid_skeleton()
-    assert sk.n_bones == len(BONE_NAMES) == 21
+    assert sk.n_bones == len(BONE_NAMES) == 26
+    # 21 body bones, then the ponytail: a fixed connector and four ball joints hanging from the head
+    assert BONE_NAMES[21:] == ("hair", *PONYTAIL) and PONYTAIL == tuple(f"ponytail_{k}" for k in (1, 2, 3, 4))
+    assert sk.joint_kinds[sk.index("hair")] == "fixed" and sk.parents[sk.index("hair")] == sk.index("head")
     assert sk.roots == (0,) and sk.joint_kinds[0] == "free"
     # lecture rig: every bone starts at its parent's tip, axes from extent + roll
     for j in range(1, sk.n_bones):
@@ -81,7 +84,7 @@ def test_mesh_is_closed_outward_and_a_few_thousand_vertices():
 
 def test_capsule_weights_cover_and_follow_the_bones(char):
     w = char.weights
-    assert w.n_vertices == char.n_vertices and w.n_joints == 21 and w.n_influences == 4
+    assert w.n_vertices == char.n_vertices and w.n_joints == 26 and w.n_influences == 4
     assert_allclose(w.total(), 1.0, atol=1e-12)
     sk = char.skeleton
     fk = forward_kinematics(sk, sk.zero_pose())
@@ -94,6 +97,28 @@ def test_capsule_weights_cover_and_follow_the_bones(char):
     assert char.bone_weights("forearm_l").sum() > 50
     with pytest.raises(InvalidInputError):
         char.bone_weights("tail")
+
+
+def test_ponytail_is_skinned_by_its_own_bones_only(char):
+    sk = char.skeleton
+    hair = [sk.index(n) for n in ("hair", *PONYTAIL)]
+    on_hair = np.isin(np.asarray(char.weights.indices), hair) & (np.asarray(char.weights.weights) > 0)
+    tail = on_hair.any(axis=1)
+    assert tail.sum() > 50
+    # a vertex is either all ponytail or all body, and the ponytail vertices sit behind the head
+    assert np.array_equal(tail, on_hair.sum(axis=1) == (np.asarray(char.weights.weights) > 0).sum(axis=1))
+    fk = forward_kinematics(sk, sk.zero_pose())
+    assert (char.positions[tail, 2] < fk.positions[sk.index("head"), 2]).all()
+    assert_allclose(char.colors[tail], np.broadcast_to([0.25, 0.16, 0.10], (int(tail.sum()), 3)), atol=1e-12)
+    # swinging the ponytail moves the ponytail and nothing else
+    p = sk.zero_pose()
+    p[sk.index("ponytail_1")] = (0.8, 0.0, 0.5)
+    v = char.skin(p, backend="numpy")
+    assert_allclose(v[~tail], char.positions[~tail], atol=1e-12)
+    assert np.linalg.norm(v[tail] - char.positions[tail], axis=1).max() > 0.1
+    # and the spring bones are the ponytail's, colliding with the head, neck and upper back
+    assert char.springs.bone_names == PONYTAIL
+    assert [c.bone for c in char.springs.colliders] == ["head", "neck", "chest"]
 
 
 def test_rest_pose_skins_to_the_bind_mesh_and_bending_moves_the_hand(char):

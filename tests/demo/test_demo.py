@@ -99,7 +99,7 @@ def test_glb_validates(result):
 def test_glb_reimports_with_the_same_rig_and_duration(result):
     scene = animkit.load(result.files["glb"])
     assert len(scene.skeletons) == 1
-    assert scene.skeletons[0].n_bones == 21
+    assert scene.skeletons[0].n_bones == 26
     assert len(scene.clips) == 1
     assert scene.clips[0].duration == pytest.approx((N_FRAMES - 1) / 24, abs=1e-6)
     skinned = [m for m in scene.meshes if m.joints is not None]

@@ -235,3 +235,15 @@ def test_bad_input_is_a_clear_error(sk):
     other = Skeleton.from_arrays(["x"], [-1])
     with pytest.raises(InvalidInputError, match="not the springs' skeleton"):
         simulate_spring_bones(springs, Motion.from_arrays(other, np.zeros((3, 1, 3))))
+
+
+def test_preroll_starts_the_springs_settled():
+    one = Skeleton.from_arrays(["base", "b"], [-1, 0], [[0, 0, 0], [0, 0, 0]], [[0, 0, 0], [0.5, 0, 0]])
+    springs = SpringBones(one, [SpringChain(("b",), stiffness=1.0, gravity_power=1.0, drag_force=0.3)])
+    still = Motion.from_arrays(one, np.zeros((10, 2, 3)), frame_time=1 / 30)
+    for mode in ("spec", "substep"):
+        res = simulate_spring_bones(springs, still, mode=mode, preroll=20.0)
+        droop = np.arctan2(-res.tails[:, 0, 1], res.tails[:, 0, 0])
+        assert_allclose(droop, np.pi / 4, atol=1e-6)  # settled at atan(1 / 1) from the first frame on
+    with pytest.raises(InvalidInputError, match="preroll"):
+        simulate_spring_bones(springs, still, preroll=-1.0)

@@ -7,21 +7,25 @@
 from .humanoid import (
     BONE_NAMES,
     LIMB_SIGNS,
+    PONYTAIL,
     Character,
     default_character,
     humanoid_bones,
     humanoid_mesh,
     humanoid_rig_path,
     humanoid_skeleton,
+    humanoid_springs,
 )
 
 __all__ = [
     "BONE_NAMES",
     "LIMB_SIGNS",
+    "PONYTAIL",
     "Character",
     "default_character",
     "humanoid_bones",
     "humanoid_mesh",
     "humanoid_rig_path",
     "humanoid_skeleton",
+    "humanoid_springs",
 ]

@@ -2,11 +2,13 @@
 
 Everything is built by code (no download, no data file needed), in the lecture's terms:
 
-* :func:`humanoid_skeleton` -- a lecture (Scotty3D-style) rig of 21 bones: every bone starts at its parent's tip
+* :func:`humanoid_skeleton` -- a lecture (Scotty3D-style) rig of 26 bones: every bone starts at its parent's tip
   (``offset = parent extent``), has an ``extent`` (base to tip), a capsule ``radius`` and a joint kind with
   human-like limits: elbows and knees are hinges (flexing one way only), the neck and head are tightly limited
   ball joints, shoulders, hips, wrists and ankles are limited ball joints, the two pelvis connectors are fixed and
-  the root (``hips``) is free.  Y is up, the character faces ``+z`` (glTF / three.js), its left is ``+x``; lengths
+  the root (``hips``) is free.  The last five bones are a ponytail: a fixed connector ``hair`` from the crown to
+  the back of the head and four ball joints ``ponytail_1..4`` (:data:`PONYTAIL`) that spring bones swing
+  (:func:`humanoid_springs`).  Y is up, the character faces ``+z`` (glTF / three.js), its left is ``+x``; lengths
   are metres (1.75 m tall).
 * :func:`humanoid_mesh` -- a closed skin around the bones, swept along Catmull-Rom curves
   (:func:`animkit.splines.make`) through the joints with a radius profile: torso (elliptic), two arms, two legs,
@@ -15,8 +17,9 @@ Everything is built by code (no download, no data file needed), in the lecture's
   (``animkit/data/humanoid.rig.json``, degrees; ``animkit.load`` reads it; the root loads as a ball joint, the
   JSON rig format has no free joints).
 * :func:`default_character` -- both plus the lecture's capsule weights
-  (:func:`animkit.skinning.skeleton_capsule_weights`, four influences per vertex) as a :class:`Character`, which
-  can pose and skin itself (:meth:`Character.skin`).
+  (:func:`animkit.skinning.skeleton_capsule_weights`, four influences per vertex; the body's vertices use the body's
+  bones only and the ponytail's its own bones, so a swinging ponytail never drags the scalp) and its spring bones,
+  as a :class:`Character`, which can pose and skin itself (:meth:`Character.skin`).
 
 Joint values are radians; ball joints use the lecture's Euler order ``"ZYX"`` (``Rz Ry Rx``) about each bone's
 lecture axes (:func:`animkit.rig.lecture_axes`): for a bone pointing down (arms, legs), ``x`` is the lateral axis
@@ -45,17 +48,22 @@ from ..skinning import SkinWeights, capsule_weights, skin, vertex_normals
 __all__ = [
     "BONE_NAMES",
     "LIMB_SIGNS",
+    "PONYTAIL",
     "Character",
     "default_character",
     "humanoid_bones",
     "humanoid_mesh",
     "humanoid_rig_path",
     "humanoid_skeleton",
+    "humanoid_springs",
 ]
 
 Array = NDArray[np.float64]
 
 _D = math.pi / 180.0
+
+PONYTAIL_BONES = 4
+PONYTAIL: tuple[str, ...] = tuple(f"ponytail_{k}" for k in range(1, PONYTAIL_BONES + 1))
 
 # Which sign of the x rotation bends a joint the natural way (flexion): +1 or -1.
 LIMB_SIGNS = {"forearm": -1.0, "shin": +1.0, "thigh": -1.0, "upper_arm": -1.0, "spine": +1.0, "neck": +1.0}
@@ -170,6 +178,16 @@ def humanoid_bones(height: float = 1.75) -> list[dict[str, Any]]:
             {"name": f"foot_{side}", "parent": f"shin_{side}", "extent": v(0.0, -0.04, 0.16), "radius": s * 0.10,
              "joint": "ball", "limits": foot},
         ]
+    # the ponytail: a fixed connector from the crown to the back of the head, then four free-swinging bones
+    # (driven by spring bones, :func:`humanoid_springs`; their wide limits only bound what a key may ask)
+    hang = {"x": _deg(-120, 120), "y": _deg(-60, 60), "z": _deg(-120, 120)}
+    bones.append({"name": "hair", "parent": "head", "extent": v(0, -0.075, -0.115), "radius": 0.0,
+                  "joint": "fixed"})
+    parent = "hair"
+    for k in range(1, PONYTAIL_BONES + 1):
+        bones.append({"name": f"ponytail_{k}", "parent": parent, "extent": v(0, -0.072, -0.022),
+                      "radius": s * 0.05, "joint": "ball", "limits": hang})
+        parent = f"ponytail_{k}"
     return bones
 
 
@@ -177,7 +195,8 @@ BONE_NAMES: tuple[str, ...] = tuple(b["name"] for b in humanoid_bones())
 
 
 def humanoid_skeleton(height: float = 1.75) -> Skeleton:
-    """The default humanoid rig (21 bones, lecture rig, hips at ``0.95 * height / 1.75`` above the ground).
+    """The default humanoid rig (26 bones with the ponytail, lecture rig, hips at ``0.95 * height / 1.75`` above the
+    ground).
 
     See the module docstring for axes, units and limits.  The bind pose is the rest pose (all angles 0): an
     A-pose with the arms 18 degrees out from the body.
@@ -322,6 +341,11 @@ def humanoid_mesh(skeleton: Skeleton | None = None, *, detail: float = 1.0
         RGB in [0, 1]: shirt, skin, trousers, shoes, hair.
     """
     sk = humanoid_skeleton() if skeleton is None else skeleton
+    return _assemble(_mesh_parts(sk, detail))
+
+
+def _mesh_parts(sk: Skeleton, detail: float) -> list[tuple[Array, NDArray[np.int64], Array]]:
+    """The mesh's closed parts (positions, triangles, colours); the ponytail tube, when the rig has one, last."""
     if not (detail > 0 and math.isfinite(detail)):
         raise InvalidInputError(f"detail must be a positive number, got {detail!r}")
     fk = forward_kinematics(sk, sk.zero_pose(), backend="numpy")
@@ -379,6 +403,16 @@ def humanoid_mesh(skeleton: Skeleton | None = None, *, detail: float = 1.0
         p_, t_, u_ = _sweep(pts, np.array([0.045, 0.05, 0.035]) * sc, ref=xl, spacing=sp, n_around=na,
                             scale=(1.0, 0.7))
         parts.append((p_, t_, np.broadcast_to(COLORS["shoes"], p_.shape)))
+    if all(n in sk.names for n in ("hair", *PONYTAIL)):
+        # ponytail: a tapered tube from the connector's tip through the ponytail bones' tips
+        pts = np.array([tip[J("hair")]] + [tip[J(n)] for n in PONYTAIL])
+        rad = np.linspace(0.03, 0.012, len(pts)) * sc
+        p_, t_, _ = _sweep(pts, rad, ref=xl, spacing=sp, n_around=max(8, na // 2))
+        parts.append((p_, t_, np.broadcast_to(COLORS["hair"], p_.shape)))
+    return parts
+
+
+def _assemble(parts: list[tuple[Array, NDArray[np.int64], Array]]) -> tuple[Array, NDArray[np.int64], Array, Array]:
     pos_l, tri_l, col_l = [], [], []
     off = 0
     for p_, t_, c_ in parts:
@@ -411,6 +445,8 @@ class Character:
         Per-vertex RGB in [0, 1].
     weights : SkinWeights
         Capsule weights (four influences per vertex, summing to 1).
+    springs : animkit.dynamics.SpringBones or None
+        The character's spring chains and colliders (the default humanoid: its ponytail, :func:`humanoid_springs`).
 
     Arrays are read-only.  The object also works as a mesh for :func:`animkit.io.gltf.export_glb`
     (``positions``, ``normals``, ``triangles``, ``weights``).
@@ -423,6 +459,7 @@ class Character:
     normals: Array
     colors: Array
     weights: SkinWeights
+    springs: Any = None
 
     @property
     def n_vertices(self) -> int:
@@ -463,8 +500,39 @@ def default_character(detail: float = 1.0) -> Character:
     """
     sk = humanoid_skeleton()
     with numpy_kernels():
-        pos, tris, nrm, col = humanoid_mesh(sk, detail=detail)
-    # the lecture's capsules: each bone's bind-pose segment (joint origin -> tip) with the rig's radii
+        parts_mesh = _mesh_parts(sk, detail)
+        pos, tris, nrm, col = _assemble(parts_mesh)
+    # the lecture's capsules: each bone's bind-pose segment (joint origin -> tip) with the rig's radii; the
+    # ponytail's vertices (the last part of the mesh, hair coloured, behind the head) bind to the ponytail's bones
+    # only and every other vertex to the body's bones only (a radius of 0 gives a bone no weight)
     fk = forward_kinematics(sk, sk.zero_pose(), backend="numpy")
-    w = capsule_weights(pos, fk.positions, fk.tips, sk.radii, k=4, fallback="error", backend="numpy")
-    return Character("animkit humanoid", sk, _ro(pos), _ro(tris), _ro(nrm), _ro(col), w)
+    hair_bones = np.isin(np.arange(sk.n_bones), [sk.index(n) for n in ("hair", *PONYTAIL)])
+    n_tail = parts_mesh[-1][0].shape[0]
+    body, tail = slice(0, pos.shape[0] - n_tail), slice(pos.shape[0] - n_tail, pos.shape[0])
+    parts = []
+    for sel, keep in ((body, ~hair_bones), (tail, hair_bones)):
+        radii = np.where(keep, sk.radii, 0.0)
+        parts.append(capsule_weights(pos[sel], fk.positions, fk.tips, radii, k=4, fallback="error", backend="numpy"))
+    w = SkinWeights(np.concatenate([p.indices for p in parts]), np.concatenate([p.weights for p in parts]),
+                    sk.n_bones)
+    return Character("animkit humanoid", sk, _ro(pos), _ro(tris), _ro(nrm), _ro(col), w, humanoid_springs(sk))
+
+
+def humanoid_springs(skeleton: Skeleton | None = None) -> Any:
+    """The ponytail's spring bones (:class:`animkit.dynamics.SpringBones`) on the default humanoid.
+
+    One chain ``ponytail_1..4`` (stiffness 1.2, gravity_power 0.6, drag_force 0.35, hit_radius 0.02 m, the
+    spec's parameters) colliding with a sphere on the head and capsules on the neck and chest.
+    """
+    from ..dynamics import ColliderGroup, SpringBones, SpringChain, SpringCollider
+
+    sk = humanoid_skeleton() if skeleton is None else skeleton
+    s = float(np.linalg.norm(sk.extents[sk.index("head")])) / 0.21  # height / 1.75
+    colliders = [
+        SpringCollider("head", 0.1 * s, (0.0, 0.095 * s, 0.015 * s), name="head"),
+        SpringCollider("neck", 0.06 * s, (0.0, 0.0, 0.0), (0.0, 0.09 * s, 0.01 * s), name="neck"),
+        SpringCollider("chest", 0.09 * s, (0.0, 0.05 * s, 0.0), (0.0, 0.2 * s, 0.0), name="upper back"),
+    ]
+    chain = SpringChain(PONYTAIL, stiffness=1.2, gravity_power=0.6, drag_force=0.35, hit_radius=0.02 * s,
+                        collider_groups=(0,), name="ponytail")
+    return SpringBones(sk, [chain], colliders, [ColliderGroup((0, 1, 2), "body")])

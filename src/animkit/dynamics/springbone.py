@@ -527,6 +527,7 @@ def simulate_spring_bones(
     rest: str = "bind",
     interpolation: str = "catmull-rom",
     collision_passes: int | None = None,
+    preroll: float = 0.0,
     backend: str | None = None,
 ) -> SpringResult:
     """Swing the spring chains of ``springs`` along with the parent motion ``source``.
@@ -541,7 +542,7 @@ def simulate_spring_bones(
         bones' own entries are read only with ``rest="animated"``.
     times : array_like (F,), optional
         Strictly increasing output times in seconds (default: the source's frame times).  The simulation starts at
-        ``times[0]`` with every spring at rest.
+        ``times[0] - preroll`` with every spring at its rest direction.
     mode : {"substep", "spec"}
         See the module docstring.
     rate : float
@@ -556,6 +557,9 @@ def simulate_spring_bones(
     collision_passes : int, optional
         Times each step pushes the tails out of the colliders (default 1 in ``"spec"`` mode, as the spec; 8 in
         ``"substep"`` mode).
+    preroll : float
+        Seconds simulated before ``times[0]`` with the source held at its first pose, so that the springs start
+        settled (e.g. hanging under gravity) instead of at their rest direction (default 0).
     backend : {"auto", "numpy", "numba"} or None
         Kernel choice (see :mod:`animkit.backend`); both give the same numbers.
 
@@ -585,21 +589,29 @@ def simulate_spring_bones(
         raise InvalidInputError(f"collision_passes must be in [1, 100], got {collision_passes!r}")
     src, ts, _ = _make_source(springs, source, times, interpolation)
     drag = springs.drag_force
+    pre = float(preroll)
+    if not (math.isfinite(pre) and 0.0 <= pre <= 3600.0):
+        raise InvalidInputError(f"preroll must be between 0 and 3600 seconds, got {preroll!r}")
     if mode == "spec":
-        step_times = ts
+        dt0 = float(ts[1] - ts[0]) if ts.size > 1 else delta
+        n_pre = math.ceil(pre / dt0 - 1e-9) if pre > 0 else 0
+        step_times = np.concatenate([ts[0] - dt0 * np.arange(n_pre, 0, -1), ts])
         coef = 1.0 - drag
-        scale = np.concatenate([[0.0], np.diff(ts)])[:, None] * np.ones_like(drag)  # (S, K)
+        scale = np.concatenate([[0.0], np.diff(step_times)])[:, None] * np.ones_like(drag)  # (S, K)
     else:
+        n_pre = math.ceil(pre / h - 1e-9) if pre > 0 else 0
         n_grid = math.ceil((ts[-1] - ts[0]) / h - 1e-9)
-        step_times = ts[0] + h * np.arange(n_grid + 1)
+        step_times = ts[0] + h * np.arange(-n_pre, n_grid + 1)
         coef = (1.0 - drag) ** (h / delta)
         with np.errstate(divide="ignore", invalid="ignore"):
             gain = np.where(drag > 0, h * (1.0 - coef) / np.where(drag > 0, drag, 1.0), h * h / delta)
         scale = np.broadcast_to(gain, (step_times.size, drag.size)).copy()
         scale[0] = 0.0
-    swing, tails = _run(springs, src, step_times, coef, scale, rest, passes, backend)
+    swing, tails = _run(springs, src, step_times, float(ts[0]), coef, scale, rest, passes, backend)
     if mode == "substep":
         swing, tails = _resample(ts, step_times, h, swing, tails)
+    else:
+        swing, tails = swing[..., n_pre:, :, :], tails[..., n_pre:, :, :]
     rot = _joint_rotations(springs, src, ts, swing, rest)
     if not (np.isfinite(swing).all() and np.isfinite(tails).all()):
         raise SimulationDivergedError("spring bones: the state is not finite (check the source transforms)")
@@ -623,9 +635,10 @@ def _needed_bones(springs: SpringBones, rest: str) -> tuple[IntArray, dict[str, 
     return allb.astype(np.int64), where
 
 
-def _run(springs: SpringBones, src: Any, step_times: Array, coef: Array, scale: Array, rest: str, passes: int,
-         backend: str | None) -> tuple[Array, Array]:
-    """Step the springs at ``step_times`` (step 0 = rest); returns swing (..., S, K, 4) and tails (..., S, K, 3)."""
+def _run(springs: SpringBones, src: Any, step_times: Array, t_first: float, coef: Array, scale: Array, rest: str,
+         passes: int, backend: str | None) -> tuple[Array, Array]:
+    """Step the springs at ``step_times`` (step 0 = rest; the source is held at ``t_first`` before it); returns
+    swing (..., S, K, 4) and tails (..., S, K, 3)."""
     bones, where = _needed_bones(springs, rest)
     K = springs.n_joints
     S = step_times.size
@@ -635,7 +648,7 @@ def _run(springs: SpringBones, src: Any, step_times: Array, coef: Array, scale: 
     has_center = springs.center_bone >= 0
     for a in range(0, S, _CHUNK):
         tt = step_times[a:a + _CHUNK]
-        w = src(tt, bones)  # (..., T, n, 4, 4)
+        w = src(np.maximum(tt, t_first), bones)  # (..., T, n, 4, 4)
         batch = w.shape[:-4]
         nb = math.prod(batch)
         w = w.reshape(nb, tt.size, *w.shape[-3:])

@@ -10,7 +10,8 @@
    intensity (``lights/key/intensity``) and the IK handle's target path (``handles/hand_r/target``).
 3. **IK reach** (:func:`animkit.ik.solve`, damped least squares): the right hand's tip follows the handle to the
    doorknob and turns it; every frame is solved from the previous frame's answer (warm start) on the arm chain
-   (upper arm, elbow hinge, wrist) placed where the keyed body puts the shoulder.
+   (upper arm, elbow hinge, wrist) placed where the keyed body puts the shoulder.  Then the ponytail's spring
+   bones swing along with the body (:func:`animkit.demo.secondary.swing_springs`).
 4. **Skinning** (:func:`animkit.skinning.skin`): capsule weights, linear blend skinning of every frame at once.
 5. **Render** (:mod:`animkit.render`): the skinned mesh, a door and its knob, the keyed camera and light, to a GIF
    (and MP4 with the ``video`` extra); a weight heat map of one bone (bind pose).
@@ -461,6 +462,7 @@ def run_demo(
     from ..characters import default_character
     from ..characters.humanoid import numpy_kernels
     from ..render import Mesh, box_mesh, capsule_mesh, fit_camera, iter_frames
+    from .secondary import swing_springs
 
     timings: dict[str, float] = {}
     notes: list[str] = []
@@ -507,6 +509,9 @@ def run_demo(
         poses, tips, stats = _solve_reach(sk, body, trans, targets)
         ik_err = np.linalg.norm(tips - targets, axis=-1)
         timed("ik", t0)
+        t0 = time.perf_counter()
+        poses, swing = swing_springs(ch, poses, trans, fps_v)  # secondary motion on top of keys + IK
+        timed("springs", t0)
 
         step("skinning")
         t0 = time.perf_counter()
@@ -587,6 +592,8 @@ def run_demo(
         f"({int(stats['converged'].sum())}/{n_frames} frames converged, {int(stats['steps'].sum())} DLS steps)"
         + (f"; distance to the doorknob at frames {reach}: "
            + ", ".join(f"{e * 1000:.2f} mm" for e in knob_err) if reach else ""),
+        (f"springs     : {', '.join(swing['bones'])}: swing up to {swing['max_swing_deg']:.1f} deg, closest tail "
+         f"{swing['min_clearance_m'] * 1000:.1f} mm from a collider" if swing else "springs     : none"),
         f"render      : backend {render_backend}"
         + (f" ({info.renderer})" if info is not None else "") + f", {wh[0]}x{wh[1]}",
         "files       :",
@@ -604,7 +611,8 @@ def run_demo(
         fh.write(text)
     return DemoResult(out, files, n_frames, fps_v, wh, kind, render_backend, timings, notes, times, poses, trans,
                       np.asarray(kf), targets, tips, ik_err, text,
-                      extras={"clip": clip, "body": body, "zoom": zoom, "light": light, "stats": stats})
+                      extras={"clip": clip, "body": body, "zoom": zoom, "light": light, "stats": stats,
+                              "springs": swing})
 
 
 def _export(out: Path, ch: Any, poses: Array, trans: Array, times: Array, fps: float, clip: Any, door: Any,

@@ -380,7 +380,7 @@ class _FrameSource:
         F = self.times.size
         k = np.clip(np.searchsorted(self.times, ts), 0, F - 1)
         if F == 1 or np.array_equal(self.times[k], ts):
-            return np.asarray(self.world[..., k, :, :, :][..., bones, :, :])
+            return np.asarray(self.world[..., k[:, None], bones[None, :], :, :])
         key = bones.tobytes()
         if key not in self._splines:
             from ..splines import make
@@ -396,7 +396,7 @@ class _FrameSource:
         # frame times keep the frames' own transforms exactly
         exact = self.times[k] == ts
         if exact.any():
-            out[..., exact, :, :, :] = self.world[..., k[exact], :, :, :][..., bones, :, :]
+            out[..., exact, :, :, :] = self.world[..., k[exact][:, None], bones[None, :], :, :]
         return out
 
 

@@ -119,6 +119,18 @@ def test_limits_are_respected_in_every_frame(result):
     assert np.all(poses[:, ~sk.dof_mask] == 0.0)
 
 
+def test_the_ponytail_swings_and_stays_out_of_the_body(result):
+    from animkit.characters import PONYTAIL, default_character
+
+    sk = default_character().skeleton
+    swing = result.extras["springs"]
+    assert swing["bones"] == PONYTAIL
+    assert swing["max_swing_deg"] > 5.0 and swing["min_clearance_m"] > -1e-6
+    tail = [sk.index(n) for n in PONYTAIL]
+    assert np.ptp(result.poses[:, tail], axis=0).max() > np.radians(5)  # it moves over the clip
+    assert "springs     : ponytail_1" in result.summary
+
+
 def test_ik_reaches_the_doorknob_at_the_keyed_frames(result):
     kf = result.key_frames
     assert kf.tolist() == [0, 1, 3, 4, 5]

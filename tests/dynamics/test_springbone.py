@@ -106,6 +106,7 @@ def test_no_tip_inside_a_collider(sk):
     u = np.clip(np.einsum("fki,fi->fk", res.tails - a[:, None], ab) / np.sum(ab * ab, -1)[:, None], 0, 1)
     cap = np.linalg.norm(res.tails - (a[:, None] + u[..., None] * ab[:, None]), axis=-1) - 0.1 - HIT
     assert clear.min() > -1e-9 and cap.min() > -1e-9
+    assert_allclose(springs.clearance(w, res.tails), np.minimum(clear, cap), atol=1e-12)
     assert clear.min() < 0.01  # the hair does touch the head
     # without colliders the same motion puts tips inside the head
     free = simulate_spring_bones(SpringBones(sk, [SpringChain(("h1", "h2", "h3", "h4"), stiffness=0.3,

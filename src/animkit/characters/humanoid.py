@@ -179,8 +179,8 @@ def humanoid_bones(height: float = 1.75) -> list[dict[str, Any]]:
              "joint": "ball", "limits": foot},
         ]
     # the ponytail: a fixed connector from the crown to the back of the head, then four free-swinging bones
-    # (driven by spring bones, :func:`humanoid_springs`; their wide limits only bound what a key may ask)
-    hang = {"x": _deg(-120, 120), "y": _deg(-60, 60), "z": _deg(-120, 120)}
+    # (driven by spring bones, :func:`humanoid_springs`; their limits span every rotation: hair swings freely)
+    hang = {"x": _deg(-180, 180), "y": _deg(-90, 90), "z": _deg(-180, 180)}
     bones.append({"name": "hair", "parent": "head", "extent": v(0, -0.075, -0.115), "radius": 0.0,
                   "joint": "fixed"})
     parent = "hair"

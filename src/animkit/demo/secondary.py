@@ -34,16 +34,8 @@ def swing_springs(character: Any, poses: NDArray[Any], translations: NDArray[Any
     motion = Motion.from_arrays(character.skeleton, poses, translations, frame_time=1.0 / fps)
     res = simulate_spring_bones(springs, motion, preroll=1.0)
     swing = np.degrees(quat_angle_between(res.swing, np.array([0.0, 0.0, 0.0, 1.0])))
-    fk = motion.fk(backend="numpy")
-    clear = np.inf
-    for m in range(len(springs.colliders)):
-        w = np.asarray(fk.local_from_bone)[:, springs.collider_bone[m]]
-        a = np.einsum("fij,j->fi", w[:, :3, :3], springs.collider_offset[m]) + w[:, :3, 3]
-        b = np.einsum("fij,j->fi", w[:, :3, :3], springs.collider_tail[m]) + w[:, :3, 3]
-        ab = (b - a)[:, None]
-        u = np.clip(np.sum((res.tails - a[:, None]) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-300), 0, 1)
-        d = np.linalg.norm(res.tails - (a[:, None] + u[..., None] * ab), axis=-1) - springs.collider_radius[m]
-        clear = min(clear, float((d - springs.hit_radius[None]).min()))
+    gap = springs.clearance(motion.fk(backend="numpy").local_from_bone, res.tails)
+    clear = float(gap.min())
     clear = 0.0 if -1e-6 < clear < 0.0 else clear  # resting on a collider (round-off below 1 um)
     return res.pose(poses), {"bones": springs.bone_names, "max_swing_deg": float(swing.max()),
                              "min_clearance_m": clear}

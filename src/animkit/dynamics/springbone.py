@@ -347,6 +347,29 @@ class SpringBones:
         """Names of the K spring bones, in chain order."""
         return tuple(self.skeleton.names[j] for j in self.joint_bone.tolist())
 
+    def clearance(self, world_from_bone: ArrayLike, tails: ArrayLike) -> Array:
+        """Gap (..., K) between each tail's sphere (``hit_radius``) and the nearest collider it tests.
+
+        ``world_from_bone`` (..., J, 4, 4) poses the collider bones, ``tails`` (..., K, 3) are tail positions in
+        the same space (e.g. :attr:`SpringResult.tails` with the source's transforms); negative = inside,
+        ``inf`` for a bone that tests no collider.
+        """
+        J = self.skeleton.n_bones
+        w = as_float_array("world_from_bone", world_from_bone, trailing=(J, 4, 4))
+        p = as_float_array("tails", tails, trailing=(self.n_joints, 3))
+        batch = np.broadcast_shapes(w.shape[:-3], p.shape[:-2])
+        wb = np.broadcast_to(w, (*batch, J, 4, 4)).reshape(-1, J, 4, 4)
+        pb = np.broadcast_to(p, (*batch, self.n_joints, 3)).reshape(-1, self.n_joints, 3)
+        out = np.full(pb.shape[:2], np.inf)
+        for m in range(len(self.colliders)):
+            cw = wb[:, self.collider_bone[m]]
+            head = np.einsum("bij,j->bi", cw[:, :3, :3], self.collider_offset[m]) + cw[:, :3, 3]
+            end = np.einsum("bij,j->bi", cw[:, :3, :3], self.collider_tail[m]) + cw[:, :3, 3]
+            _, dist = _collide(int(self.collider_kind[m]), float(self.collider_radius[m]), head, end, pb,
+                               self.hit_radius)
+            out = np.where(self.collider_mask[:, m], np.minimum(out, dist), out)
+        return out.reshape(*batch, self.n_joints)
+
     def __repr__(self) -> str:
         return (f"SpringBones({len(self.chains)} chains, {self.n_joints} bones, {len(self.colliders)} colliders, "
                 f"{self.skeleton!r})")

@@ -41,7 +41,7 @@ def _motion(sk, fps=30, seconds=1.5):
     return Motion.from_arrays(sk, p, tr, frame_time=1 / fps, name="sway")
 
 
-def test_spring_clip_keys_the_joint_rotations():
+def test_spring_clip_keys_the_joint_rotations(tmp_path):
     sk = hair_rig()
     base = _motion(sk)
     res = simulate_spring_bones(hair_springs(sk), base)
@@ -55,6 +55,14 @@ def test_spring_clip_keys_the_joint_rotations():
     full = np.concatenate([base.quaternions()[:, :2], q], axis=1)
     tips = forward_kinematics(sk, full, base.translations).tips[:, 2:]
     assert_allclose(tips, res.tails, atol=1e-9)
+    # the clip format round-trips the bake
+    from animkit.animation import load_clip, save_clip
+
+    save_clip(clip, tmp_path / "springs.clip.json")
+    again = load_clip(tmp_path / "springs.clip.json").sample(res.times, backend="numpy")
+    for b in ("h1", "h4"):
+        assert_allclose(np.abs(np.sum(again[f"bones/{b}/rotation"] * got[f"bones/{b}/rotation"], -1)), 1.0,
+                        atol=1e-12)
     with pytest.raises(InvalidInputError, match="unbatched"):
         spring_clip(type(res)(res.springs, res.times, res.swing[None], res.rotations[None], res.tails[None], "x"))
 

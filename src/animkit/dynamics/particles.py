@@ -74,10 +74,11 @@ Array = NDArray[np.floating[Any]]
 IntArray = NDArray[np.int64]
 Points = ArrayLike | Callable[[float], ArrayLike]
 
-# numpy: ~45 ns per constraint projection (4 colours, 10^4 particles, one batch); numba: ~4 ns; measured with
-# benchmarks/bench_dynamics.py on the 2-core benchmark machine (numba 0.68)
-XPBD_KERNEL = _backend.Kernel("dynamics.xpbd", "animkit.dynamics._xpbd_numba", numpy_seconds=4.5e-8,
-                              numba_seconds=4e-9, compile_seconds=3.0, load_seconds=0.15, min_work=2_000)
+# work unit: one constraint projection of one system.  numpy ~140 ns, numba ~20 ns (a 100 x 100 cloth sweep, one
+# system, on the shared 2-core benchmark machine under load; numba 0.68; benchmarks/bench_dynamics.py); a cold
+# compile took ~3-6 s
+XPBD_KERNEL = _backend.Kernel("dynamics.xpbd", "animkit.dynamics._xpbd_numba", numpy_seconds=1.4e-7,
+                              numba_seconds=2e-8, compile_seconds=4.0, load_seconds=0.15, min_work=2_000)
 
 
 def _ro(a: Any, dtype: Any = np.float64) -> Any:

@@ -37,11 +37,20 @@ def spring_steps(anchor, local, col, center, chain, prev_joint, axis, length, st
     tmp = np.empty(3)
     rr = np.empty((3, 3))
     par = np.empty((3, 4))
+    heads = np.empty((M, 3))
+    ends = np.empty((M, 3))
     for b in range(B):
         bl = b if local.shape[0] > 1 else 0
         for s in range(T):
             sl = s if local.shape[1] > 1 else 0
             init = first and s == 0
+            # this step's collider shapes in world space (once per step, not per joint)
+            for m in range(M):
+                for i in range(3):
+                    heads[m, i] = (col[b, s, m, i, 0] * coff[m, 0] + col[b, s, m, i, 1] * coff[m, 1]
+                                   + col[b, s, m, i, 2] * coff[m, 2]) + col[b, s, m, i, 3]
+                    ends[m, i] = (col[b, s, m, i, 0] * ctail[m, 0] + col[b, s, m, i, 1] * ctail[m, 1]
+                                  + col[b, s, m, i, 2] * ctail[m, 2]) + col[b, s, m, i, 3]
             for k in range(K):
                 c = chain[k]
                 pj = prev_joint[k]
@@ -76,20 +85,10 @@ def spring_steps(anchor, local, col, center, chain, prev_joint, axis, length, st
                         for m in range(M):
                             if not mask[k, m]:
                                 continue
-                            hx = (col[b, s, m, 0, 0] * coff[m, 0] + col[b, s, m, 0, 1] * coff[m, 1]
-                                  + col[b, s, m, 0, 2] * coff[m, 2]) + col[b, s, m, 0, 3]
-                            hy = (col[b, s, m, 1, 0] * coff[m, 0] + col[b, s, m, 1, 1] * coff[m, 1]
-                                  + col[b, s, m, 1, 2] * coff[m, 2]) + col[b, s, m, 1, 3]
-                            hz = (col[b, s, m, 2, 0] * coff[m, 0] + col[b, s, m, 2, 1] * coff[m, 1]
-                                  + col[b, s, m, 2, 2] * coff[m, 2]) + col[b, s, m, 2, 3]
+                            hx, hy, hz = heads[m, 0], heads[m, 1], heads[m, 2]
                             dx, dy, dz = nxt[0] - hx, nxt[1] - hy, nxt[2] - hz
                             if kind[m] == 1:
-                                tx = (col[b, s, m, 0, 0] * ctail[m, 0] + col[b, s, m, 0, 1] * ctail[m, 1]
-                                      + col[b, s, m, 0, 2] * ctail[m, 2]) + col[b, s, m, 0, 3]
-                                ty = (col[b, s, m, 1, 0] * ctail[m, 0] + col[b, s, m, 1, 1] * ctail[m, 1]
-                                      + col[b, s, m, 1, 2] * ctail[m, 2]) + col[b, s, m, 1, 3]
-                                tz = (col[b, s, m, 2, 0] * ctail[m, 0] + col[b, s, m, 2, 1] * ctail[m, 1]
-                                      + col[b, s, m, 2, 2] * ctail[m, 2]) + col[b, s, m, 2, 3]
+                                tx, ty, tz = ends[m, 0], ends[m, 1], ends[m, 2]
                                 sx, sy, sz = tx - hx, ty - hy, tz - hz
                                 len2 = sx * sx + sy * sy + sz * sz
                                 dot = sx * dx + sy * dy + sz * dz

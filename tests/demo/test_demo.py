@@ -99,7 +99,7 @@ def test_glb_validates(result):
 def test_glb_reimports_with_the_same_rig_and_duration(result):
     scene = animkit.load(result.files["glb"])
     assert len(scene.skeletons) == 1
-    assert scene.skeletons[0].n_bones == 21
+    assert scene.skeletons[0].n_bones == 26
     assert len(scene.clips) == 1
     assert scene.clips[0].duration == pytest.approx((N_FRAMES - 1) / 24, abs=1e-6)
     skinned = [m for m in scene.meshes if m.joints is not None]
@@ -117,6 +117,18 @@ def test_limits_are_respected_in_every_frame(result):
     assert np.all(poses >= lo - 1e-9) and np.all(poses <= hi + 1e-9)
     # the inactive components (hinge y/z, fixed joints) stay at zero
     assert np.all(poses[:, ~sk.dof_mask] == 0.0)
+
+
+def test_the_ponytail_swings_and_stays_out_of_the_body(result):
+    from animkit.characters import PONYTAIL, default_character
+
+    sk = default_character().skeleton
+    swing = result.extras["springs"]
+    assert swing["bones"] == PONYTAIL
+    assert swing["max_swing_deg"] > 5.0 and swing["min_clearance_m"] > -1e-6
+    tail = [sk.index(n) for n in PONYTAIL]
+    assert np.ptp(result.poses[:, tail], axis=0).max() > np.radians(5)  # it moves over the clip
+    assert "springs     : ponytail_1" in result.summary
 
 
 def test_ik_reaches_the_doorknob_at_the_keyed_frames(result):

@@ -55,10 +55,37 @@ def quat_conjugate(q: ArrayLike) -> Array:
     return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
 
 
+def _hamilton_table() -> Array:
+    """(16, 4) matrix ``M`` with ``a * b = (a_i b_j)_ij.reshape(16) @ M`` (the Hamilton product, xyzw)."""
+    m = np.zeros((4, 4, 4))
+    # out_x = aw bx + ax bw + ay bz - az by, etc. (index 3 = w)
+    terms = {
+        0: [(3, 0, 1), (0, 3, 1), (1, 2, 1), (2, 1, -1)],
+        1: [(3, 1, 1), (0, 2, -1), (1, 3, 1), (2, 0, 1)],
+        2: [(3, 2, 1), (0, 1, 1), (1, 0, -1), (2, 3, 1)],
+        3: [(3, 3, 1), (0, 0, -1), (1, 1, -1), (2, 2, -1)],
+    }
+    for k, lst in terms.items():
+        for i, j, sgn in lst:
+            m[i, j, k] = sgn
+    return m.reshape(16, 4)
+
+
+_HAMILTON = _hamilton_table()
+_SMALL_PRODUCT = 4096  # elements of a and b together below which one outer product + matmul is faster
+
+
 def quat_multiply(a: ArrayLike, b: ArrayLike) -> Array:
-    """Hamilton product ``a * b`` (rotation ``b`` first, then ``a``); shapes broadcast; returns (..., 4)."""
+    """Hamilton product ``a * b`` (rotation ``b`` first, then ``a``); shapes broadcast; returns (..., 4).
+
+    Small batches use one outer product and a ``(16, 4)`` matrix product (few numpy calls: call overhead dominates
+    there); large batches use the component formula (memory-bound).  The two agree to rounding.
+    """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
+    if a.size + b.size <= _SMALL_PRODUCT:
+        outer = a[..., :, None] * b[..., None, :]
+        return (outer.reshape(-1, 16) @ _HAMILTON).reshape(*outer.shape[:-2], 4)
     ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
@@ -152,13 +179,26 @@ def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:
 
 
 def quat_exp(rotvec: ArrayLike) -> Array:
-    """Quaternions (..., 4) of rotation vectors (..., 3) (axis times angle in radians)."""
+    """Quaternions (..., 4) of rotation vectors (..., 3) (axis times angle in radians).
+
+    Finite rotation vectors of any size give unit quaternions: the angle is computed without overflowing
+    ``|v|^2`` (beyond about 1e154 rad the float64 angle itself is far coarser than a turn, so the rotation is
+    exact for that float angle, but the angle no longer carries information).
+    """
     v = np.asarray(rotvec, dtype=float)
-    theta = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(over="ignore"):
+        theta = np.linalg.norm(v, axis=-1, keepdims=True)
+    if theta.size and not np.isfinite(theta).all():
+        # |v|^2 overflowed (or v holds inf/nan): scale finite vectors by their largest component
+        m = np.max(np.abs(v), axis=-1, keepdims=True)
+        big = np.isfinite(m) & (m > 0)
+        scaled = np.linalg.norm(v / np.where(big, m, 1.0), axis=-1, keepdims=True) * m
+        theta = np.where(big & ~np.isfinite(theta), scaled, theta)
     half = 0.5 * theta
     # sin(half)/theta, with its series near 0
     small = theta < 1e-6
-    k = np.where(small, 0.5 - theta**2 / 48.0, np.sin(half) / np.where(small, 1.0, theta))
+    tiny = np.minimum(theta, 1e-6)  # the series branch only (no overflow in the unused branch)
+    k = np.where(small, 0.5 - tiny * tiny / 48.0, np.sin(half) / np.where(small, 1.0, theta))
     return np.concatenate([v * k, np.cos(half)], axis=-1)
 
 

@@ -11,23 +11,24 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.spatial.transform import Rotation
 
+from animkit import backend as backend_policy
 from animkit.animation import Channel, Clip, _packed, load_clip, save_clip
 from animkit.errors import InputFileError, InvalidInputError
-from animkit.splines import make, set_backend
+from animkit.splines import make
 from animkit.splines.rotation import make_rotation
 
 FLOAT_KINDS = ["step", "linear", "natural", "catmull-rom", "monotone", "tcb", "bspline", "hermite"]
 QUAT_KINDS = ["step", "linear", "squad", "bspline"]
 MODES = ["hold", "linear", "cycle", "ping-pong"]
-BACKENDS = ["numpy"] + (["numba"] if _packed.NUMBA_AVAILABLE else [])
+NUMBA = backend_policy.numba_available()
+BACKENDS = ["numpy"] + (["numba"] if NUMBA else [])
 
 
 @pytest.fixture(autouse=True)
-def _numpy_reference_splines():
-    """The per-channel reference splines run on numpy here (no JIT warm-up inside these tests)."""
-    old = set_backend("numpy")
-    yield
-    set_backend(old)
+def _numpy_reference_splines(monkeypatch):
+    """The per-channel reference splines run on numpy here (no JIT warm-up inside these tests); sampling calls
+    that name a backend still get it."""
+    monkeypatch.setenv(backend_policy.ENV_VAR, "numpy")
 
 
 def _times(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -434,23 +435,47 @@ def test_step_channels_at_wrapped_key_images_match_the_spline_exactly(backend):
         assert_array_equal(packed[:, a:b], np.asarray(ch.spline(tq)).reshape(tq.size, -1))
 
 
-@pytest.mark.skipif(not _packed.NUMBA_AVAILABLE, reason="numba not installed")
+@pytest.mark.skipif(not NUMBA, reason="numba not installed")
 def test_auto_backend_falls_back_to_numpy_when_numba_breaks(monkeypatch):
     from animkit.errors import AnimkitWarning
 
     clip = Clip("c", None, [Channel("a/b", [0.0, 1.0], [1.0, 2.0])])
-    set_backend("auto")
+    monkeypatch.setenv(backend_policy.ENV_VAR, "auto")
     monkeypatch.setattr(_packed, "_NUMBA_BROKEN", False)
+    # auto takes the compiled sampler once it is ready (as after a compile or a load from the disk cache)
+    monkeypatch.setattr(backend_policy, "_ready", {_packed.KERNEL.name})
 
     def broken():
         raise RuntimeError("no LLVM today")
 
-    monkeypatch.setattr(_packed._packed_numba, "get_kernel", broken)
+    monkeypatch.setattr(_packed, "_kernel", broken)
+    frames = np.linspace(0.0, 1.0, 401)  # enough work for the compiled path (KERNEL.min_work)
     with pytest.warns(AnimkitWarning, match="no LLVM today"):
-        assert_allclose(clip.sample_packed(0.25), [1.25])
-    assert_allclose(clip.sample_packed(0.5), [1.5])  # no second warning, numpy from now on
-    set_backend("numpy")
-    assert_allclose(clip.sample_packed(0.75, backend="auto"), [1.75])
+        assert_allclose(clip.sample_packed(frames)[:, 0], 1.0 + frames)
+    assert_allclose(clip.sample_packed(frames)[:, 0], 1.0 + frames)  # no second warning, numpy from now on
+    with pytest.raises(RuntimeError, match="no LLVM"):  # an explicit choice is not second-guessed
+        clip.sample_packed(0.75, backend="numba")
+
+
+@pytest.mark.skipif(not NUMBA, reason="numba not installed")
+def test_auto_takes_the_compiled_sampler_once_it_pays(monkeypatch):
+    clip = Clip("c", None, [Channel("a/b", [0.0, 1.0], [1.0, 2.0])])
+    monkeypatch.setenv(backend_policy.ENV_VAR, "auto")
+    monkeypatch.setattr(backend_policy, "_ready", set())
+    monkeypatch.setattr(backend_policy, "_numpy_work", {})
+    used = []
+    real = _packed.PackedSampler._sample_numba
+
+    def spy(self, t, backend):
+        used.append(t.size)
+        return real(self, t, backend)
+
+    monkeypatch.setattr(_packed.PackedSampler, "_sample_numba", spy)
+    clip.sample_packed(np.linspace(0, 1, 1000))  # 1000 channel-frames: far from paying a compile
+    assert used == []
+    backend_policy.mark_ready(_packed.KERNEL)
+    clip.sample_packed(np.linspace(0, 1, 1000))
+    assert used == [1000]
 
 
 def test_channel_does_not_freeze_the_callers_arrays(rng):

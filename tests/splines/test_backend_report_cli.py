@@ -1,4 +1,5 @@
-"""numpy and numba kernels agree (both paths run); the property report and the CLI commands."""
+"""numpy and numba kernels agree (both paths run, chosen per call with backend=); the property report and the CLI
+commands."""
 
 from __future__ import annotations
 
@@ -9,49 +10,58 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from animkit.errors import InvalidInputError
-from animkit.splines import _numba, get_backend, make, set_backend
-from animkit.splines._piecewise import eval_numpy
+from animkit import backend as backend_policy
+from animkit.errors import InvalidInputError, MissingDependencyError
+from animkit.splines import make, ppoly
 from animkit.splines.report import LECTURE_TABLE, property_report
+
+NUMBA = backend_policy.numba_available()
+
+
+def _coef(s):
+    """The spline's (4, n_seg, V) coefficient table, from its public coeffs."""
+    return np.ascontiguousarray(s.coeffs.reshape(4, s.coeffs.shape[1], -1))
 
 
 @pytest.fixture(params=["numpy", "numba"])
 def backend(request):
-    if request.param == "numba" and not _numba.AVAILABLE:
+    if request.param == "numba" and not NUMBA:
         pytest.skip("numba not installed")
-    old = set_backend(request.param)
-    yield request.param
-    set_backend(old)
+    return request.param
 
 
 @pytest.mark.parametrize("vshape", [(), (3,)])
 def test_backends_agree_sorted_random_and_at_keys(backend, vshape, rng):
-    assert get_backend() == backend
     t = np.cumsum(rng.uniform(0.1, 1.0, 300))
     v = rng.normal(size=(300, *vshape))
     s = make("natural", t, v)
     sorted_q = np.linspace(t[0] - 5, t[-1] + 5, 200_003)  # > one numpy chunk
     random_q = rng.uniform(t[0], t[-1], 5000)
-    c = s._coef(0)
+    c = _coef(s)
     for q in (np.clip(sorted_q, t[0], t[-1]), random_q, t):
         # (the last key is returned exactly; the raw kernel rounds there)
-        assert_allclose(s(q).reshape(q.size, -1), eval_numpy(s.knots, c, q), rtol=1e-14, atol=1e-14)
-    assert np.array_equal(s(t), v)
+        assert_allclose(s(q, backend=backend).reshape(q.size, -1), ppoly.evaluate(s.knots, c, q, backend="numpy"),
+                        rtol=1e-14, atol=1e-14)
+    assert np.array_equal(s(t, backend=backend), v)
     big = np.linspace(t[0], t[-1], 5000)
     big[1234] = np.nan
     with pytest.raises(InvalidInputError, match=r"t must be finite; t\[1234\]"):
-        s(big)
-    assert_allclose(s(sorted_q, 1).reshape(sorted_q.size, -1)[100_000],
-                    s(np.array([sorted_q[100_000]]), 1).reshape(-1))
+        s(big, backend=backend)
+    assert_allclose(s(sorted_q, 1, backend=backend).reshape(sorted_q.size, -1)[100_000],
+                    s(np.array([sorted_q[100_000]]), 1, backend=backend).reshape(-1))
 
 
 def test_numba_kernel_matches_numpy_kernel(rng):
-    if not _numba.AVAILABLE:
+    if not NUMBA:
         pytest.skip("numba not installed")
+    from animkit.splines import numba_kernels
+
     t = np.cumsum(rng.uniform(0.1, 1.0, 50))
-    c = rng.normal(size=(4, 49, 2))
-    for q in (np.sort(rng.uniform(t[0], t[-1], 999)), rng.uniform(t[0], t[-1], 999), t):
-        assert np.array_equal(_numba.eval_pieces(t, c, q), eval_numpy(t, c, q))
+    for V in (1, 2):
+        c = rng.normal(size=(4, 49, V))
+        for q in (np.sort(rng.uniform(t[0], t[-1], 999)), rng.uniform(t[0], t[-1], 999), t):
+            assert np.array_equal(numba_kernels.eval_pieces(t, c, q), ppoly.evaluate(t, c, q, backend="numpy"))
+            assert np.array_equal(ppoly.evaluate(t, c, q, backend="numba"), ppoly.evaluate(t, c, q, backend="numpy"))
 
 
 def test_property_report_reproduces_the_lecture_table():
@@ -119,17 +129,41 @@ def test_plot_without_matplotlib_raises_missing_dependency(monkeypatch):
 
 
 def test_auto_falls_back_to_numpy_without_numba(monkeypatch, rng):
-    monkeypatch.setattr(_numba, "AVAILABLE", False)
-    old = set_backend("auto")
-    try:
-        t = np.cumsum(rng.uniform(0.1, 1.0, 50))
-        v = rng.normal(size=50)
-        s = make("natural", t, v)
-        q = np.linspace(t[0], t[-1], 10_000)
-        assert_allclose(s(q).reshape(-1, 1), eval_numpy(s.knots, s._coef(0), q), rtol=1e-14, atol=1e-14)
-        from animkit.errors import MissingDependencyError
+    monkeypatch.setattr(backend_policy, "_available", False)
+    monkeypatch.setenv(backend_policy.ENV_VAR, "auto")
+    t = np.cumsum(rng.uniform(0.1, 1.0, 50))
+    v = rng.normal(size=50)
+    s = make("natural", t, v)
+    q = np.linspace(t[0], t[-1], 10_000)
+    assert_allclose(s(q).reshape(-1, 1), ppoly.evaluate(s.knots, _coef(s), q, backend="numpy"), rtol=1e-14,
+                    atol=1e-14)
+    with pytest.raises(MissingDependencyError, match=r"animkit\[fast\]"):
+        s(q, backend="numba")
+    with pytest.raises(InvalidInputError, match="backend must be one of"):
+        s(q, backend="gpu")
+    monkeypatch.setenv(backend_policy.ENV_VAR, "cuda")
+    with pytest.raises(InvalidInputError, match="ANIMKIT_BACKEND"):
+        s(q)
 
-        with pytest.raises(MissingDependencyError, match=r"animkit\[fast\]"):
-            set_backend("numba")
-    finally:
-        set_backend(old)
+
+def test_environment_variable_picks_the_kernel_per_call(monkeypatch, rng):
+    if not NUMBA:
+        pytest.skip("numba not installed")
+    calls = []
+    real = ppoly._backend.choose
+
+    def spy(kernel, work, backend=None):
+        got = real(kernel, work, backend)
+        calls.append(got)
+        return got
+
+    monkeypatch.setattr(ppoly._backend, "choose", spy)
+    s = make("natural", np.arange(10.0), rng.normal(size=10))
+    q = np.linspace(0, 9, 5000)
+    monkeypatch.setenv(backend_policy.ENV_VAR, "numba")
+    a = s(q)
+    assert calls[-1] == "numba"
+    monkeypatch.setenv(backend_policy.ENV_VAR, "numpy")
+    b = s(q)
+    assert calls[-1] == "numpy"
+    assert_allclose(a, b, rtol=1e-14, atol=1e-14)

@@ -11,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from animkit.errors import InvalidInputError
-from animkit.splines import make
+from animkit.splines import make, move_key
 
 KINDS = ["step", "linear", "natural", "catmull-rom", "monotone", "tcb", "bspline"]
 
@@ -94,7 +94,7 @@ def test_keys_are_read_only_and_the_spline_cannot_be_corrupted(rng):
         with pytest.raises(ValueError):
             a[0] = 123.0
     assert np.array_equal(s.keys[1], v)
-    edited = s.move_key(2, value=5.0)
+    edited = move_key(s, 2, value=5.0)
     assert np.array_equal(edited.keys[1], np.r_[v[:2], 5.0, v[3:]])
     assert np.array_equal(s.keys[1], v)  # the original is untouched
 

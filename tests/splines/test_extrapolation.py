@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from animkit.errors import InvalidInputError
-from animkit.splines import EXTRAPOLATION_MODES, PiecewiseCubic, make, wrap_time
+from animkit.splines import EXTRAPOLATION_MODES, PiecewiseCubic, insert_key, make, wrap_time
 from splines._keys import ALL_KINDS, INTERPOLATING, build, keys
 
 
@@ -128,7 +128,7 @@ def test_piecewise_cubic_direct_construction_contract():
     with pytest.raises(AttributeError):
         s.kind = "x"
     with pytest.raises(InvalidInputError, match="key editing needs a spline made by make"):
-        s.insert_key(0.5)
+        insert_key(s, 0.5)
 
 
 @pytest.mark.parametrize("shape", [(), (5,), (2, 3)])

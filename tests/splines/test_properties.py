@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from animkit.splines import BSpline, make
+from animkit.splines import BSpline, make, move_key
 from splines._keys import INTERPOLATING, build
 
 
@@ -91,7 +91,7 @@ def test_locality_only_nearby_segments_change(kind, keys, data):
     t, v = keys
     i = data.draw(st.integers(0, t.size - 1))
     s = build(kind, t, v)
-    moved = s.move_key(i, value=v[i] + 3.0)
+    moved = move_key(s, i, value=v[i] + 3.0)
     a, b = WINDOW[kind]
     n_seg = t.size - 1
     keep = [j for j in range(n_seg) if j < i - a or j > i + b - 1]
@@ -107,7 +107,7 @@ def test_natural_is_not_local(rng):
     t = np.cumsum(rng.uniform(0.3, 1.0, 12))
     v = rng.normal(size=12)
     s = make("natural", t, v)
-    moved = s.move_key(6, value=v[6] + 1.0)
+    moved = move_key(s, 6, value=v[6] + 1.0)
     changed = np.abs(moved.coeffs - s.coeffs).max(axis=0) > 1e-12
     assert changed.all()
 
@@ -117,7 +117,7 @@ def test_bspline_moves_at_most_degree_plus_one_pieces(keys, data):
     t, v = keys
     i = data.draw(st.integers(0, t.size - 1))
     s = make("bspline", t, v)
-    moved = s.move_key(i, value=v[i] + 1.0)
+    moved = move_key(s, i, value=v[i] + 1.0)
     changed = np.flatnonzero(np.abs(moved.coeffs - s.coeffs).max(axis=0) > 0)
     assert changed.size <= 4
     if changed.size:

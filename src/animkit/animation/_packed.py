@@ -1,10 +1,11 @@
 """Packed, vectorized sampling of many channels at once (the engine behind :meth:`Clip.sample_packed`).
 
 Every channel's curve is flattened into a few tables when the sampler is built, so sampling all channels at a
-time (or at F times) is a fixed number of numpy calls, independent of the number of channels:
+time (or at F times) is a fixed number of numpy calls, independent of the number of channels.  The sampler owns
+only the batching; the curve mathematics is the splines package's, called once for all channels:
 
-1. *time mapping*: each channel's extrapolation mode maps the query times into its own key range
-   (hold / linear clamp, cycle, ping-pong), one ``(F, C)`` array per mode present;
+1. *time mapping*: :func:`animkit.splines.wrap_time` maps the query times into every channel's own key range at
+   once (per-channel ranges and mode codes, one ``(F, C)`` array);
 2. *segment search*: channel ``c``'s range is cut into ``B_c = 4 n_keys_c`` equal buckets, and a ragged table
    stores the segment range each bucket can hold.  A query's bucket (one multiply) bounds its segment to a few
    candidates, and a fixed number of vectorized bisection steps against the exact breakpoints (all channels'
@@ -12,14 +13,20 @@ time (or at F times) is a fixed number of numpy calls, independent of the number
    exactly.  Ordinary key spacings need 1-2 steps; clustered keys only add steps, never errors.  Memory is
    O(total keys), so one long channel does not inflate the short ones;
 3. *float lanes*: every scalar component of every float / stepped channel is a lane with its own rows in one
-   coefficient table ``(n_rows, 4)`` (scipy PPoly order); one gather and one Horner pass evaluate all lanes;
-   ``"linear"`` extrapolation adds ``(t - t_clamped) * end_slope`` for the lanes that use it;
-4. *quaternion groups*: slerp, squad and cumulative B-spline channels each have their own segment tables and are
-   evaluated by one kernel call per group (at most three calls, whatever the channel count).
+   coefficient table ``(n_rows, 4)`` (the channel splines' own PPoly coefficients); one gather and one
+   :func:`animkit.splines.ppoly.horner` pass evaluate all lanes; ``"linear"`` extrapolation adds
+   ``(t - t_clamped) * end_slope`` for the lanes that use it;
+4. *quaternion groups*: slerp, squad and cumulative B-spline channels each concatenate their curves'
+   :attr:`~animkit.splines.QuaternionSpline.segment_tables` and are evaluated by one
+   :func:`animkit.splines.rotation.eval_segments` call per group (at most three, whatever the channel count);
+   ``"linear"`` extrapolation is :func:`animkit.splines.rotation.continue_rotation`.
 
 Step curves get one extra row per channel (the last key, reached at and after the last key time), so stepped
 channels return the key they reach, as glTF STEP does.  Splines without piecewise-cubic coefficients (an
 ``"eased"`` float channel) are evaluated one by one; everything else is vectorized.
+
+The compiled twin (:mod:`._packed_numba`, :data:`KERNEL`) runs the same steps in one loop over (frame, channel)
+with the splines' compiled twins (:mod:`animkit.splines.numba_kernels`).
 """
 
 from __future__ import annotations
@@ -31,27 +38,35 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import AnimkitWarning, InvalidInputError, MissingDependencyError
-from ..splines.rotation import (
-    QuaternionSpline,
-    _kks_value,
-    _qexp,
-    _qmul,
-    _slerp_kernel,
-    _squad_value,
-)
-from . import _packed_numba
+from .. import backend as _backend
+from ..errors import AnimkitWarning, InvalidInputError
+from ..splines import MODE_CODES, PiecewiseCubic, QuaternionSpline, wrap_time
+from ..splines.ppoly import horner
+from ..splines.rotation import SEGMENT_TABLES, continue_rotation, eval_segments
 from .channel import Channel
 
-NUMBA_AVAILABLE = _packed_numba.AVAILABLE
+# The compiled sampler; one unit of work is one channel at one frame.  Measured on the 2-core benchmark machine
+# (numba 0.68; the 1,000-channel rig clip of benchmarks/bench_clips.py): numpy 0.15 us per channel-frame on
+# 1,000 frames (0.5 us at one frame), numba 0.07 us; a cold compile 9.5 s, a load from numba's cache 0.25 s;
+# below ~200 channel-frames the call overhead of the compiled path eats its gain.
+KERNEL = _backend.Kernel(
+    name="animation.packed",
+    module="animkit.animation._packed_numba",
+    numpy_seconds=1.5e-7,
+    numba_seconds=7e-8,
+    compile_seconds=9.5,
+    load_seconds=0.25,
+    min_work=200,
+)
+
 _NUMBA_BROKEN = False
 
 
-def _spline_backend() -> str:
-    """The package-wide kernel choice (``animkit.splines.set_backend`` / ``ANIMKIT_SPLINE_BACKEND``)."""
-    from ..splines import get_backend
+def _kernel() -> Any:
+    """The compiled sampler (imports numba and loads or compiles the kernel on first use)."""
+    from ._packed_numba import sample
 
-    return str(get_backend())
+    return sample
 
 
 def _mark_numba_broken(err: Exception) -> None:
@@ -60,9 +75,9 @@ def _mark_numba_broken(err: Exception) -> None:
     warnings.warn(f"numba clip kernel failed ({type(err).__name__}: {err}); using the numpy sampler",
                   AnimkitWarning, stacklevel=4)
 
-Array = NDArray[np.floating[Any]]
-_MODE_CODE = {"hold": 0, "linear": 1, "cycle": 2, "ping-pong": 3}
-_H_INDEX = {"slerp": 3, "squad": 6, "bspline": 5}  # position of the segment-length table in each group
+
+Array = NDArray[np.float64]
+_H_INDEX = {g: len(names) for g, names in SEGMENT_TABLES.items()}  # position of the segment-length table
 
 
 class PackedSampler:
@@ -100,7 +115,7 @@ class PackedSampler:
         om1_c = np.zeros((C, 3))
         for c, ch in enumerate(channels):
             s = ch.spline
-            modes[c] = _MODE_CODE[ch.extrapolate]
+            modes[c] = MODE_CODES[ch.extrapolate]
             cols = np.arange(col0[c], col0[c + 1])
             w = int(widths[c])
             if isinstance(s, QuaternionSpline):
@@ -114,20 +129,14 @@ class PackedSampler:
                     sl0 = sl1 = np.zeros(4)
                 else:
                     g = s.kind
-                    d = s._data
+                    seg = s.segment_tables
                     br = s.breaks
                     breaks.append(br)
                     maxidx[c] = len(br) - 2
                     groups[g]["chan"].append(c)
                     groups[g]["base"].append(group_rows[g])
                     h = np.diff(br)
-                    tabs: tuple[Any, ...]
-                    if g == "slerp":
-                        tabs = (d["q"], d["p"], d["theta"], h)
-                    elif g == "squad":
-                        tabs = (d["q"], d["p"], d["theta"], d["a"], d["pa"], d["phi"], h, d["qa"], d["pp"], d["tp"])
-                    else:
-                        tabs = (d["base"], d["w"], d["c"], d["axes"], d["half"], h)
+                    tabs = (*(seg[name] for name in SEGMENT_TABLES[g]), h)
                     om0 = s.angular_velocity(br[0])
                     om1 = s.angular_velocity(br[-1])
                     ctype[c] = {"slerp": 1, "squad": 2, "bspline": 3}[g]
@@ -137,7 +146,7 @@ class PackedSampler:
                     groups[g]["tables"].append((tabs, om0, om1))
                     group_rows[g] += len(h)
                     continue
-            elif hasattr(s, "coeffs") and hasattr(s, "knots"):
+            elif isinstance(s, PiecewiseCubic):
                 k = np.asarray(s.knots, dtype=float)
                 cf = np.asarray(s.coeffs, dtype=float).reshape(4, -1, w)  # (4, n_seg, w)
                 coef = np.transpose(cf, (1, 2, 0))  # (n_seg, w, 4)
@@ -149,11 +158,9 @@ class PackedSampler:
                     sl0 = sl1 = np.zeros(w)
                 else:
                     maxidx[c] = max(len(k) - 2, 0)
-                    if len(k) > 1:
-                        hh = k[-1] - k[-2]
-                        last = cf[:, -1]
-                        sl0 = cf[2, 0].copy()
-                        sl1 = (3 * last[0] * hh + 2 * last[1]) * hh + last[2]
+                    if len(k) > 1:  # the one-sided end slopes, from the spline itself
+                        sl0 = np.asarray(s(float(k[0]), nu=1), dtype=float)
+                        sl1 = np.asarray(s(float(k[-1]), nu=1), dtype=float)
                     else:
                         sl0 = sl1 = np.zeros(w)
                 breaks.append(k)
@@ -183,14 +190,7 @@ class PackedSampler:
         live = span > 0
         self.lin = np.nonzero((modes == 1) & live)[0]
         self.maxidx = maxidx
-        W = np.nonzero(((modes == 2) | (modes == 3)) & live)[0]
-        self.wrap = W
-        pp = modes[W] == 3
-        self.any_pp = bool(pp.any())
-        self.w_t0 = self.t0[W]
-        self.w_t1 = self.t1[W]
-        self.w_span = np.where(pp, span[W], np.inf)  # reflection test only for ping-pong channels
-        self.w_period = np.where(pp, 2.0, 1.0) * span[W]
+        self.modes = modes
 
         # ---- ragged breakpoints and bucket tables for the segment search (memory O(total keys): one long
         # channel does not inflate the others)
@@ -285,35 +285,26 @@ class PackedSampler:
             return np.zeros(shape)
 
         one4 = (1, 4)
+        # group tables in SEGMENT_TABLES order, then the segment lengths
         self._nb_args = (
             ctype, modes, self.t0, self.t1, self.kbase, maxidx, col0[:-1].copy(), widths, self.kp_flat,
             rowbase, nrows, self.table if self.table.size else np.zeros(one4), slope0_col, slope1_col,
             qbase, om0_c, om1_c,
             gtab("slerp", 0, one4), gtab("slerp", 1, one4), gtab("slerp", 2, (1,)), gtab("slerp", 3, (1,)),
-            gtab("squad", 0, one4), gtab("squad", 1, one4), gtab("squad", 2, (1,)), gtab("squad", 3, one4),
-            gtab("squad", 4, one4), gtab("squad", 5, (1,)), gtab("squad", 6, (1,)),
-            gtab("bspline", 0, one4), gtab("bspline", 1, (1, 3, 3)), gtab("bspline", 2, (1, 3, 4)),
-            gtab("bspline", 5, (1,)),
+            gtab("squad", 0, (1, 2, 4)), gtab("squad", 1, (1, 2, 4)), gtab("squad", 2, (1, 2)),
+            gtab("squad", 3, (1,)),
+            gtab("bspline", 0, one4), gtab("bspline", 1, (1, 3, 3)), gtab("bspline", 2, (1, 3)),
+            gtab("bspline", 3, (1, 3, 4)), gtab("bspline", 4, (1,)),
         )
+        self.group_tables = {g: dict(zip(SEGMENT_TABLES[g], tabs)) for g, _c, _b, _cols, tabs, *_r in self.groups}
 
     # ------------------------------------------------------------------------------------------------------
     def map_times(self, t: Array) -> Array:
-        """Per-channel mapped times ``(F, C)`` inside each channel's range."""
+        """Per-channel mapped times ``(F, C)`` inside each channel's range (:func:`animkit.splines.wrap_time`)."""
         T = t[:, None]
         if self.all_inside(t):  # inside every channel's range: nothing to map
             return np.repeat(T, self.n_channels, axis=1)
-        tm = np.minimum(np.maximum(T, self.t0), self.t1)
-        W = self.wrap
-        if W.size:
-            t0 = self.w_t0
-            rel = T - t0
-            u = np.mod(rel, self.w_period)  # as splines.wrap_time does, so wrapped times agree to the bit
-            if self.any_pp:
-                u = np.where(u > self.w_span, self.w_period - u, u)
-            inside = (rel >= 0) & (T <= self.w_t1)
-            tw = np.where(inside, T, t0 + u)
-            tm[:, W] = np.minimum(np.maximum(tw, t0), self.w_t1)
-        return tm
+        return wrap_time(T, self.t0, self.t1, self.modes)
 
     def all_inside(self, t: Array) -> bool:
         """Whether every time lies inside every channel's key range (no mapping, no extrapolation)."""
@@ -336,39 +327,54 @@ class PackedSampler:
                 hi = np.where(ok, hi, mid - 1)
         return lo, tm - np.take(self.kp_flat, self.kbase + lo)
 
-    def sample(self, t: NDArray[Any], backend: str = "auto") -> NDArray[Any]:
-        """Packed values ``(F, width)`` at flat times ``t`` (F,), already validated finite."""
-        if backend not in ("auto", "numpy", "numba"):
-            raise InvalidInputError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
-        if backend == "numba" and not NUMBA_AVAILABLE:
-            raise MissingDependencyError("backend='numba' needs numba: pip install 'animkit[fast]'")
+    def sample(self, t: NDArray[Any], backend: str | None = None) -> NDArray[Any]:
+        """Packed values ``(F, width)`` at flat times ``t`` (F,), already validated finite.
+
+        ``backend`` as :func:`animkit.backend.choose` for :data:`KERNEL` (work = frames x channels).  When
+        ``"auto"`` chose the compiled sampler and it fails (a broken numba install), sampling falls back to numpy
+        for the rest of the process with one :class:`~animkit.errors.AnimkitWarning`.
+
+        Raises
+        ------
+        InvalidInputError
+            An unknown backend, or a ``"linear"`` continuation that overflows float64 far from the keys.
+        """
+        req = _backend.requested(backend)
         if t.shape[0] == 0:
             return np.empty((0, self.width))
-        if backend == "numba":
-            return self._sample_numba(t)
-        if backend == "auto" and NUMBA_AVAILABLE and not _NUMBA_BROKEN and _spline_backend() != "numpy":
+        choice = _backend.choose(KERNEL, t.shape[0] * max(self.n_channels, 1), req)
+        if choice == "numba" and req == "numba":
+            return self._sample_numba(t, req)
+        if choice == "numba" and not _NUMBA_BROKEN:
             try:
-                return self._sample_numba(t)
+                return self._sample_numba(t, req)
+            except InvalidInputError:
+                raise
             except Exception as err:  # a broken numba install must not break sampling: fall back, once loudly
                 _mark_numba_broken(err)
-        return self._sample_numpy(t)
+        return self._sample_numpy(t, req)
 
-    def _sample_numba(self, t: NDArray[Any]) -> NDArray[Any]:
+    def _sample_numba(self, t: NDArray[Any], backend: str) -> NDArray[Any]:
         out = np.empty((t.shape[0], self.width))
-        _packed_numba.get_kernel()(np.ascontiguousarray(t, dtype=np.float64), *self._nb_args, out)
+        _kernel()(np.ascontiguousarray(t, dtype=np.float64), *self._nb_args, out)
+        if self.lin.size and not self.all_inside(t):
+            bad = ~np.isfinite(out).all(axis=1)
+            if bad.any():
+                raise _overflow(t, bad)
         for c in self.opaque:
             ch = self.channels[c]
-            out[:, self.col0[c]:self.col0[c + 1]] = np.asarray(ch.spline(t), dtype=np.float64).reshape(len(t), -1)
+            out[:, self.col0[c]:self.col0[c + 1]] = np.asarray(ch.spline(t, backend=backend),
+                                                               dtype=np.float64).reshape(len(t), -1)
         return out
 
-    def _sample_numpy(self, t: NDArray[Any]) -> NDArray[Any]:
+    def _sample_numpy(self, t: NDArray[Any], backend: str) -> NDArray[Any]:
         # blocks of frames keep the (frames x channels) temporaries cache-sized; one block for a single frame
         block = max(1, 32768 // max(self.n_channels, 1))
         if t.shape[0] <= block:
-            return self._sample_block(t)
-        return np.concatenate([self._sample_block(t[i:i + block]) for i in range(0, t.shape[0], block)])
+            return self._sample_block(t, backend)
+        return np.concatenate([self._sample_block(t[i:i + block], backend) for i in range(0, t.shape[0], block)])
 
-    def _sample_block(self, t: NDArray[Any]) -> NDArray[Any]:
+    def _sample_block(self, t: NDArray[Any], backend: str) -> NDArray[Any]:
         F = t.shape[0]
         inside = self.all_inside(t)
         tm = self.map_times(t)
@@ -377,13 +383,15 @@ class PackedSampler:
         if self.lane_chan.size:
             lc = self.lane_chan
             r = np.take(self.table, self.lane_base + np.take(idx, lc, axis=1), axis=0)  # (F, L, 4)
-            x = np.take(dt, lc, axis=1)
-            v = ((r[..., 0] * x + r[..., 1]) * x + r[..., 2]) * x + r[..., 3]
+            v = horner(np.moveaxis(r, -1, 0), np.take(dt, lc, axis=1))
             if self.lin_lanes.size and not inside:
                 ll = self.lin_lanes
-                cl = lc[ll]
-                extra = np.take(t[:, None] - tm, cl, axis=1)
-                v[:, ll] += extra * np.where(extra < 0, self.lin_slope0, self.lin_slope1)
+                extra = np.take(t[:, None] - tm, lc[ll], axis=1)
+                with np.errstate(over="ignore", invalid="ignore"):
+                    v[:, ll] += extra * np.where(extra < 0, self.lin_slope0, self.lin_slope1)
+                bad = ~np.isfinite(v[:, ll]).all(axis=1)
+                if bad.any():
+                    raise _overflow(t, bad)
             if self.all_lanes_contiguous:
                 out = v
             else:
@@ -393,22 +401,21 @@ class PackedSampler:
             for (g, chan, base, _cols, tabs, *_rest), sl in zip(self.groups, self.quat_slices):
                 rr = base + np.take(idx, chan, axis=1)  # (F, Cg)
                 u = np.take(dt, chan, axis=1) / np.take(tabs[_H_INDEX[g]], rr)
-                if g == "slerp":
-                    Q[:, sl] = _slerp_kernel(np.take(tabs[0], rr, axis=0), np.take(tabs[1], rr, axis=0),
-                                             np.take(tabs[2], rr), u)
-                elif g == "squad":
-                    Q[:, sl] = _squad_value(np.take(tabs[7], rr, axis=0), np.take(tabs[8], rr, axis=0),
-                                            np.take(tabs[9], rr, axis=0), u)
-                else:
-                    Q[:, sl] = _kks_value(np.take(tabs[0], rr, axis=0), np.take(tabs[3], rr, axis=0),
-                                          np.take(tabs[4], rr, axis=0), np.take(tabs[2], rr, axis=0), u)
+                Q[:, sl] = eval_segments(g, self.group_tables[g], rr, u)
             if self.qlin_local.size and not inside:
                 ql = self.qlin_local
                 extra = t[:, None] - np.take(tm, self.qlin_chan, axis=1)
                 om = np.where((extra < 0)[..., None], self.qlin_om0, self.qlin_om1)
-                Q[:, ql] = _qmul(_qexp(extra[..., None] * om), Q[:, ql])
+                Q[:, ql] = continue_rotation(Q[:, ql], om, extra)
             out[:, self.quat_cols] = Q.reshape(F, -1)
         for c in self.opaque:
             ch = self.channels[c]
-            out[:, self.col0[c]:self.col0[c + 1]] = np.asarray(ch.spline(t), dtype=np.float64).reshape(F, -1)
+            out[:, self.col0[c]:self.col0[c + 1]] = np.asarray(ch.spline(t, backend=backend),
+                                                               dtype=np.float64).reshape(F, -1)
         return out
+
+
+def _overflow(t: NDArray[Any], bad: Any) -> InvalidInputError:
+    i = int(np.argmax(bad))
+    return InvalidInputError(f"linear extrapolation overflows float64 at t={float(t[i])!r} (frame {i}): query "
+                             "closer to the keys or rescale the times")

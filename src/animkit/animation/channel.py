@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..splines import Spline, make
 from ..splines.rotation import (
     EXTRAPOLATION_MODES,
     QuaternionSpline,
@@ -115,9 +116,9 @@ class Channel:
     values : ndarray (n_keys, *value_shape)
         Read-only key values as given (bool / int64 / str arrays for those types; quaternions as given,
         not yet normalized).
-    spline
-        The curve: a :class:`animkit.splines.PiecewiseCubic` (float and stepped types, values as float codes) or
-        a :class:`animkit.splines.QuaternionSpline`.
+    spline : animkit.splines.Spline
+        The curve: a :class:`animkit.splines.PiecewiseCubic` (float and stepped types, values as float codes),
+        an :class:`animkit.splines.EasedSpline` (kind ``"eased"``) or a :class:`animkit.splines.QuaternionSpline`.
     value_shape : tuple
         Trailing shape of one value (``(4,)`` for quaternions, ``()`` for enums).
 
@@ -152,7 +153,7 @@ class Channel:
     extrapolate: str
     labels: tuple[str, ...] | None
     options: dict[str, Any]
-    spline: Any
+    spline: Spline
     value_shape: tuple[int, ...]
 
     def __init__(
@@ -196,7 +197,7 @@ class Channel:
             if opts:
                 raise InvalidInputError(f"quaternion channel {path!r} takes no spline options, got {sorted(opts)}")
             vals = _float_values(raw)
-            spline: Any = make_rotation(QUAT_KINDS[kind], t, vals, extrapolate=extrapolate or "hold")
+            spline: Spline = make_rotation(QUAT_KINDS[kind], t, vals, extrapolate=extrapolate or "hold")
             res_kind = kind
             codes = vals
         elif vt in ("bool", "int", "enum"):
@@ -284,12 +285,13 @@ class Channel:
     def end(self) -> float:
         return float(self.times[-1])
 
-    def sample(self, t: ArrayLike) -> NDArray[Any]:
+    def sample(self, t: ArrayLike, *, backend: str | None = None) -> NDArray[Any]:
         """Evaluate this channel alone at times ``t`` (shape ``S``); returns ``S + value_shape``.
 
         Floats and quaternions come back as float64; bool, int and enum channels as bool, int64 and str arrays.
+        ``backend`` is passed to the spline (see :mod:`animkit.backend`).
         """
-        raw = self.spline(t)
+        raw = self.spline(t, backend=backend)
         return self.decode(raw)
 
     def decode(self, raw: NDArray[np.floating[Any]]) -> NDArray[Any]:
@@ -346,10 +348,8 @@ def _float_values(raw: np.ndarray) -> NDArray[np.float64]:
 
 
 def _make_float(kind: str, t: NDArray[Any], v: NDArray[Any], extrapolate: str | None,
-                options: dict[str, Any]) -> Any:
-    from .. import splines
-
-    return splines.make(kind, t, v, extrapolate=extrapolate, **options)
+                options: dict[str, Any]) -> Spline:
+    return make(kind, t, v, extrapolate=extrapolate, **options)
 
 
 def _is_quat_spline(s: Any) -> bool:

@@ -165,30 +165,31 @@ class Clip:
             width=s.width,
         )
 
-    def sample_packed(self, t: ArrayLike, *, backend: str = "auto") -> NDArray[np.float64]:
+    def sample_packed(self, t: ArrayLike, *, backend: str | None = None) -> NDArray[np.float64]:
         """All channels at times ``t`` (shape ``S``, seconds) in one array ``S + (width,)``.
 
         Columns follow :attr:`layout`.  Quaternions are unit ``(x, y, z, w)``; bool / int / enum channels give
         their float codes (0/1, the integer, the label index).  Vectorized over channels and times.
 
         ``backend``: ``"numpy"`` (a fixed number of array operations, whatever the channel count), ``"numba"``
-        (one compiled pass; needs the ``fast`` extra) or ``"auto"`` (numba when installed, unless
-        :func:`animkit.splines.set_backend` / ``ANIMKIT_SPLINE_BACKEND`` chose ``"numpy"``; a failing numba
-        falls back to numpy with an :class:`~animkit.errors.AnimkitWarning`).  Both give the same numbers to
-        rounding.
+        (one compiled pass; needs the ``fast`` extra), ``"auto"`` (numba once it pays for its import and compile,
+        as :mod:`animkit.backend` decides; a failing numba falls back to numpy with an
+        :class:`~animkit.errors.AnimkitWarning`) or ``None`` (``$ANIMKIT_BACKEND``, default ``"auto"``).  Both
+        give the same numbers to rounding.
         """
         tt = as_float_array("t", t)
         flat = tt.reshape(-1)
         out = self._sampler.sample(flat, backend)
         return out.reshape((*tt.shape, self.layout.width))
 
-    def sample(self, t: ArrayLike, *, backend: str = "auto") -> ClipSample:
+    def sample(self, t: ArrayLike, *, backend: str | None = None) -> ClipSample:
         """All channels at times ``t`` (shape ``S``): a read-only mapping ``{path: S + value_shape}``.
 
         Float and quaternion channels give float64 arrays (views into the packed sample), bool, int and enum
         channels give bool, int64 and str arrays.  The mapping wraps one :meth:`sample_packed` call and slices
         a channel out when it is looked up, so sampling costs the same whatever number of paths is read;
-        ``dict(clip.sample(t))`` or :meth:`unpack` gives a plain dict of every path.
+        ``dict(clip.sample(t))`` or :meth:`unpack` gives a plain dict of every path.  ``backend`` as in
+        :meth:`sample_packed`.
         """
         return ClipSample(self, self.sample_packed(t, backend=backend))
 

@@ -28,8 +28,6 @@ which sign of ``x`` flexes each limb joint.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -67,23 +65,6 @@ COLORS = {
     "shoes": (0.35, 0.20, 0.12),
     "hair": (0.25, 0.16, 0.10),
 }
-
-
-@contextmanager
-def numpy_kernels() -> Iterator[None]:
-    """Evaluate splines with the numpy kernel inside the block (restoring the previous setting after).
-
-    The character and the demo evaluate small arrays once per run: compiling numba kernels for them would cost
-    far more (seconds per kernel on a fresh install) than it saves.
-    """
-    from ..splines import get_backend, set_backend
-
-    old = get_backend()
-    set_backend("numpy")
-    try:
-        yield
-    finally:
-        set_backend(old)
 
 
 def _deg(lo: float, hi: float) -> tuple[float, float]:
@@ -231,10 +212,11 @@ def _sweep(points: Array, radii: ArrayLike, *, ref: ArrayLike, spacing: float, n
     prof = make("catmull-rom", s, r) if len(p) > 2 else make("linear", s, r)
     n_rings = max(2, math.ceil(s[-1] / spacing) + 1)
     u = np.linspace(0.0, s[-1], n_rings)
-    c = np.asarray(curve(u))
-    t = np.asarray(curve(u, nu=1))
+    # a few hundred samples once per build: numpy (a compiled kernel would cost more to ready than it saves)
+    c = np.asarray(curve(u, backend="numpy"))
+    t = np.asarray(curve(u, nu=1, backend="numpy"))
     t /= np.linalg.norm(t, axis=1, keepdims=True)
-    rr = np.maximum(np.asarray(prof(u)), 1e-4)
+    rr = np.maximum(np.asarray(prof(u, backend="numpy")), 1e-4)
     ref_v = np.asarray(ref, dtype=float)
     n = ref_v - (t @ ref_v)[:, None] * t
     n /= np.linalg.norm(n, axis=1, keepdims=True)
@@ -462,8 +444,7 @@ def default_character(detail: float = 1.0) -> Character:
     Cached: the same immutable object is returned for the same ``detail``.  Takes about 0.1 s to build.
     """
     sk = humanoid_skeleton()
-    with numpy_kernels():
-        pos, tris, nrm, col = humanoid_mesh(sk, detail=detail)
+    pos, tris, nrm, col = humanoid_mesh(sk, detail=detail)
     # the lecture's capsules: each bone's bind-pose segment (joint origin -> tip) with the rig's radii
     fk = forward_kinematics(sk, sk.zero_pose(), backend="numpy")
     w = capsule_weights(pos, fk.positions, fk.tips, sk.radii, k=4, fallback="error", backend="numpy")

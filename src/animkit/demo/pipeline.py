@@ -459,7 +459,6 @@ def run_demo(
         return _run_model(Path(model), out, n_frames, fps_v, wh, progress, backend)
     from ..animation import save_clip
     from ..characters import default_character
-    from ..characters.humanoid import numpy_kernels
     from ..render import Mesh, box_mesh, capsule_mesh, fit_camera, iter_frames
 
     timings: dict[str, float] = {}
@@ -471,7 +470,7 @@ def run_demo(
     def timed(name: str, t0: float) -> None:
         timings[name] = time.perf_counter() - t0
 
-    with _stages(9, progress) as step, numpy_kernels():
+    with _stages(9, progress) as step:
         step("character")
         t0 = time.perf_counter()
         ch = default_character()

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..splines import make
 from ..transforms import matrix_from_quat, quat_normalize, quat_slerp
 from ._gltf_types import GltfDocument, GltfSampler
 
@@ -36,42 +37,32 @@ def trs_matrices(t: Any, q: Any, s: Any) -> Array:
 def sample_sampler(s: GltfSampler, times: Array, rotation: bool = False) -> Array:
     """Values (T, C) of sampler ``s`` at ``times`` (T,) seconds, per the glTF spec.
 
-    Times before the first key / after the last clamp to the end values.  STEP holds v_k; LINEAR lerps (slerps
-    on the shortest path when ``rotation``); CUBICSPLINE evaluates the Hermite form with the tangents scaled by
-    the key interval t_d.  Rotations come back normalized.
+    Times before the first key / after the last clamp to the end values.  STEP holds v_k (``splines.make("step")``);
+    LINEAR lerps (``splines.make("linear")``), and slerps rotations on the shortest path
+    (:func:`animkit.transforms.quat_slerp`); CUBICSPLINE is the Hermite spline ``splines.make("hermite")`` with the
+    file's out-tangents b_k and in-tangents a_k, which glTF stores in units per second (its formula scales them by
+    the key interval t_d, exactly as a Hermite piece with those slopes does).  Rotations come back normalized.
     """
     tk = s.input
     v = s.output
     k = tk.size
-    t = np.clip(np.asarray(times, dtype=float), tk[0], tk[-1])
-    if k == 1:
-        out = np.broadcast_to(v[0], (t.size, v.shape[1])).copy()
-        return quat_normalize(out) if rotation else out
-    if s.interpolation == "STEP":
-        i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, k - 1)
-        return v[i].copy()
-    i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, k - 2)
-    td = tk[i + 1] - tk[i]
-    u = (t - tk[i]) / td
-    if s.interpolation == "LINEAR":
-        if rotation:
-            out = quat_slerp(v[i], v[i + 1], u)
-            # a time on a key returns that key exactly
-            on = u == 0.0
-            out[on] = v[i][on]
-            return out
-        uu = u[:, None]
-        return (1.0 - uu) * v[i] + uu * v[i + 1]
-    assert s.in_tangents is not None and s.out_tangents is not None
-    u2 = u * u
-    u3 = u2 * u
-    h00 = 2 * u3 - 3 * u2 + 1
-    h10 = (u3 - 2 * u2 + u) * td
-    h01 = -2 * u3 + 3 * u2
-    h11 = (u3 - u2) * td
-    out = (h00[:, None] * v[i] + h10[:, None] * s.out_tangents[i] + h01[:, None] * v[i + 1]
-           + h11[:, None] * s.in_tangents[i + 1])
-    return quat_normalize(out) if rotation else out
+    t = np.asarray(times, dtype=float)
+    if rotation and s.interpolation == "LINEAR" and k > 1:
+        t = np.clip(t, tk[0], tk[-1])
+        i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, k - 2)
+        u = (t - tk[i]) / (tk[i + 1] - tk[i])
+        out = quat_slerp(v[i], v[i + 1], u)
+        # a time on a key returns that key exactly
+        on = u == 0.0
+        out[on] = v[i][on]
+        return out
+    if s.interpolation == "CUBICSPLINE" and k > 1:
+        assert s.in_tangents is not None and s.out_tangents is not None
+        curve = make("hermite", tk, v, tangents=s.out_tangents, in_tangents=s.in_tangents)
+    else:
+        curve = make("step" if s.interpolation == "STEP" else "linear", tk, v)
+    out = curve(t)
+    return quat_normalize(out) if rotation and (s.interpolation != "STEP" or k == 1) else out
 
 
 def sample_pose(

@@ -1,24 +1,32 @@
-"""``make(kind, times, values, **options)``: validation, the kind registry, and key editing.
+"""``make(kind, times, values, **options)``: validation, the kind registry, and building from a recipe.
 
-A spline remembers how it was made (a :class:`Recipe`: kind, keys, per-key/per-segment options), so editing a key
-rebuilds it from edited keys with the same arithmetic: for local kinds the untouched pieces come out bit-identical.
+:func:`make` validates its arguments into a :class:`~animkit.splines.Recipe` (kind, keys, per-key / per-segment
+options) and :func:`build` turns a recipe into a curve: each kind only computes coefficients (its module's
+``*_coeffs`` / ``*_tangents`` functions) and hands them to :class:`~animkit.splines.PiecewiseCubic`, which
+evaluates them with the one evaluator of :mod:`animkit.splines.ppoly` (``"eased"`` is the one kind that is not
+polynomial).  Key editing (:mod:`animkit.splines.editing`) edits a recipe and calls :func:`build` again, so for local
+kinds the untouched pieces come out bit-identical.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
 from . import hermite as _h
-from ._piecewise import PiecewiseCubic, check_mode, validate_times, validate_values
+from ._recipe import Recipe
+from ._validate import check_mode, validate_times, validate_values
+from .bspline import BSpline, bspline_knots
+from .easing import EasedSpline, normalize_easing
 from .linear import linear_coeffs, step_coeffs
 from .natural import natural_coeffs
+from .piecewise import PiecewiseCubic
 
-__all__ = ["KINDS", "Recipe", "make"]
+__all__ = ["KINDS", "PolynomialKind", "build", "make", "make_recipe"]
 
 F64 = NDArray[np.float64]
 
@@ -37,13 +45,13 @@ KINDS: tuple[str, ...] = (
     "eased",
 )
 
+# the kinds (and aliases) that make() returns as a PiecewiseCubic ("linear" only without easing=)
+PolynomialKind = Literal["step", "linear", "natural", "hermite", "bezier", "catmull-rom", "centripetal", "chordal",
+                         "monotone", "tcb", "bspline", "catmullrom", "catmull_rom", "cubic", "pchip",
+                         "kochanek-bartels", "b-spline", "constant"]
+
 _ALIASES = {"catmullrom": "catmull-rom", "catmull_rom": "catmull-rom", "cubic": "natural", "pchip": "monotone",
             "kochanek-bartels": "tcb", "b-spline": "bspline", "constant": "step"}
-
-# options whose first axis runs over keys / over segments (edited along with the keys)
-_PER_KEY = {"hermite": ("tangents", "in_tangents"), "bezier": ("tangents", "in_tangents"),
-            "tcb": ("tension", "continuity", "bias")}
-_PER_SEGMENT = {"eased": ("easing",)}
 
 _ALLOWED = {
     "step": set(),
@@ -59,17 +67,6 @@ _ALLOWED = {
     "bspline": {"knots", "degree"},
     "eased": {"easing", "back", "amplitude", "period", "fps"},
 }
-
-
-@dataclass(frozen=True)
-class Recipe:
-    """How a spline was made: enough to rebuild it after editing keys."""
-
-    kind: str
-    times: F64
-    values: F64
-    extrapolate: str
-    options: dict[str, Any] = field(default_factory=dict)
 
 
 def _same_shape(name: str, arr: ArrayLike, values: F64) -> F64:
@@ -93,8 +90,28 @@ def _per_key_scalar(name: str, arr: ArrayLike, n: int) -> F64:
     return a
 
 
+@overload
+def make(kind: Literal["eased"], times: ArrayLike | None, values: ArrayLike, *, extrapolate: str | None = None,
+         **options: Any) -> EasedSpline: ...
+
+
+@overload
+def make(kind: Literal["linear"], times: ArrayLike | None, values: ArrayLike, *, extrapolate: str | None = None,
+         easing: str | Sequence[str], **options: Any) -> EasedSpline: ...
+
+
+@overload
+def make(kind: PolynomialKind, times: ArrayLike | None, values: ArrayLike, *, extrapolate: str | None = None,
+         easing: None = None, **options: Any) -> PiecewiseCubic: ...
+
+
+@overload
 def make(kind: str, times: ArrayLike | None, values: ArrayLike, *, extrapolate: str | None = None,
-         **options: Any) -> Any:
+         **options: Any) -> PiecewiseCubic | EasedSpline: ...
+
+
+def make(kind: str, times: ArrayLike | None, values: ArrayLike, *, extrapolate: str | None = None,
+         **options: Any) -> PiecewiseCubic | EasedSpline:
     """Build an immutable spline through (or, for ``"bspline"``, near) keyframes.
 
     Parameters
@@ -130,8 +147,10 @@ def make(kind: str, times: ArrayLike | None, values: ArrayLike, *, extrapolate: 
 
     Returns
     -------
-    PiecewiseCubic, or EasedSpline for ``"eased"``
-        Callable ``s(t, nu=0)``; see :mod:`animkit.splines._piecewise` for the attribute contract.
+    PiecewiseCubic, or EasedSpline for ``"eased"`` (and ``"linear"`` with ``easing=``)
+        Callable ``s(t, nu=0)``; both follow the :class:`~animkit.splines.Spline` protocol; see
+        :mod:`animkit.splines.piecewise` for the attribute contract.  ``s.recipe`` is the validated
+        :class:`~animkit.splines.Recipe`; :mod:`animkit.splines.editing` edits keys.
 
     Raises
     ------
@@ -139,6 +158,12 @@ def make(kind: str, times: ArrayLike | None, values: ArrayLike, *, extrapolate: 
         0 keys, unsorted / duplicate / near-duplicate times (naming the index), NaN/Inf, mismatched shapes (both
         shapes in the message), unknown kind or option, too few keys for a B-spline's degree.
     """
+    return build(make_recipe(kind, times, values, extrapolate=extrapolate, **options))
+
+
+def make_recipe(kind: str, times: ArrayLike | None, values: ArrayLike, *, extrapolate: str | None = None,
+                **options: Any) -> Recipe:
+    """Validate the arguments of :func:`make` into a :class:`~animkit.splines.Recipe` (nothing is built)."""
     if not isinstance(kind, str):
         raise InvalidInputError(f"kind must be a string, one of {KINDS}; got {kind!r}")
     k = kind.lower().strip()
@@ -179,7 +204,7 @@ def make(kind: str, times: ArrayLike | None, values: ArrayLike, *, extrapolate: 
         t = _h.chord_times(v, alpha)
         t.setflags(write=False)
         opts["_param"] = "chord"
-    return build(Recipe(k, t, v, extrapolate, opts))
+    return Recipe(k, t, v, extrapolate, opts)
 
 
 def _normalize_options(k: str, t: F64 | None, v: F64, o: dict[str, Any]) -> dict[str, Any]:
@@ -251,13 +276,11 @@ def _normalize_options(k: str, t: F64 | None, v: F64, o: dict[str, Any]) -> dict
                 )
         o["knots"] = kn
     elif k == "eased":
-        from .easing import normalize_easing
-
         o.update(normalize_easing(o, max(n - 1, 1)))
     return o
 
 
-def build(r: Recipe) -> Any:
+def build(r: Recipe) -> PiecewiseCubic | EasedSpline:
     """Build a spline from a recipe (no validation of the keys; coefficients that overflow raise)."""
     # overflow on near-float64-max keys is caught as non-finite coefficients by PiecewiseCubic (one clear error,
     # no RuntimeWarning noise before it)
@@ -265,21 +288,17 @@ def build(r: Recipe) -> Any:
         return _build(r)
 
 
-def _build(r: Recipe) -> Any:
+def _build(r: Recipe) -> PiecewiseCubic | EasedSpline:
     k, t, v, o = r.kind, r.times, r.values, r.options
     t.setflags(write=False)  # the recipe is what ``keys`` returns: callers must not be able to edit it in place
     v.setflags(write=False)
     vshape = v.shape[1:]
     n = t.size
     if k == "eased":
-        from .easing import EasedSpline
-
         return EasedSpline(r)
     if k == "bspline":
-        from .bspline import BSpline, bspline_knots
-
         knots = bspline_knots(t, n, o["degree"], o["knots"])
-        return BSpline(knots, v, o["degree"], r.extrapolate).to_piecewise(kind="bspline", _recipe=r)
+        return BSpline(knots, v, o["degree"], r.extrapolate).to_piecewise(kind="bspline", recipe=r)
     V = int(np.prod(vshape, dtype=np.int64))
     v2 = v.reshape(n, V)
     end_value: F64 | None = None
@@ -313,129 +332,11 @@ def _build(r: Recipe) -> Any:
     c = c.reshape((4, c.shape[1], *vshape))
     if n > 1:
         end_value = v[-1] if not (k == "natural" and "periodic" in str(o.get("bc"))) else v[0]
-    return PiecewiseCubic(t, c, r.extrapolate, end_value=end_value, kind=k, _recipe=r, _trusted=True)
+    return PiecewiseCubic(t, c, r.extrapolate, end_value=end_value, kind=k, recipe=r, _trusted=True)
 
 
-# ------------------------------------------------------------------------------------------------------------------
-# key editing
-
-
-def _recipe_of(s: Any) -> Recipe:
-    r = getattr(s, "_recipe", None)
-    if r is None:
-        raise InvalidInputError(
-            "this spline was built from coefficients, not keys; key editing needs a spline made by make()"
-        )
-    return r
-
-
-def _index(r: Recipe, index: int) -> int:
-    n = r.times.size
-    if not isinstance(index, (int, np.integer)) or isinstance(index, bool):
-        raise InvalidInputError(f"index must be an integer, got {index!r}")
-    i = int(index)
-    if i < 0:
-        i += n
-    if not 0 <= i < n:
-        raise InvalidInputError(f"index {index} is out of range for {n} keys")
-    return i
-
-
-def _rebuild(r: Recipe, times: F64, values: F64, options: dict[str, Any]) -> Any:
+def rebuild(r: Recipe, times: ArrayLike, values: ArrayLike, options: dict[str, Any]) -> PiecewiseCubic | EasedSpline:
+    """Build ``r``'s kind again on new (validated here) keys and options, keeping its extrapolation mode."""
     t = validate_times("times", times)
     v = validate_values("values", values, t.size)
     return build(Recipe(r.kind, t, v, r.extrapolate, options))
-
-
-def edit_insert(s: Any, time: float, value: ArrayLike | None = None, **kw: Any) -> Any:
-    r = _recipe_of(s)
-    if r.options.get("_param") == "chord":
-        raise InvalidInputError("keys of a chord-parametrized path cannot be inserted by time; rebuild it")
-    tm = float(time)
-    if not np.isfinite(tm):
-        raise InvalidInputError(f"time must be finite, got {time!r}")
-    j = int(np.searchsorted(r.times, tm))
-    vshape = r.values.shape[1:]
-    if value is None:
-        val = np.asarray(s(tm), dtype=np.float64)
-    else:
-        val = np.array(value, dtype=np.float64)
-        if val.shape != vshape:
-            raise InvalidInputError(f"value must have the value shape {vshape}, got shape {val.shape}")
-    times = np.insert(r.times, j, tm)
-    values = np.insert(r.values, j, val, axis=0)
-    o = dict(r.options)
-    unknown = set(kw) - {"tangent", "in_tangent", "tension", "continuity", "bias", "easing"}
-    if unknown:
-        raise InvalidInputError(f"unknown option(s) {sorted(unknown)} for insert_key")
-    if r.kind in ("hermite", "bezier"):
-        tan = kw.get("tangent")
-        tan = np.asarray(s(tm, nu=1)) if tan is None else np.asarray(tan, dtype=np.float64)
-        if tan.shape != vshape:
-            raise InvalidInputError(f"tangent must have the value shape {vshape}, got shape {tan.shape}")
-        tin = kw.get("in_tangent")
-        tin = tan if tin is None else np.asarray(tin, dtype=np.float64)
-        o["tangents"] = np.insert(o["tangents"], j, tan, axis=0)
-        if "in_tangents" in o or kw.get("in_tangent") is not None:
-            base = o.get("in_tangents", r.options["tangents"])
-            o["in_tangents"] = np.insert(base, j, tin, axis=0)
-    elif r.kind == "tcb":
-        for name in ("tension", "continuity", "bias"):
-            o[name] = np.insert(o[name], j, float(kw.get(name, 0.0)))
-    elif r.kind == "eased":
-        from .easing import normalize_easing
-
-        names = list(o["easing"])
-        seg = min(max(j - 1, 0), len(names) - 1) if names else 0
-        new = kw.get("easing", names[seg] if names else "linear")
-        if times.size == 2 and len(names) == 1 and r.times.size == 1:
-            names = [new]
-        else:
-            names.insert(seg + 1 if j > 0 else 0, new)
-        o["easing"] = tuple(names)
-        o.update(normalize_easing(o, max(times.size - 1, 1)))
-    return _rebuild(r, times, values, o)
-
-
-def edit_move(s: Any, index: int, time: float | None = None, value: ArrayLike | None = None) -> Any:
-    r = _recipe_of(s)
-    i = _index(r, index)
-    times = r.times.copy()
-    values = r.values.copy()
-    if time is not None:
-        if r.options.get("_param") == "chord":
-            raise InvalidInputError("a chord-parametrized path has no key times to move; move the value")
-        times[i] = float(time)
-    if value is not None:
-        val = np.array(value, dtype=np.float64)
-        if val.shape != values.shape[1:]:
-            raise InvalidInputError(f"value must have the value shape {values.shape[1:]}, got shape {val.shape}")
-        values[i] = val
-    o = dict(r.options)
-    if o.get("_param") == "chord":
-        return make("catmull-rom", None, values, extrapolate=r.extrapolate, alpha=o["alpha"])
-    return _rebuild(r, times, values, o)
-
-
-def edit_delete(s: Any, index: int) -> Any:
-    r = _recipe_of(s)
-    i = _index(r, index)
-    n = r.times.size
-    if n == 1:
-        raise InvalidInputError("cannot delete the only key: a spline needs at least 1 key")
-    times = np.delete(r.times, i)
-    values = np.delete(r.values, i, axis=0)
-    o = dict(r.options)
-    for name in _PER_KEY.get(r.kind, ()):
-        if name in o:
-            o[name] = np.delete(o[name], i, axis=0)
-    if r.kind == "eased":
-        from .easing import normalize_easing
-
-        names = list(o["easing"])
-        del names[min(i, len(names) - 1)]
-        o["easing"] = tuple(names) if names else ("linear",)
-        o.update(normalize_easing(o, max(n - 2, 1)))
-    if o.get("_param") == "chord":
-        return make("catmull-rom", None, values, extrapolate=r.extrapolate, alpha=o["alpha"])
-    return _rebuild(r, times, values, o)

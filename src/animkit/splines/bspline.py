@@ -21,8 +21,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import backend as _backend
 from ..errors import InvalidInputError
-from ._piecewise import PiecewiseCubic, check_mode, validate_values, wrap_time
+from ._extrapolation import apply_extrapolation
+from ._recipe import Recipe
+from ._validate import check_mode, validate_values
+from .piecewise import PiecewiseCubic
 
 __all__ = ["BSpline", "bspline_knots"]
 
@@ -170,35 +174,30 @@ class BSpline:
             knots, c, p = self._derivative_ctrl(knots, c, p)
         return self._de_boor(knots, c, p, t)
 
-    def __call__(self, t: ArrayLike, nu: int = 0) -> F64:
-        """Evaluate at times of shape S; returns ``S + value_shape``; ``nu`` = derivative order (analytic)."""
+    def __call__(self, t: ArrayLike, nu: int = 0, *, backend: str | None = None) -> F64:
+        """Evaluate at times of shape S; returns ``S + value_shape``; ``nu`` = derivative order (analytic).
+        ``backend`` is validated (de Boor's scheme has no compiled kernel; ``make("bspline")`` curves do)."""
         if not isinstance(nu, (int, np.integer)) or nu < 0:
             raise InvalidInputError(f"nu must be a non-negative integer, got {nu!r}")
+        if backend is not None:
+            _backend.requested(backend)
         tq = np.asarray(t, dtype=np.float64)
         flat = tq.reshape(-1)
-        if flat.size and not np.isfinite(flat).all():
+        V = int(np.prod(self.value_shape, dtype=np.int64))
+        if flat.size == 0:
+            return np.empty(tq.shape + self.value_shape)
+        lo, hi = flat.min(), flat.max()
+        if not (np.isfinite(lo) and np.isfinite(hi)):
             bad = int(np.argmax(~np.isfinite(flat)))
             raise InvalidInputError(f"t must be finite; t[{bad}]={flat[bad]!r} (flat index)")
         t0, t1 = self.domain
-        w, sign = wrap_time(flat, t0, t1, self.extrapolate, return_sign=True)
-        out = self._flat(w, int(nu))
-        mode = self.extrapolate
-        if mode == "hold" and nu > 0:
-            out[sign == 0.0] = 0.0
-        elif mode == "linear":
-            before, after = flat < t0, flat > t1
-            if before.any() or after.any():
-                ends = self._flat(np.array([t0, t1]), 1)
-                if nu == 0:
-                    out[before] += (flat[before] - t0)[:, None] * ends[0]
-                    out[after] += (flat[after] - t1)[:, None] * ends[1]
-                elif nu == 1:
-                    out[before] = ends[0]
-                    out[after] = ends[1]
-                else:
-                    out[before | after] = 0.0
-        elif mode == "ping-pong" and nu % 2 == 1:
-            out *= sign[:, None]
+
+        def end_slopes() -> tuple[F64, F64]:
+            ends = self._flat(np.array([t0, t1]), 1)
+            return ends[0], ends[1]
+
+        out = apply_extrapolation(flat, t0, t1, self.extrapolate, int(nu), lo, hi,
+                                  lambda w: self._flat(w, int(nu)).reshape(w.size, V), end_slopes)
         return out.reshape(tq.shape + self.value_shape)
 
     def basis(self, t: ArrayLike) -> F64:
@@ -218,7 +217,7 @@ class BSpline:
             knots, c, p = self._derivative_ctrl(knots, c, p)
         return BSpline(knots, c.reshape((c.shape[0], *self.value_shape)), p, self.extrapolate)
 
-    def to_piecewise(self, *, kind: str = "bspline", _recipe: Any = None) -> PiecewiseCubic:
+    def to_piecewise(self, *, kind: str = "bspline", recipe: Recipe | None = None) -> PiecewiseCubic:
         """The same curve as a :class:`PiecewiseCubic` on the distinct knots of the base interval (degree <= 3)."""
         if self.degree > 3:
             raise InvalidInputError(f"to_piecewise supports degree <= 3, got degree {self.degree}")
@@ -233,7 +232,7 @@ class BSpline:
                 fact *= m
             coeffs[3 - m] = self._flat(left, m) / fact
         coeffs = coeffs.reshape((4, left.size, *self.value_shape))
-        return PiecewiseCubic(brk, coeffs, self.extrapolate, kind=kind, _recipe=_recipe, _trusted=True)
+        return PiecewiseCubic(brk, coeffs, self.extrapolate, kind=kind, recipe=recipe, _trusted=True)
 
 
 def naive_cox_de_boor(knots: F64, i: int, k: int, t: float) -> float:

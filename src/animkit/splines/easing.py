@@ -17,19 +17,27 @@ original jump by about 0.001 at the start of "in").  ``circ`` has an
 infinite slope at its vertical end: the derivative there is returned as +-inf (never NaN).
 
 An :class:`EasedSpline` is not polynomial, so it has no ``coeffs``; it has the rest of the spline interface
-(``knots``, ``value_shape``, ``extrapolate``, ``kind == "eased"``, ``s(t, nu)``, ``derivative()``, key editing).
+(``knots``, ``value_shape``, ``extrapolate``, ``kind == "eased"``, ``recipe``, ``s(t, nu)``, ``derivative()``, which
+is an :class:`EasedSpline` of higher ``order``) and is edited by :mod:`animkit.splines.editing` like the others.
+Key values whose differences overflow float64 are an error when the spline is made, and a value or derivative that
+would overflow (a derivative of order 2 over a key span of 1e-300 s) raises instead of returning ``inf``; the one
+infinity returned is ``circ``'s true vertical slope.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import backend as _backend
 from ..errors import InvalidInputError
-from ._piecewise import _query_times, apply_extrapolation, check_mode
+from ._extrapolation import apply_extrapolation
+from ._recipe import Recipe
+from ._validate import check_mode, query_times
 
 __all__ = ["EASINGS", "FAMILIES", "EasedSpline", "ease"]
 
@@ -206,31 +214,77 @@ def normalize_easing(o: dict[str, Any], n_seg: int) -> dict[str, Any]:
 
 
 class EasedSpline:
-    """Per-segment eased interpolation between keys (see the module docstring).  Built by :func:`make`."""
+    """Per-segment eased interpolation between keys (see the module docstring).  Built by :func:`make`.
 
-    kind = "eased"
+    Parameters
+    ----------
+    recipe : Recipe
+        Validated keys and normalized options (``easing``, ``back``, ``amplitude``, ``period``, ``fps``).
+    order : int
+        Derivative order this curve gives (0 the values; :meth:`derivative` makes the others): ``s(t, nu)`` is
+        the ``order + nu``-th time derivative of the eased curve (at most 2 in all).
 
-    def __init__(self, recipe: Any) -> None:
-        self._recipe = recipe
-        self.knots: F64 = recipe.times
-        self.value_shape: tuple[int, ...] = tuple(recipe.values.shape[1:])
-        self.extrapolate: str = check_mode(recipe.extrapolate)
+    Raises
+    ------
+    InvalidInputError
+        Key values whose differences overflow float64.
+    """
+
+    __slots__ = ("_code", "_fps", "_frozen", "_names", "_params", "_v", "easing", "extrapolate", "kind", "knots",
+                 "order", "recipe", "value_shape")
+
+    knots: F64
+    value_shape: tuple[int, ...]
+    extrapolate: str
+    kind: str
+    order: int
+    recipe: Recipe
+    easing: tuple[str, ...]
+    _v: F64  # (n_keys, V) key values
+    _code: NDArray[np.intp]  # easing index of each segment into _names
+    _names: list[str]
+    _params: dict[str, float]
+    _fps: float
+
+    def __init__(self, recipe: Recipe, order: int = 0) -> None:
+        set_ = object.__setattr__
+        set_(self, "recipe", recipe)
+        set_(self, "order", int(order))
+        set_(self, "kind", "eased" if order == 0 else "derivative")
+        set_(self, "knots", recipe.times)
+        set_(self, "value_shape", tuple(recipe.values.shape[1:]))
+        set_(self, "extrapolate", check_mode(recipe.extrapolate))
         n = recipe.times.size
         V = int(np.prod(self.value_shape, dtype=np.int64))
-        self._v = recipe.values.reshape(n, V)
-        self.easing: tuple[str, ...] = recipe.options["easing"]
-        self._params = {k: recipe.options[k] for k in ("back", "amplitude", "period")}
-        self._fps = recipe.options["fps"]
+        v = recipe.values.reshape(n, V)
+        with np.errstate(over="ignore", invalid="ignore"):
+            dv = np.diff(v, axis=0)
+        if not np.isfinite(dv).all():
+            i = int(np.argmax(~np.isfinite(dv).all(axis=1)))
+            raise InvalidInputError(
+                f"the eased spline's key differences overflow float64 (values[{i + 1}] - values[{i}] between "
+                f"{v[i].tolist()} and {v[i + 1].tolist()}): rescale the values"
+            )
+        set_(self, "_v", v)
+        set_(self, "easing", tuple(recipe.options["easing"]))
+        set_(self, "_params", {k: recipe.options[k] for k in ("back", "amplitude", "period")})
+        set_(self, "_fps", recipe.options["fps"])
         names = sorted(set(self.easing))
-        self._names = names
-        self._code = np.array([names.index(nm) for nm in self.easing], dtype=np.intp)
+        set_(self, "_names", names)
+        set_(self, "_code", np.array([names.index(nm) for nm in self.easing], dtype=np.intp))
+        set_(self, "_frozen", True)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("EasedSpline is immutable; build a new one (animkit.splines.editing)")
 
     def __repr__(self) -> str:
-        return f"<EasedSpline n_keys={self.knots.size} value_shape={self.value_shape} easing={self.easing}>"
+        extra = f" order={self.order}" if self.order else ""
+        return f"<EasedSpline n_keys={self.knots.size} value_shape={self.value_shape} easing={self.easing}{extra}>"
 
     @property
     def keys(self) -> tuple[F64, F64]:
-        return self._recipe.times, self._recipe.values
+        """The (times, values) the spline was built from."""
+        return self.recipe.times, self.recipe.values
 
     def _pieces(self, seg: NDArray[np.intp], x: F64, nu: int) -> F64:
         """``nu``-th time derivative on segments ``seg`` at local fractions ``x``: (N, V)."""
@@ -243,13 +297,26 @@ class EasedSpline:
             m = code == c
             if m.any():
                 E[m] = ease(nm, x[m], nu, frames=frames[m], **self._params)
-        scale = h[seg] ** nu
-        if nu == 0:  # x == 0 / x == 1 return the keys exactly
-            out = np.where((x == 1.0)[:, None], self._v[seg + 1], self._v[seg] + dv * E[:, None])
-            return np.where((x == 0.0)[:, None], self._v[seg], out)
-        with np.errstate(invalid="ignore"):
-            r = dv * (E / scale)[:, None]
-        return np.where(dv == 0.0, 0.0, r)
+        out: F64
+        with np.errstate(over="ignore", invalid="ignore"):
+            if nu == 0:  # x == 0 / x == 1 return the keys exactly
+                out = np.where((x == 1.0)[:, None], self._v[seg + 1], self._v[seg] + dv * E[:, None])
+                out = np.where((x == 0.0)[:, None], self._v[seg], out)
+            else:
+                scale = h[seg] ** nu
+                out = np.where(dv == 0.0, 0.0, dv * (E / scale)[:, None])
+        # circ's vertical end is a true infinite slope (E = inf); anything else non-finite is an overflow
+        bad = ~np.isfinite(out) & np.isfinite(E)[:, None]
+        if bad.any():
+            j = int(np.argmax(bad.any(axis=1)))
+            i = int(seg[j])
+            what = "values" if nu == 0 else f"derivative of order {nu}"
+            raise InvalidInputError(
+                f"the eased spline's {what} overflow float64 between knots[{i}]={float(self.knots[i])!r} and "
+                f"knots[{i + 1}]={float(self.knots[i + 1])!r} (a key span of {float(h[i])!r} s): rescale the "
+                "values or the times"
+            )
+        return out
 
     def _inside(self, w: F64, nu: int) -> F64:
         k = self.knots
@@ -258,15 +325,24 @@ class EasedSpline:
         return self._pieces(seg, x, nu)
 
     def _end_slopes(self) -> tuple[F64, F64]:
+        """First derivative of this curve (order + 1 of the eased curve) at both ends; zero beyond order 2."""
         n_seg = self.knots.size - 1
-        r = self._pieces(np.array([0, n_seg - 1]), np.array([0.0, 1.0]), 1)
+        if self.order + 1 > 2:
+            z = np.zeros(self._v.shape[1])
+            return z, z.copy()
+        r = self._pieces(np.array([0, n_seg - 1]), np.array([0.0, 1.0]), self.order + 1)
         return r[0], r[1]
 
-    def __call__(self, t: ArrayLike, nu: int = 0) -> F64:
-        """Values (``nu=0``) or analytic time derivatives (``nu=1, 2``) at times of shape S: ``S + value_shape``."""
-        if nu not in (0, 1, 2):
-            raise InvalidInputError(f"nu must be 0, 1 or 2 for an eased spline, got {nu!r}")
-        tq = _query_times(t)
+    def __call__(self, t: ArrayLike, nu: int = 0, *, backend: str | None = None) -> F64:
+        """Values (``nu=0``) or analytic time derivatives (``order + nu <= 2``) at times of shape S:
+        ``S + value_shape``.  ``backend`` is validated (there is no compiled kernel for easing)."""
+        if backend is not None:
+            _backend.requested(backend)
+        total = self.order + nu if isinstance(nu, (int, np.integer)) and not isinstance(nu, bool) else -1
+        if nu not in (0, 1, 2) or total > 2:
+            raise InvalidInputError(
+                f"nu must be 0, 1 or 2 for an eased spline (order + nu <= 2, order {self.order}), got {nu!r}")
+        tq = query_times(t)
         flat = tq.reshape(-1)
         V = self._v.shape[1]
         if flat.size == 0:
@@ -276,45 +352,36 @@ class EasedSpline:
             bad = int(np.argmax(~np.isfinite(flat)))
             raise InvalidInputError(f"t must be finite; t[{bad}]={flat[bad]!r} (flat index)")
         if self.knots.size == 1:
-            out = np.broadcast_to(self._v[0] if nu == 0 else np.zeros(V), (flat.size, V)).copy()
+            out = np.broadcast_to(self._v[0] if total == 0 else np.zeros(V), (flat.size, V)).copy()
         else:
+            # this curve is f = (order-th derivative of the eased curve) and extrapolates as a curve of its own
             out = apply_extrapolation(
                 flat, float(self.knots[0]), float(self.knots[-1]), self.extrapolate, int(nu), lo, hi,
-                lambda w: self._inside(w, int(nu)), self._end_slopes,
+                lambda w: self._inside(w, total), self._end_slopes,
             )
         return out.reshape(tq.shape + self.value_shape)
 
     def limits(self, nu: int = 0) -> tuple[F64, F64]:
         """One-sided limits at interior keys, as :meth:`PiecewiseCubic.limits`."""
         n_seg = self.knots.size - 1
+        total = self.order + nu
         if n_seg < 2:
             empty = np.empty((0, *self.value_shape))
             return empty, empty.copy()
-        left = self._pieces(np.arange(n_seg - 1), np.ones(n_seg - 1), nu)
-        right = self._pieces(np.arange(1, n_seg), np.zeros(n_seg - 1), nu)
+        left = self._pieces(np.arange(n_seg - 1), np.ones(n_seg - 1), total)
+        right = self._pieces(np.arange(1, n_seg), np.zeros(n_seg - 1), total)
         shp = (n_seg - 1, *self.value_shape)
         return left.reshape(shp), right.reshape(shp)
 
-    def derivative(self, nu: int = 1) -> Callable[..., F64]:
-        """A callable ``d(t)`` returning the ``nu``-th derivative (``d(t, nu=k)`` adds ``k`` more)."""
-        base = self
+    def derivative(self, nu: int = 1) -> EasedSpline:
+        """The ``nu``-th time derivative as an :class:`EasedSpline` of ``order + nu`` (at most 2): the same keys
+        and easings.  It extrapolates as a curve of its own, as :meth:`PiecewiseCubic.derivative` does (under
+        ``"hold"`` it holds its own end values; an order-2 curve has no slope to continue, so ``"linear"`` holds
+        it too)."""
+        if nu not in (1, 2) or self.order + nu > 2:
+            raise InvalidInputError(f"an eased spline has derivatives up to order 2; order {self.order} + nu={nu!r}")
+        return EasedSpline(self.recipe, self.order + nu)
 
-        def d(t: ArrayLike, nu2: int = 0) -> F64:
-            return base(t, nu + nu2)
-
-        return d
-
-    def insert_key(self, time: float, value: ArrayLike | None = None, **options: Any) -> EasedSpline:
-        from ._registry import edit_insert
-
-        return edit_insert(self, time, value, **options)  # type: ignore[no-any-return]
-
-    def move_key(self, index: int, time: float | None = None, value: ArrayLike | None = None) -> EasedSpline:
-        from ._registry import edit_move
-
-        return edit_move(self, index, time, value)  # type: ignore[no-any-return]
-
-    def delete_key(self, index: int) -> EasedSpline:
-        from ._registry import edit_delete
-
-        return edit_delete(self, index)  # type: ignore[no-any-return]
+    def with_extrapolation(self, extrapolate: str) -> EasedSpline:
+        """The same curve with another extrapolation mode."""
+        return EasedSpline(dataclasses.replace(self.recipe, extrapolate=check_mode(extrapolate)), self.order)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ._registry import make
+from .editing import move_key
 
 __all__ = ["LECTURE_TABLE", "PropertyRow", "SplineReport", "property_report"]
 
@@ -161,7 +162,7 @@ def _measure(kind: str, t: np.ndarray, v: np.ndarray, seed: int, tol: float) -> 
         jumps.append(float(np.abs(right - left).max()) / scale)
     # locality: move the middle key and compare every interval
     mid = t.size // 2
-    moved = s.move_key(mid, value=s.keys[1][mid] + 1.0)
+    moved = move_key(s, mid, value=s.keys[1][mid] + 1.0)
     diff = np.abs(moved(q) - s(q)).reshape(t.size - 1, u.size).max(axis=1)
     changed = int((diff > tol).sum())
     return PropertyRow(kind, interp, (jumps[0], jumps[1], jumps[2]), changed, t.size - 1, tol)

@@ -29,115 +29,78 @@ Kinds (:data:`ROTATION_KINDS`):
 Derivatives: ``s(t, nu=1)`` is the analytic angular velocity in rad/s as a vector ``(..., 3)`` in the *world*
 frame, ``dR/dt = [omega]x R``; :meth:`QuaternionSpline.angular_velocity` also gives the body frame.
 
-Outside ``[t[0], t[-1]]`` the curve follows ``extrapolate``: ``"hold"`` (default, glTF), ``"linear"`` (keep
-turning at the end angular velocity), ``"cycle"`` (repeat with period ``t[-1] - t[0]``) or ``"ping-pong"``
-(forth and back).  Times inside the key range are never remapped, so ``t[-1]`` itself gives the last key in
-every mode.
+Outside ``[t[0], t[-1]]`` the curve follows ``extrapolate`` (through :func:`animkit.splines.wrap_time`):
+``"hold"`` (default, glTF), ``"linear"`` (keep turning at the end angular velocity, :func:`continue_rotation`),
+``"cycle"`` (repeat with period ``t[-1] - t[0]``) or ``"ping-pong"`` (forth and back).  Times inside the key range
+are never remapped, so ``t[-1]`` itself gives the last key in every mode.  A linear continuation whose angle
+overflows float64 raises :class:`~animkit.errors.InvalidInputError` (never a NaN).
+
+Evaluation is shared with the packed clip sampler of :mod:`animkit.animation`: a curve's per-segment tables
+(:attr:`QuaternionSpline.segment_tables`, named in :data:`SEGMENT_TABLES`) and :func:`eval_segments` (the value
+formula of each kind at gathered segment rows) are the one implementation; its compiled twins are
+:func:`animkit.splines.numba_kernels.slerp_at`, ``squad_at`` and ``kks_at``.  Quaternion algebra comes from
+:mod:`animkit.transforms`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import backend as _backend
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
-from ._piecewise import validate_times
+from ..transforms import quat_conjugate, quat_exp, quat_log, quat_multiply, quat_rotate
+from ._extrapolation import wrap_time
+from ._validate import EXTRAPOLATION_MODES, check_mode, validate_times
+from .ppoly import horner
 
 __all__ = [
     "EXTRAPOLATION_MODES",
     "ROTATION_KINDS",
+    "SEGMENT_TABLES",
+    "AngularVelocity",
     "QuaternionSpline",
+    "check_key_times",
+    "check_quaternion_keys",
+    "continue_rotation",
+    "eval_segments",
     "make_rotation",
 ]
 
-Array = NDArray[np.floating[Any]]
+Array = NDArray[np.float64]
 
 ROTATION_KINDS = ("step", "slerp", "squad", "bspline")
 _ALIASES = {"linear": "slerp", "catmull-rom": "squad", "kks": "bspline", "constant": "step"}
-EXTRAPOLATION_MODES = ("hold", "linear", "cycle", "ping-pong")
 
-_SMALL = 1e-4  # below this |sin| we switch to series expansions
+_SMALL = 1e-4  # below this |sin| the squad derivative switches to series expansions
+
+# per-segment tables each kind's value formula reads (rows follow QuaternionSpline.breaks; see eval_segments)
+SEGMENT_TABLES: dict[str, tuple[str, ...]] = {
+    "slerp": ("q", "p", "theta"),
+    "squad": ("qa", "pp", "tp"),
+    "bspline": ("base", "axes", "half", "c"),
+}
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# quaternion algebra on (..., 4) arrays (local, allocation-light versions; the public ones live in transforms)
-
-
-def _hamilton_table() -> Array:
-    """(16, 4) matrix M with ``a * b = (a_i b_j)_ij.reshape(16) @ M`` (Hamilton product, xyzw)."""
-    M = np.zeros((4, 4, 4))
-    # out_x = aw bx + ax bw + ay bz - az by, etc. (index 3 = w)
-    terms = {
-        0: [(3, 0, 1), (0, 3, 1), (1, 2, 1), (2, 1, -1)],
-        1: [(3, 1, 1), (0, 2, -1), (1, 3, 1), (2, 0, 1)],
-        2: [(3, 2, 1), (0, 1, 1), (1, 0, -1), (2, 3, 1)],
-        3: [(3, 3, 1), (0, 0, -1), (1, 1, -1), (2, 2, -1)],
-    }
-    for k, lst in terms.items():
-        for i, j, sgn in lst:
-            M[i, j, k] = sgn
-    return M.reshape(16, 4)
-
-
-_HAMILTON = _hamilton_table()
-
-
-def _qmul(a: Array, b: Array) -> Array:
-    """Hamilton product of (..., 4) arrays (broadcasting).
-
-    Small batches use one outer product and a (16, 4) matmul (few numpy calls: call overhead dominates there);
-    large batches use the component formula (memory-bound, and BLAS is slow on skinny matrices).
-    """
-    if a.size + b.size <= 4096:
-        outer = a[..., :, None] * b[..., None, :]
-        shape = outer.shape[:-2]
-        return (outer.reshape(-1, 16) @ _HAMILTON).reshape(*shape, 4)
-    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        axis=-1,
-    )
-
-
-def _qconj(q: Array) -> Array:
-    out = -q
-    out[..., 3] = q[..., 3]
-    return out
-
-
-def _qexp(rotvec: Array) -> Array:
-    """Unit quaternion of a rotation vector (full angle), with the series near 0."""
-    theta = np.sqrt(np.sum(rotvec * rotvec, axis=-1))
-    half = 0.5 * theta
-    small = theta < _SMALL
-    k = np.where(small, 0.5 - theta**2 / 48.0, np.sin(half) / np.where(small, 1.0, theta))
-    return np.concatenate([rotvec * k[..., None], np.cos(half)[..., None]], axis=-1)
+# construction helpers on (..., 4) arrays (the algebra itself is animkit.transforms)
 
 
 def _half_axis_angle(x: Array, y: Array) -> tuple[Array, Array]:
-    """Shortest-path half angle ``theta`` in [0, pi/2] and body unit axis of ``x^-1 y``.
+    """Shortest-path half angle ``theta`` in [0, pi/2] and body unit axis of ``x^-1 y`` (from ``quat_log``).
 
     ``slerp(x, y, u) = cos(u theta) x + sin(u theta) p`` with ``p = x * (axis, 0)``.  Where the angle vanishes
     the axis is arbitrary (``(1, 0, 0)``); it is then multiplied by ``sin(0) = 0``.
     """
-    d = _qmul(_qconj(x), y)
-    d = np.where(d[..., 3:] < 0, -d, d)
-    v = d[..., :3]
-    s = np.sqrt(np.sum(v * v, axis=-1))
-    theta = np.arctan2(s, d[..., 3])
-    ok = s > 1e-300
-    axis = np.where(ok[..., None], v / np.where(ok, s, 1.0)[..., None], np.array([1.0, 0.0, 0.0]))
-    return theta, axis
+    rv = quat_log(quat_multiply(quat_conjugate(x), y))
+    ang = np.sqrt(np.sum(rv * rv, axis=-1))
+    ok = ang > 0.0
+    axis = np.where(ok[..., None], rv / np.where(ok, ang, 1.0)[..., None], np.array([1.0, 0.0, 0.0]))
+    return 0.5 * ang, axis
 
 
 def _pure(v: Array) -> Array:
@@ -175,7 +138,7 @@ def _squad_kernel(
         A = _slerp_kernel(q, p, th, u)
         B = _slerp_kernel(a, pa, ph, u)
     h = 2.0 * u * (1.0 - u)
-    D = _qmul(_qconj(A), B)
+    D = quat_multiply(quat_conjugate(A), B)
     sign = np.where(D[..., 3] < 0, -1.0, 1.0)[..., None]
     D = D * sign
     v, w = D[..., :3], D[..., 3]
@@ -192,11 +155,11 @@ def _squad_kernel(
     k = np.where(msmall, 1.0 - m**2 / 6.0 + m**4 / 120.0, np.sin(m) / m_safe)  # sin(m)/m
     phi = (h * g)[..., None] * v  # E = (k phi, cos m)
     E = np.concatenate([k[..., None] * phi, np.cos(m)[..., None]], axis=-1)
-    S = _qmul(A, E)
+    S = quat_multiply(A, E)
     if not deriv:
         return S, None
     dh = 2.0 - 4.0 * u
-    dD = (_qmul(_qconj(dA), B) + _qmul(_qconj(A), dB)) * sign
+    dD = (quat_multiply(quat_conjugate(dA), B) + quat_multiply(quat_conjugate(A), dB)) * sign
     dv, dw = dD[..., :3], dD[..., 3]
     vdv = np.sum(v * dv, axis=-1)  # = s s'
     ds = vdv / s_safe
@@ -209,7 +172,7 @@ def _squad_kernel(
     dk = np.where(msmall, (-1.0 / 3.0 + m**2 / 30.0) * pdp, (m * np.cos(m) - np.sin(m)) / m_safe**2 * dm)
     # d/du cos(m) = -sin(m) m' = -k m m' = -k (phi . phi')
     dE = np.concatenate([dk[..., None] * phi + k[..., None] * dphi, (-k * pdp)[..., None]], axis=-1)
-    dS = _qmul(dA, E) + _qmul(A, dE)
+    dS = quat_multiply(dA, E) + quat_multiply(A, dE)
     return S, dS
 
 
@@ -220,7 +183,7 @@ def _squad_value(qa: Array, pp: Array, tp: Array, u: Array) -> Array:
     ang = u[..., None] * tp
     AB = np.cos(ang)[..., None] * qa + np.sin(ang)[..., None] * pp
     A = AB[..., 0, :]
-    D = _qmul(_qconj(A), AB[..., 1, :])
+    D = quat_multiply(quat_conjugate(A), AB[..., 1, :])
     # shortest path: fold the sign of w into the vector part
     v = D[..., :3] * np.copysign(1.0, D[..., 3:])
     w = np.abs(D[..., 3])
@@ -229,7 +192,7 @@ def _squad_value(qa: Array, pp: Array, tp: Array, u: Array) -> Array:
     hang = (2.0 * (u - u * u)) * np.arctan2(s, w)
     k = np.divide(np.sin(hang), s, out=np.zeros_like(s), where=s > 0)
     E = np.concatenate([v * k[..., None], np.cos(hang)[..., None]], axis=-1)
-    return _qmul(A, E)
+    return quat_multiply(A, E)
 
 
 def _kks_kernel(
@@ -241,39 +204,91 @@ def _kks_kernel(
     relative rotation vectors, ``c`` (..., 3, 4) the cumulative basis polynomials on the span in the local
     variable ``x`` (coefficients of x^3, x^2, x, 1).  The derivative is per unit ``x``.
     """
-    b = ((c[..., 0] * x[..., None] + c[..., 1]) * x[..., None] + c[..., 2]) * x[..., None] + c[..., 3]
-    E = _qexp(b[..., None] * w)  # (..., 3, 4)
-    q = _qmul(_qmul(_qmul(base, E[..., 0, :]), E[..., 1, :]), E[..., 2, :])
+    cm = np.moveaxis(c, -1, 0)  # (4, ..., 3): the cumulative basis cubics, highest power first
+    b = horner(cm, x[..., None])
+    E = quat_exp(b[..., None] * w)  # (..., 3, 4)
+    q = quat_multiply(quat_multiply(quat_multiply(base, E[..., 0, :]), E[..., 1, :]), E[..., 2, :])
     if not deriv:
         return q, None
-    db = (3 * c[..., 0] * x[..., None] + 2 * c[..., 1]) * x[..., None] + c[..., 2]
+    db = horner((np.zeros_like(cm[0]), 3.0 * cm[0], 2.0 * cm[1], cm[2]), x[..., None])
     # body angular velocity of R0 E1 E2 E3: Ad(E3^-1 E2^-1) w1 b1' + Ad(E3^-1) w2 b2' + w3 b3'
-    e3 = _qconj(E[..., 2, :])
-    e23 = _qmul(e3, _qconj(E[..., 1, :]))
+    e3 = quat_conjugate(E[..., 2, :])
+    e23 = quat_multiply(e3, quat_conjugate(E[..., 1, :]))
     om = (
-        _rotate(e23, w[..., 0, :] * db[..., 0, None])
-        + _rotate(e3, w[..., 1, :] * db[..., 1, None])
+        quat_rotate(e23, w[..., 0, :] * db[..., 0, None])
+        + quat_rotate(e3, w[..., 1, :] * db[..., 1, None])
         + w[..., 2, :] * db[..., 2, None]
     )
-    return q, 0.5 * _qmul(q, _pure(om))
+    return q, 0.5 * quat_multiply(q, _pure(om))
 
 
 def _kks_value(base: Array, axes: Array, half: Array, c: Array, x: Array) -> Array:
     """Cumulative B-spline value only, from unit axes (..., 3, 3) and half angles (..., 3) of the factors."""
-    xx = x[..., None]
-    ang = (((c[..., 0] * xx + c[..., 1]) * xx + c[..., 2]) * xx + c[..., 3]) * half
+    ang = horner(np.moveaxis(c, -1, 0), x[..., None]) * half
     E = np.concatenate([axes * np.sin(ang)[..., None], np.cos(ang)[..., None]], axis=-1)  # (..., 3, 4)
-    return _qmul(_qmul(_qmul(base, E[..., 0, :]), E[..., 1, :]), E[..., 2, :])
+    return quat_multiply(quat_multiply(quat_multiply(base, E[..., 0, :]), E[..., 1, :]), E[..., 2, :])
 
 
-def _rotate(q: Array, v: Array) -> Array:
-    u, w = q[..., :3], q[..., 3:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+def eval_segments(kind: str, tables: Mapping[str, Array], rows: NDArray[np.intp], u: Array) -> Array:
+    """Unit quaternions of a rotation kind at gathered segment rows: the one value formula of each kind.
+
+    Parameters
+    ----------
+    kind : {"slerp", "squad", "bspline"}
+        The curve kind.
+    tables : mapping of str to ndarray
+        The kind's per-segment tables, named in :data:`SEGMENT_TABLES` (:attr:`QuaternionSpline.segment_tables`
+        of one curve, or several curves' tables concatenated along the first axis, as the packed clip sampler
+        does): ``slerp`` ``q`` (n, 4) segment start keys, ``p`` (n, 4) their great-circle partners, ``theta``
+        (n,) half angles; ``squad`` ``qa`` (n, 2, 4), ``pp`` (n, 2, 4), ``tp`` (n, 2), the same for the keys'
+        and the inner quaternions' slerps stacked; ``bspline`` ``base`` (n, 4), ``axes`` (n, 3, 3), ``half``
+        (n, 3) and ``c`` (n, 3, 4): the span's base key, the unit axes and half angles of its three relative
+        rotations and their cumulative basis cubics (highest power first).
+    rows : ndarray of int, shape S
+        Segment row of each query.
+    u : ndarray, shape S
+        Local fraction ``(t - breaks[i]) / (breaks[i + 1] - breaks[i])`` in [0, 1].
+
+    Returns
+    -------
+    ndarray, shape S + (4,)
+    """
+
+    def g(name: str) -> Array:  # row gather (np.take is several times faster than fancy indexing here)
+        return np.take(tables[name], rows, axis=0)
+
+    if kind == "slerp":
+        return _slerp_kernel(g("q"), g("p"), g("theta"), u)
+    if kind == "squad":
+        return _squad_value(g("qa"), g("pp"), g("tp"), u)
+    if kind == "bspline":
+        return _kks_value(g("base"), g("axes"), g("half"), g("c"), u)
+    raise InvalidInputError(f"eval_segments evaluates 'slerp', 'squad' or 'bspline' segments, got {kind!r}")
+
+
+def continue_rotation(q: Array, omega: Array, dt: Array) -> Array:
+    """``exp(dt omega) q``: keep turning from ``q`` (..., 4) at the world angular velocity ``omega`` (..., 3) rad/s
+    for ``dt`` (...) seconds (the ``"linear"`` extrapolation of a rotation curve).
+
+    Raises
+    ------
+    InvalidInputError
+        ``dt * omega`` overflows float64 (a query too far from the keys): never a NaN quaternion.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = dt[..., None] * omega
+    finite = np.isfinite(v).all(axis=-1)
+    if not finite.all():
+        i = int(np.argmax(~finite.reshape(-1)))
+        raise InvalidInputError(
+            f"linear extrapolation of a rotation overflows float64 {float(dt.reshape(-1)[i])!r} s past the end key "
+            f"(flat index {i}); query closer to the keys"
+        )
+    return quat_multiply(quat_exp(v), q)
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# validation and time mapping
+# validation
 
 
 def _check_kind(kind: str) -> str:
@@ -287,14 +302,9 @@ def _check_kind(kind: str) -> str:
     return k
 
 
-def _check_extrapolate(mode: str) -> str:
-    if mode not in EXTRAPOLATION_MODES:
-        raise InvalidInputError(f"extrapolate must be one of {list(EXTRAPOLATION_MODES)}, got {mode!r}")
-    return mode
-
-
 def check_key_times(times: ArrayLike, name: str = "times") -> Array:
-    """Validate key times exactly as the other splines do (:func:`animkit.splines._piecewise.validate_times`)."""
+    """Validate key times exactly as the other splines do (1-D, finite, strictly increasing, no near-duplicates;
+    messages name the index and the value)."""
     return validate_times(name, times)
 
 
@@ -319,28 +329,6 @@ def check_quaternion_keys(quats: ArrayLike, n_keys: int, name: str = "quats") ->
     return q * flips[:, None]
 
 
-def map_time(t: Array, t0: float, t1: float, mode: str) -> tuple[Array, Array]:
-    """Map query times into ``[t0, t1]`` for an extrapolation mode; returns ``(mapped, dmapped/dt)``.
-
-    Times inside ``[t0, t1]`` are returned unchanged; ``"hold"`` and ``"linear"`` clamp (the linear part is added
-    by the caller); ``"cycle"`` wraps with period ``t1 - t0``; ``"ping-pong"`` reflects with period
-    ``2 (t1 - t0)``.  ``dmapped/dt`` is 1, 0 or -1.
-    """
-    span = t1 - t0
-    inside = (t >= t0) & (t <= t1)
-    if span <= 0:
-        return np.full_like(t, t0), np.where(inside, 1.0, 0.0)
-    if mode in ("hold", "linear"):
-        return np.clip(t, t0, t1), np.where(inside, 1.0, 0.0)
-    if mode == "cycle":
-        m = t0 + np.mod(t - t0, span)
-        return np.clip(np.where(inside, t, m), t0, t1), np.ones_like(t)
-    p = np.mod(t - t0, 2 * span)
-    back = p > span
-    m = t0 + np.where(back, 2 * span - p, p)
-    return np.clip(np.where(inside, t, m), t0, t1), np.where(inside | ~back, 1.0, -1.0)
-
-
 # ----------------------------------------------------------------------------------------------------------------
 # construction helpers
 
@@ -359,8 +347,8 @@ def _squad_inner(keys: Array, times: Array, periodic: bool) -> tuple[Array, Arra
     if periodic and n > 2:
         w = (r[-1] + r[0]) / (dt[-1] + dt[0])
         omega[0] = omega[-1] = w
-    a = _qmul(keys[:-1], _qexp(0.5 * (omega[:-1] * dt[:, None] - r)))
-    b = _qmul(keys[1:], _qexp(0.5 * (r - omega[1:] * dt[:, None])))
+    a = quat_multiply(keys[:-1], quat_exp(0.5 * (omega[:-1] * dt[:, None] - r)))
+    b = quat_multiply(keys[1:], quat_exp(0.5 * (r - omega[1:] * dt[:, None])))
     return a, b
 
 
@@ -426,7 +414,7 @@ def _kks_setup(keys: Array, times: Array) -> tuple[Array, Array, Array, Array, i
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# the public class
+# the public classes
 
 
 class QuaternionSpline:
@@ -434,7 +422,8 @@ class QuaternionSpline:
 
     Build it with :func:`make_rotation`.  Call ``s(t)`` with times of any shape ``S`` (seconds) to get unit
     quaternions ``S + (4,)`` (x, y, z, w); ``s(t, nu=1)`` gives the world-frame angular velocity ``S + (3,)``
-    in rad/s.
+    in rad/s.  It follows the :class:`~animkit.splines.Spline` protocol; :meth:`derivative` is an
+    :class:`AngularVelocity`.
 
     Attributes
     ----------
@@ -450,7 +439,7 @@ class QuaternionSpline:
         ``(4,)``.
     """
 
-    value_shape = (4,)
+    value_shape: tuple[int, ...] = (4,)
 
     def __init__(self, kind: str, knots: Array, keys: Array, extrapolate: str = "hold") -> None:
         self.kind = kind
@@ -461,12 +450,12 @@ class QuaternionSpline:
         n = len(knots)
         if n >= 2 and kind in ("slerp", "squad"):
             theta, axis = _half_axis_angle(keys[:-1], keys[1:])
-            self._data.update(q=keys[:-1], p=_qmul(keys[:-1], _pure(axis)), theta=theta)
+            self._data.update(q=keys[:-1], p=quat_multiply(keys[:-1], _pure(axis)), theta=theta)
             if kind == "squad":
                 periodic = extrapolate == "cycle" and float(abs(np.dot(keys[0], keys[-1]))) > 1 - 1e-15
                 a, b = _squad_inner(keys, knots, periodic)
                 ph, ax2 = _half_axis_angle(a, b)
-                pa = _qmul(a, _pure(ax2))
+                pa = quat_multiply(a, _pure(ax2))
                 self._data.update(a=a, pa=pa, phi=ph,
                                   qa=np.stack([keys[:-1], a], axis=1),  # both inner slerps in one pass
                                   pp=np.stack([self._data["p"], pa], axis=1),
@@ -502,6 +491,12 @@ class QuaternionSpline:
         """Segment boundaries: the key times, or the B-spline's distinct knots for ``"bspline"``."""
         return self._data["breaks"] if self.kind == "bspline" else self.knots
 
+    @property
+    def segment_tables(self) -> dict[str, Array]:
+        """The per-segment tables :func:`eval_segments` reads for this kind (names in :data:`SEGMENT_TABLES`;
+        row ``i`` is the segment ``breaks[i] .. breaks[i + 1]``), read-only.  Empty for ``"step"`` and one key."""
+        return {name: self._data[name] for name in SEGMENT_TABLES.get(self.kind, ()) if name in self._data}
+
     # -- evaluation ------------------------------------------------------------------------------------------
     def _eval_in_range(self, tm: Array, deriv: bool) -> tuple[Array, Array | None]:
         """Quaternions at times already inside the key range, and world angular velocity if ``deriv``."""
@@ -515,30 +510,26 @@ class QuaternionSpline:
         idx = np.clip(np.searchsorted(br, tm, side="right") - 1, 0, len(br) - 2)
         h = np.take(self._h, idx)
         u = (tm - np.take(br, idx)) / h
+        if not deriv:
+            return eval_segments(self.kind, d, idx, u), None
 
-        def g(name: str) -> Array:  # row gather (np.take is several times faster than fancy indexing here)
+        def g(name: str) -> Array:
             return np.take(d[name], idx, axis=0)
 
-        dq: Array | None
         if self.kind == "slerp":
-            if deriv:
-                q, dq = _slerp_kernel_d(g("q"), g("p"), g("theta"), u)
-            else:
-                q, dq = _slerp_kernel(g("q"), g("p"), g("theta"), u), None
-        elif self.kind == "squad" and deriv:
-            q, dq = _squad_kernel(g("q"), g("p"), g("theta"), g("a"), g("pa"), g("phi"), u, True)
+            q, dq = _slerp_kernel_d(g("q"), g("p"), g("theta"), u)
         elif self.kind == "squad":
-            q, dq = _squad_value(g("qa"), g("pp"), g("tp"), u), None
-        elif deriv:
-            q, dq = _kks_kernel(g("base"), g("w"), g("c"), u, True)
+            q, dq1 = _squad_kernel(g("q"), g("p"), g("theta"), g("a"), g("pa"), g("phi"), u, True)
+            assert dq1 is not None
+            dq = dq1
         else:
-            q, dq = _kks_value(g("base"), g("axes"), g("half"), g("c"), u), None
-        if dq is None:
-            return q, None
-        omega = 2.0 * _qmul(dq, _qconj(q))[..., :3] / h[..., None]
+            q, dq1 = _kks_kernel(g("base"), g("w"), g("c"), u, True)
+            assert dq1 is not None
+            dq = dq1
+        omega = 2.0 * quat_multiply(dq, quat_conjugate(q))[..., :3] / h[..., None]
         return q, omega
 
-    def __call__(self, t: ArrayLike, nu: int = 0) -> Array:
+    def __call__(self, t: ArrayLike, nu: int = 0, *, backend: str | None = None) -> Array:
         """Evaluate at times ``t`` (any shape ``S``, seconds).
 
         Parameters
@@ -547,7 +538,12 @@ class QuaternionSpline:
             Query times.
         nu : {0, 1}
             0: unit quaternions ``S + (4,)``; 1: world-frame angular velocity ``S + (3,)`` in rad/s.
+        backend : str, optional
+            Validated (rotation curves evaluate with numpy; clips sample them compiled, see
+            :meth:`animkit.animation.Clip.sample`).
         """
+        if backend is not None:
+            _backend.requested(backend)
         if nu == 0:
             return self._evaluate(t, False)[0]
         if nu == 1:
@@ -565,32 +561,70 @@ class QuaternionSpline:
         q, om = self._evaluate(t, True)
         assert om is not None
         if frame == "body":
-            om = _rotate(_qconj(q), om)
+            om = quat_rotate(quat_conjugate(q), om)
         return om
 
     def _evaluate(self, t: ArrayLike, deriv: bool) -> tuple[Array, Array | None]:
         tt = as_float_array("t", t)
         t0, t1 = float(self.knots[0]), float(self.knots[-1])
-        tm, dmap = map_time(tt, t0, t1, self.extrapolate)
+        tm, dmap = wrap_time(tt, t0, t1, self.extrapolate, return_sign=True)
         q, om = self._eval_in_range(tm, deriv or self.extrapolate == "linear")
         if self.extrapolate == "linear" and len(self.knots) > 1:
             assert om is not None
-            extra = tt - tm
-            q = _qmul(_qexp(extra[..., None] * om), q)
+            q = continue_rotation(q, om, tt - tm)
             dmap = np.ones_like(tt)
         if deriv:
             assert om is not None
             om = om * dmap[..., None]
         return q, (om if deriv else None)
 
-    def derivative(self) -> Callable[[ArrayLike], Array]:
-        """The angular-velocity function ``t -> s(t, nu=1)`` (world frame, rad/s)."""
-        return self.angular_velocity
+    def derivative(self, nu: int = 1) -> AngularVelocity:
+        """The world-frame angular velocity as a curve of its own (an :class:`AngularVelocity`, rad/s); ``nu``
+        must be 1 (a rotation curve has no analytic angular acceleration)."""
+        if nu != 1:
+            raise InvalidInputError(f"a rotation curve's derivative() is its angular velocity: nu must be 1, got {nu!r}")
+        return AngularVelocity(self)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (kind, extrapolate, times, keys)."""
         return {"kind": self.kind, "extrapolate": self.extrapolate, "times": self.knots.tolist(),
                 "values": self.keys.tolist()}
+
+
+class AngularVelocity:
+    """The world-frame angular velocity of a :class:`QuaternionSpline`, as a curve (``derivative()``).
+
+    ``w(t)`` is ``rotation(t, nu=1)``: ``S + (3,)`` rad/s, with the rotation curve's knots and extrapolation
+    (zero outside under ``"hold"``).  It has no derivative of its own (rotation curves give no analytic angular
+    acceleration): ``w(t, nu>=1)`` and :meth:`derivative` raise.
+    """
+
+    value_shape: tuple[int, ...] = (3,)
+    kind = "angular-velocity"
+
+    def __init__(self, rotation: QuaternionSpline) -> None:
+        self.rotation = rotation
+
+    def __repr__(self) -> str:
+        return f"AngularVelocity({self.rotation!r})"
+
+    @property
+    def knots(self) -> Array:
+        return self.rotation.knots
+
+    @property
+    def extrapolate(self) -> str:
+        return self.rotation.extrapolate
+
+    def __call__(self, t: ArrayLike, nu: int = 0, *, backend: str | None = None) -> Array:
+        """Angular velocity ``S + (3,)`` rad/s at times of shape ``S`` (``nu`` must be 0)."""
+        if nu != 0:
+            raise InvalidInputError(f"an angular velocity curve has no analytic derivative (nu must be 0, got {nu!r})")
+        return self.rotation(t, 1, backend=backend)
+
+    def derivative(self, nu: int = 1) -> AngularVelocity:
+        """Not available: rotation curves give no analytic angular acceleration (always raises)."""
+        raise InvalidInputError("an angular velocity curve has no analytic derivative (angular acceleration)")
 
 
 def make_rotation(kind: str, times: ArrayLike, quats: ArrayLike, *, extrapolate: str = "hold") -> QuaternionSpline:
@@ -609,6 +643,10 @@ def make_rotation(kind: str, times: ArrayLike, quats: ArrayLike, *, extrapolate:
         Behaviour outside ``[times[0], times[-1]]``.  With ``"cycle"`` and matching first and last keys, squad uses
         wrapped tangents at the seam, so the loop is C1.
 
+    Returns
+    -------
+    QuaternionSpline
+
     Raises
     ------
     InvalidInputError
@@ -616,7 +654,7 @@ def make_rotation(kind: str, times: ArrayLike, quats: ArrayLike, *, extrapolate:
         shapes that do not match (both shapes named).
     """
     k = _check_kind(kind)
-    mode = _check_extrapolate(extrapolate)
+    mode = check_mode(extrapolate)
     t = check_key_times(times)
     q = check_quaternion_keys(quats, len(t))
     return QuaternionSpline(k, t.copy(), q, mode)

@@ -149,21 +149,23 @@ def test_auto_falls_back_to_numpy_without_numba(monkeypatch, rng):
 def test_environment_variable_picks_the_kernel_per_call(monkeypatch, rng):
     if not NUMBA:
         pytest.skip("numba not installed")
+    from animkit.splines import numba_kernels
+
     calls = []
-    real = ppoly._backend.choose
+    real = numba_kernels.eval_inside_scalar
 
-    def spy(kernel, work, backend=None):
-        got = real(kernel, work, backend)
-        calls.append(got)
-        return got
+    def spy(*args):
+        calls.append(1)
+        return real(*args)
 
-    monkeypatch.setattr(ppoly._backend, "choose", spy)
+    monkeypatch.setattr(numba_kernels, "eval_inside_scalar", spy)
     s = make("natural", np.arange(10.0), rng.normal(size=10))
     q = np.linspace(0, 9, 5000)
     monkeypatch.setenv(backend_policy.ENV_VAR, "numba")
     a = s(q)
-    assert calls[-1] == "numba"
+    assert len(calls) == 1
     monkeypatch.setenv(backend_policy.ENV_VAR, "numpy")
     b = s(q)
-    assert calls[-1] == "numpy"
+    assert len(calls) == 1
+    assert s(q, backend="numba") is not None and len(calls) == 2  # the keyword wins over the environment
     assert_allclose(a, b, rtol=1e-14, atol=1e-14)

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import backend as _backend
+from ..backend import Kernel, choose, requested
 from ..errors import AnimkitWarning, InvalidInputError
 from ..splines import MODE_CODES, PiecewiseCubic, QuaternionSpline, wrap_time
 from ..splines.ppoly import horner
@@ -49,7 +49,7 @@ from .channel import Channel
 # (numba 0.68; the 1,000-channel rig clip of benchmarks/bench_clips.py): numpy 0.15 us per channel-frame on
 # 1,000 frames (0.5 us at one frame), numba 0.07 us; a cold compile 9.5 s, a load from numba's cache 0.25 s;
 # below ~200 channel-frames the call overhead of the compiled path eats its gain.
-KERNEL = _backend.Kernel(
+KERNEL = Kernel(
     name="animation.packed",
     module="animkit.animation._packed_numba",
     numpy_seconds=1.5e-7,
@@ -339,10 +339,10 @@ class PackedSampler:
         InvalidInputError
             An unknown backend, or a ``"linear"`` continuation that overflows float64 far from the keys.
         """
-        req = _backend.requested(backend)
+        req = requested(backend)
         if t.shape[0] == 0:
             return np.empty((0, self.width))
-        choice = _backend.choose(KERNEL, t.shape[0] * max(self.n_channels, 1), req)
+        choice = choose(KERNEL, t.shape[0] * max(self.n_channels, 1), req)
         if choice == "numba" and req == "numba":
             return self._sample_numba(t, req)
         if choice == "numba" and not _NUMBA_BROKEN:

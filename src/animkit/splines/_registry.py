@@ -17,11 +17,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
-from . import hermite as _h
 from ._recipe import Recipe
 from ._validate import check_mode, validate_times, validate_values
 from .bspline import BSpline, bspline_knots
 from .easing import EasedSpline, normalize_easing
+from .hermite import (
+    catmull_rom_alpha,
+    catmull_rom_tangents,
+    chord_times,
+    hermite_coeffs,
+    hermite_from_bezier,
+    monotone_tangents,
+    tcb_tangents,
+)
 from .linear import linear_coeffs, step_coeffs
 from .natural import natural_coeffs
 from .piecewise import PiecewiseCubic
@@ -201,7 +209,7 @@ def make_recipe(kind: str, times: ArrayLike | None, values: ArrayLike, *, extrap
     opts = _normalize_options(k, t, v, dict(options))
     if t is None:
         alpha = float(opts["alpha"])
-        t = _h.chord_times(v, alpha)
+        t = chord_times(v, alpha)
         t.setflags(write=False)
         opts["_param"] = "chord"
     return Recipe(k, t, v, extrapolate, opts)
@@ -238,7 +246,7 @@ def _normalize_options(k: str, t: F64 | None, v: F64, o: dict[str, Any]) -> dict
                 out = inn = np.zeros_like(v)
             else:
                 assert t is not None
-                out, inn = _h.hermite_from_bezier(t, v, c)
+                out, inn = hermite_from_bezier(t, v, c)
             o["tangents"], o["in_tangents"] = out, inn
     elif k == "tcb":
         for name in ("tension", "continuity", "bias"):
@@ -315,18 +323,18 @@ def _build(r: Recipe) -> PiecewiseCubic | EasedSpline:
     elif k in ("hermite", "bezier"):
         out = o["tangents"].reshape(n, V)
         inn = o.get("in_tangents")
-        c = _h.hermite_coeffs(t, v2, out, None if inn is None else inn.reshape(n, V))
+        c = hermite_coeffs(t, v2, out, None if inn is None else inn.reshape(n, V))
     elif k == "catmull-rom":
         if o.get("alpha") is None:
-            c = _h.hermite_coeffs(t, v2, _h.catmull_rom_tangents(t, v2))
+            c = hermite_coeffs(t, v2, catmull_rom_tangents(t, v2))
         else:
-            _, out, inn = _h.catmull_rom_alpha(None if o.get("_param") == "chord" else t, v2, o["alpha"])
-            c = _h.hermite_coeffs(t, v2, out, inn)
+            _, out, inn = catmull_rom_alpha(None if o.get("_param") == "chord" else t, v2, o["alpha"])
+            c = hermite_coeffs(t, v2, out, inn)
     elif k == "monotone":
-        c = _h.hermite_coeffs(t, v2, _h.monotone_tangents(t, v2, o.get("method", "pchip")))
+        c = hermite_coeffs(t, v2, monotone_tangents(t, v2, o.get("method", "pchip")))
     elif k == "tcb":
-        out, inn = _h.tcb_tangents(t, v2, o["tension"], o["continuity"], o["bias"])
-        c = _h.hermite_coeffs(t, v2, out, inn)
+        out, inn = tcb_tangents(t, v2, o["tension"], o["continuity"], o["bias"])
+        c = hermite_coeffs(t, v2, out, inn)
     else:  # pragma: no cover
         raise InvalidInputError(f"unknown kind {k!r}")
     c = c.reshape((4, c.shape[1], *vshape))

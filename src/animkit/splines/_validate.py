@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import backend as _backend
+from ..backend import requested
 from ..errors import InvalidInputError
 
 __all__ = [
@@ -113,4 +113,4 @@ def query_times(t: ArrayLike) -> NDArray[np.float64]:
 def check_backend(backend: str | None) -> None:
     """Validate a ``backend=`` keyword on a curve without a compiled kernel (the name must still be known)."""
     if backend is not None:
-        _backend.requested(backend)
+        requested(backend)

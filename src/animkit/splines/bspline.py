@@ -21,11 +21,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import backend as _backend
 from ..errors import InvalidInputError
 from ._extrapolation import apply_extrapolation
 from ._recipe import Recipe
-from ._validate import check_mode, validate_values
+from ._validate import check_backend, check_mode, validate_values
 from .piecewise import PiecewiseCubic
 
 __all__ = ["BSpline", "bspline_knots"]
@@ -179,8 +178,7 @@ class BSpline:
         ``backend`` is validated (de Boor's scheme has no compiled kernel; ``make("bspline")`` curves do)."""
         if not isinstance(nu, (int, np.integer)) or nu < 0:
             raise InvalidInputError(f"nu must be a non-negative integer, got {nu!r}")
-        if backend is not None:
-            _backend.requested(backend)
+        check_backend(backend)
         tq = np.asarray(t, dtype=np.float64)
         flat = tq.reshape(-1)
         V = int(np.prod(self.value_shape, dtype=np.int64))

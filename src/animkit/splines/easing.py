@@ -33,11 +33,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import backend as _backend
 from ..errors import InvalidInputError
 from ._extrapolation import apply_extrapolation
 from ._recipe import Recipe
-from ._validate import check_mode, query_times
+from ._validate import check_backend, check_mode, query_times
 
 __all__ = ["EASINGS", "FAMILIES", "EasedSpline", "ease"]
 
@@ -336,8 +335,7 @@ class EasedSpline:
     def __call__(self, t: ArrayLike, nu: int = 0, *, backend: str | None = None) -> F64:
         """Values (``nu=0``) or analytic time derivatives (``order + nu <= 2``) at times of shape S:
         ``S + value_shape``.  ``backend`` is validated (there is no compiled kernel for easing)."""
-        if backend is not None:
-            _backend.requested(backend)
+        check_backend(backend)
         total = self.order + nu if isinstance(nu, (int, np.integer)) and not isinstance(nu, bool) else -1
         if nu not in (0, 1, 2) or total > 2:
             raise InvalidInputError(

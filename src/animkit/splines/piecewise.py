@@ -52,12 +52,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import backend as _backend
+from ..backend import choose, requested
 from ..errors import InvalidInputError
-from . import ppoly
 from ._extrapolation import EXTRAPOLATION_MODES, apply_extrapolation
 from ._recipe import Recipe
 from ._validate import check_mode, query_times, validate_times
+from .ppoly import KERNEL, derivative_coeffs, evaluate, gather_table, horner
 
 __all__ = ["EXTRAPOLATION_MODES", "PiecewiseCubic"]
 
@@ -255,14 +255,14 @@ class PiecewiseCubic:
         key = -1 - nu  # cache slot of the gather table of derivative nu
         got = self._cache.get(key)
         if got is None:
-            got = ppoly.gather_table(self.knots, self._coef(nu))
+            got = gather_table(self.knots, self._coef(nu))
             self._cache[key] = got
         return got  # type: ignore[no-any-return]
 
     def _coef(self, nu: int) -> F64:
         got = self._cache.get(nu)
         if got is None:
-            got = np.ascontiguousarray(ppoly.derivative_coeffs(self._c, nu))
+            got = np.ascontiguousarray(derivative_coeffs(self._c, nu))
             if not self._cache["safe"]:
                 _check_range(self.knots, got, self.kind, nu)
             self._cache[nu] = got
@@ -279,7 +279,7 @@ class PiecewiseCubic:
         if nu not in (0, 1, 2, 3):
             raise InvalidInputError(f"nu must be 0, 1, 2 or 3, got {nu!r}")
         if backend is not None:
-            _backend.requested(backend)
+            requested(backend)
         if isinstance(t, (float, int)) and not isinstance(t, bool):
             out1 = self._eval_scalar(float(t), int(nu))
             if out1 is not None:
@@ -306,7 +306,7 @@ class PiecewiseCubic:
         i = int(k.searchsorted(x, "right")) - 1
         if i >= c.shape[1]:
             i = c.shape[1] - 1
-        return ppoly.horner(c[:, i], x - k[i]).reshape(self.value_shape)  # type: ignore[no-any-return]
+        return horner(c[:, i], x - k[i]).reshape(self.value_shape)  # type: ignore[no-any-return]
 
     def _eval_flat(self, t: F64, nu: int, backend: str | None) -> F64:
         knots = self.knots
@@ -316,16 +316,16 @@ class PiecewiseCubic:
         if t.size == 0:
             return np.empty((0, V))
         lin = self._lin
-        choice = _backend.choose(ppoly.KERNEL, t.size * V, backend) if knots.size > 1 else "numpy"
+        choice = choose(KERNEL, t.size * V, backend) if knots.size > 1 else "numpy"
         if choice == "numba" and V == 1:
-            from . import numba_kernels
+            from .numba_kernels import eval_inside_scalar
 
             # one compiled pass (finite check fused, ~2x np.interp's rate) when all queries are inside, the
             # common case; polylines too (Horner on (0, 0, slope, value) is slope * s + value, exactly)
             end = float(self._end[0]) if (nu == 0 and self._end is not None) else None
             if end is None and lin is not None and nu == 0:
                 end = float(lin[0, -1])
-            out1, n_out = numba_kernels.eval_inside_scalar(knots, self._coef(nu), t, end)
+            out1, n_out = eval_inside_scalar(knots, self._coef(nu), t, end)
             if n_out == 0:
                 return out1
         if lin is not None and nu == 0 and V == 1 and self.extrapolate == "hold":
@@ -345,20 +345,20 @@ class PiecewiseCubic:
             return np.broadcast_to(c[3, 0], (t.size, V)).copy()
         lines = lin if (lin is not None and nu == 0) else None
 
-        def evaluate(w: F64) -> F64:
+        def inside(w: F64) -> F64:
             # wrapped times are no longer sorted; unwrapped sorted ones are passed with the hint
-            return ppoly.evaluate(knots, c, w, lines=lines, table=lambda: self._table(nu),
+            return evaluate(knots, c, w, lines=lines, table=lambda: self._table(nu),
                                   is_sorted=True if (is_sorted and w is t) else None, backend=choice)
 
         return apply_extrapolation(
-            t, t0, t1, self.extrapolate, nu, lo, hi, evaluate, self._end_slopes,
+            t, t0, t1, self.extrapolate, nu, lo, hi, inside, self._end_slopes,
             self._end if nu == 0 else None,
         )
 
     def _end_slopes(self) -> tuple[F64, F64]:
         c1 = self._coef(1)
         h = self.knots[-1] - self.knots[-2]
-        return c1[3, 0].copy(), ppoly.horner(c1[:, -1], h)
+        return c1[3, 0].copy(), horner(c1[:, -1], h)
 
     def limits(self, nu: int = 0) -> tuple[F64, F64]:
         """One-sided limits at the interior knots: ``(left, right)``, each ``(n_keys - 2, *value_shape)``.
@@ -368,7 +368,7 @@ class PiecewiseCubic:
         """
         c = self._coef(nu)
         h = np.diff(self.knots)[:-1, None]
-        left = ppoly.horner(c[:, :-1], h)
+        left = horner(c[:, :-1], h)
         right = c[3, 1:]
         shp = (left.shape[0], *self.value_shape)
         return left.reshape(shp), right.reshape(shp)

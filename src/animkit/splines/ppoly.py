@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import backend as _backend
+from ..backend import Kernel, choose
 
 __all__ = ["KERNEL", "derivative_coeffs", "evaluate", "gather_table", "horner"]
 
@@ -43,7 +43,7 @@ _CHUNK = 1 << 16  # queries per chunk in the numpy kernel: keeps the temporaries
 # script in docs/splines.md): numpy 6.5 ns per sorted query on 1e3 keys (random queries on 1e5 keys: 0.2 us),
 # numba 2.1 ns; a cold compile 1.9 s, a load from numba's cache 0.05 s; below ~2000 queries the call overhead
 # of the compiled path eats its gain.
-KERNEL = _backend.Kernel(
+KERNEL = Kernel(
     name="splines.ppoly",
     module="animkit.splines.numba_kernels",
     numpy_seconds=6.5e-9,
@@ -168,10 +168,10 @@ def evaluate(
         for j in range(V):  # V is small (the caller passes lines only for <= 16 components)
             out[:, j] = np.interp(t, knots, lines[j])
         return out
-    if _backend.choose(KERNEL, n * V, backend) == "numba":
-        from . import numba_kernels
+    if choose(KERNEL, n * V, backend) == "numba":
+        from .numba_kernels import eval_pieces
 
-        return numba_kernels.eval_pieces(knots, c, t)
+        return eval_pieces(knots, c, t)
     out = np.empty((n, V))
     left = knots[:n_seg]
     if is_sorted or (is_sorted is None and n > 64 and _is_sorted(t)):

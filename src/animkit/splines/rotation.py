@@ -50,12 +50,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import backend as _backend
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
 from ..transforms import quat_conjugate, quat_exp, quat_log, quat_multiply, quat_rotate
 from ._extrapolation import wrap_time
-from ._validate import EXTRAPOLATION_MODES, check_mode, validate_times
+from ._validate import EXTRAPOLATION_MODES, check_backend, check_mode, validate_times
 from .ppoly import horner
 
 __all__ = [
@@ -542,8 +541,7 @@ class QuaternionSpline:
             Validated (rotation curves evaluate with numpy; clips sample them compiled, see
             :meth:`animkit.animation.Clip.sample`).
         """
-        if backend is not None:
-            _backend.requested(backend)
+        check_backend(backend)
         if nu == 0:
             return self._evaluate(t, False)[0]
         if nu == 1:

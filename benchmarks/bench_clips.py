@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
 from _common import Row, best_time
 from animkit.animation import Channel, Clip
-from animkit.animation._packed import NUMBA_AVAILABLE
+from animkit.backend import numba_available
 from animkit.splines.rotation import make_rotation
 
 
@@ -63,7 +63,7 @@ def run(quick: bool = False) -> list[Row]:
     rep = 30 if quick else 300
     t1 = np.array([0.9])
     loop1 = best_time(lambda: _loop(clip, t1), repeat=3 if quick else 5)
-    for be in ["numpy", *(["numba"] if NUMBA_AVAILABLE else [])]:
+    for be in ["numpy", *(["numba"] if numba_available() else [])]:
         clip.sample_packed(t1, backend=be)  # build tables / compile
         dt = best_time(lambda be=be: clip.sample_packed(0.9, backend=be), repeat=rep)
         rows.append(Row(f"clip {n_ch} ch, 1 frame, sample_packed ({be})", dt * 1e6, "us/frame",
@@ -77,7 +77,7 @@ def run(quick: bool = False) -> list[Row]:
     F = 100 if quick else 1000
     tf = np.linspace(-0.5, 3.5, F)
     loopF = best_time(lambda: _loop(clip, tf), repeat=3)
-    for be in ["numpy", *(["numba"] if NUMBA_AVAILABLE else [])]:
+    for be in ["numpy", *(["numba"] if numba_available() else [])]:
         dt = best_time(lambda be=be: clip.sample_packed(tf, backend=be), repeat=3 if quick else 5)
         rows.append(Row(f"clip {n_ch} ch, {F} frames, sample_packed ({be})", dt / F * 1e6, "us/frame",
                         "loop over channel splines", loopF / F * 1e6))

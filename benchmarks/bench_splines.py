@@ -13,13 +13,13 @@ import numpy as np
 from scipy import interpolate as si
 
 from _common import Row, best_time
-from animkit.splines import _numba as nb
-from animkit.splines import make, set_backend
+from animkit.backend import numba_available
+from animkit.splines import make
 
 
 def _interleaved(fns: dict, rounds: int) -> dict:
     """Best wall time of each callable, measured round-robin (A, B, C, A, B, C, ...) so that load changes on a
-    shared machine hit animkit and its peers alike.  Backend switches are part of the entries."""
+    shared machine hit animkit and its peers alike."""
     best = dict.fromkeys(fns, float("inf"))
     for fn in fns.values():  # warm up (JIT, caches)
         fn()
@@ -31,21 +31,11 @@ def _interleaved(fns: dict, rounds: int) -> dict:
     return best
 
 
-def _with_backend(name, fn):
-    def run_it():
-        old = set_backend(name)
-        try:
-            return fn()
-        finally:
-            set_backend(old)
-
-    return run_it
-
-
 def _throughput_rows(case, n_q, ak_fn, peer, peer_fn, repeat):
-    fns = {"peer": peer_fn, "numpy": _with_backend("numpy", ak_fn)}
-    if nb.AVAILABLE:
-        fns["numba"] = _with_backend("numba", ak_fn)
+    """``ak_fn(backend)`` evaluates animkit with that backend keyword."""
+    fns = {"peer": peer_fn, "numpy": lambda: ak_fn("numpy")}
+    if numba_available():
+        fns["numba"] = lambda: ak_fn("numba")
     best = _interleaved(fns, repeat)
     rate = {k: n_q / v / 1e6 for k, v in best.items()}
     rows = [Row(f"{case} (numpy)", rate["numpy"], "Mq/s", peer, rate["peer"], True, ">= 1.0x")]
@@ -67,20 +57,22 @@ def run(quick: bool = False) -> list[Row]:
 
     nat = make("natural", t, v)
     cs = si.CubicSpline(t, v, bc_type="natural")
-    rows += _throughput_rows(f"natural eval, {tag}", n_q, lambda: nat(q), "scipy CubicSpline", lambda: cs(q), rep)
+    rows += _throughput_rows(f"natural eval, {tag}", n_q, lambda be: nat(q, backend=be), "scipy CubicSpline",
+                             lambda: cs(q), rep)
     her = make("hermite", t, v, tangents=d)
     chs = si.CubicHermiteSpline(t, v, d)
-    rows += _throughput_rows(f"hermite eval, {tag}", n_q, lambda: her(q), "scipy CubicHermiteSpline",
+    rows += _throughput_rows(f"hermite eval, {tag}", n_q, lambda be: her(q, backend=be), "scipy CubicHermiteSpline",
                              lambda: chs(q), rep)
     bsp = make("bspline", t, v)
     from animkit.splines.bspline import bspline_knots
 
     sbs = si.BSpline(bspline_knots(t, n_keys, 3), v, 3)
     qb = np.linspace(bsp.knots[0], bsp.knots[-1], n_q)
-    rows += _throughput_rows(f"bspline eval, {tag}", n_q, lambda: bsp(qb), "scipy BSpline", lambda: sbs(qb), rep)
+    rows += _throughput_rows(f"bspline eval, {tag}", n_q, lambda be: bsp(qb, backend=be), "scipy BSpline",
+                             lambda: sbs(qb), rep)
     lin = make("linear", t, v)
-    rows += _throughput_rows(f"linear eval, {tag}", n_q, lambda: lin(q), "np.interp", lambda: np.interp(q, t, v),
-                             rep)
+    rows += _throughput_rows(f"linear eval, {tag}", n_q, lambda be: lin(q, backend=be), "np.interp",
+                             lambda: np.interp(q, t, v), rep)
 
     # random queries on many keys
     n_big = 10_000 if quick else 100_000
@@ -89,7 +81,8 @@ def run(quick: bool = False) -> list[Row]:
     qr = rng.uniform(tb[0], tb[-1], n_q)
     natb = make("natural", tb, vb)
     csb = si.CubicSpline(tb, vb, bc_type="natural")
-    rows += _throughput_rows(f"natural eval, {n_q:.0e} random q, {n_big:.0e} keys", n_q, lambda: natb(qr),
+    rows += _throughput_rows(f"natural eval, {n_q:.0e} random q, {n_big:.0e} keys", n_q,
+                             lambda be: natb(qr, backend=be),
                              "scipy CubicSpline", lambda: csb(qr), rep)
 
     # construction

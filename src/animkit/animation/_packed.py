@@ -4,8 +4,9 @@ Every channel's curve is flattened into a few tables when the sampler is built, 
 time (or at F times) is a fixed number of numpy calls, independent of the number of channels.  The sampler owns
 only the batching; the curve mathematics is the splines package's, called once for all channels:
 
-1. *time mapping*: :func:`animkit.splines.wrap_time` maps the query times into every channel's own key range at
-   once (per-channel ranges and mode codes, one ``(F, C)`` array);
+1. *time mapping*: :func:`animkit.splines.wrap_time` (its prepared form :class:`animkit.splines.TimeRanges`, built
+   once per sampler) maps the query times into every channel's own key range at once (per-channel ranges and mode
+   codes, one ``(F, C)`` array);
 2. *segment search*: channel ``c``'s range is cut into ``B_c = 4 n_keys_c`` equal buckets, and a ragged table
    stores the segment range each bucket can hold.  A query's bucket (one multiply) bounds its segment to a few
    candidates, and a fixed number of vectorized bisection steps against the exact breakpoints (all channels'
@@ -40,33 +41,41 @@ from numpy.typing import NDArray
 
 from ..backend import Kernel, choose, requested
 from ..errors import AnimkitWarning, InvalidInputError
-from ..splines import MODE_CODES, PiecewiseCubic, QuaternionSpline, wrap_time
+from ..splines import MODE_CODES, PiecewiseCubic, QuaternionSpline, TimeRanges
 from ..splines.ppoly import horner
 from ..splines.rotation import SEGMENT_TABLES, continue_rotation, eval_segments
 from .channel import Channel
 
 # The compiled sampler; one unit of work is one channel at one frame.  Measured on the 2-core benchmark machine
-# (numba 0.68; the 1,000-channel rig clip of benchmarks/bench_clips.py): numpy 0.15 us per channel-frame on
-# 1,000 frames (0.5 us at one frame), numba 0.07 us; a cold compile 9.5 s, a load from numba's cache 0.25 s;
-# below ~200 channel-frames the call overhead of the compiled path eats its gain.
+# (numba 0.68, load ~5; the 1,000-channel rig clip of benchmarks/bench_clips.py): numpy 0.16-0.2 us per
+# channel-frame over 1,000 frames (0.5 us at a single frame, where the fixed number of numpy calls dominates),
+# numba 0.065 us; a cold compile 7.9 s; a load from numba's disk cache 0.75 s when it is the first compiled kernel
+# of the process (numba's runtime starts then; 0.02 s after another kernel).  The compiled pass is faster at
+# every size once ready.
 KERNEL = Kernel(
     name="animation.packed",
     module="animkit.animation._packed_numba",
-    numpy_seconds=1.5e-7,
-    numba_seconds=7e-8,
-    compile_seconds=9.5,
-    load_seconds=0.25,
-    min_work=200,
+    numpy_seconds=1.6e-7,
+    numba_seconds=6.5e-8,
+    compile_seconds=7.9,
+    load_seconds=0.75,
+    min_work=1,
 )
 
 _NUMBA_BROKEN = False
 
 
+_compiled: Any = None
+
+
 def _kernel() -> Any:
     """The compiled sampler (imports numba and loads or compiles the kernel on first use)."""
-    from ._packed_numba import sample
+    global _compiled
+    if _compiled is None:
+        from ._packed_numba import sample
 
-    return sample
+        _compiled = sample
+    return _compiled
 
 
 def _mark_numba_broken(err: Exception) -> None:
@@ -190,7 +199,7 @@ class PackedSampler:
         live = span > 0
         self.lin = np.nonzero((modes == 1) & live)[0]
         self.maxidx = maxidx
-        self.modes = modes
+        self.ranges = TimeRanges(self.t0, self.t1, modes)
 
         # ---- ragged breakpoints and bucket tables for the segment search (memory O(total keys): one long
         # channel does not inflate the others)
@@ -304,7 +313,7 @@ class PackedSampler:
         T = t[:, None]
         if self.all_inside(t):  # inside every channel's range: nothing to map
             return np.repeat(T, self.n_channels, axis=1)
-        return wrap_time(T, self.t0, self.t1, self.modes)
+        return self.ranges.wrap(T)  # type: ignore[return-value]
 
     def all_inside(self, t: Array) -> bool:
         """Whether every time lies inside every channel's key range (no mapping, no extrapolation)."""
@@ -315,17 +324,17 @@ class PackedSampler:
         j = ((tm - self.t0) * self.inv_w).astype(np.int64)
         np.minimum(j, self.n_buckets, out=j)
         jf = j + self.bbase
-        lo = np.take(self.lo_tab, jf)
+        lo = self.lo_tab.take(jf)
         if self.n_iter:
-            hi = np.take(self.hi_tab, jf)
+            hi = self.hi_tab.take(jf)
             kb = self.kbase
             kp = self.kp_flat
             for _ in range(self.n_iter):  # fixed, small number of bisection steps (not a loop over channels)
                 mid = (lo + hi + 1) >> 1
-                ok = np.take(kp, kb + mid) <= tm
+                ok = kp.take(kb + mid) <= tm
                 lo = np.where(ok, mid, lo)
                 hi = np.where(ok, hi, mid - 1)
-        return lo, tm - np.take(self.kp_flat, self.kbase + lo)
+        return lo, tm - self.kp_flat.take(self.kbase + lo)
 
     def sample(self, t: NDArray[Any], backend: str | None = None) -> NDArray[Any]:
         """Packed values ``(F, width)`` at flat times ``t`` (F,), already validated finite.
@@ -356,11 +365,9 @@ class PackedSampler:
 
     def _sample_numba(self, t: NDArray[Any], backend: str) -> NDArray[Any]:
         out = np.empty((t.shape[0], self.width))
-        _kernel()(np.ascontiguousarray(t, dtype=np.float64), *self._nb_args, out)
-        if self.lin.size and not self.all_inside(t):
-            bad = ~np.isfinite(out).all(axis=1)
-            if bad.any():
-                raise _overflow(t, bad)
+        n_bad = _kernel()(np.ascontiguousarray(t, dtype=np.float64), *self._nb_args, out)
+        if n_bad:  # a linear continuation overflowed float64
+            raise _overflow(t, ~np.isfinite(out).all(axis=1))
         for c in self.opaque:
             ch = self.channels[c]
             out[:, self.col0[c]:self.col0[c + 1]] = np.asarray(ch.spline(t, backend=backend),
@@ -382,16 +389,16 @@ class PackedSampler:
         out: Array = np.empty((F, self.width))
         if self.lane_chan.size:
             lc = self.lane_chan
-            r = np.take(self.table, self.lane_base + np.take(idx, lc, axis=1), axis=0)  # (F, L, 4)
-            v = horner(np.moveaxis(r, -1, 0), np.take(dt, lc, axis=1))
+            r = self.table.take(self.lane_base + idx.take(lc, axis=1), axis=0)  # (F, L, 4)
+            v = horner([r[..., m] for m in range(4)], dt.take(lc, axis=1))
             if self.lin_lanes.size and not inside:
                 ll = self.lin_lanes
-                extra = np.take(t[:, None] - tm, lc[ll], axis=1)
+                extra = (t[:, None] - tm).take(lc[ll], axis=1)
                 with np.errstate(over="ignore", invalid="ignore"):
                     v[:, ll] += extra * np.where(extra < 0, self.lin_slope0, self.lin_slope1)
-                bad = ~np.isfinite(v[:, ll]).all(axis=1)
-                if bad.any():
-                    raise _overflow(t, bad)
+                    ok = np.isfinite(np.add.reduce(v[:, ll], axis=None))
+                if not ok and not np.isfinite(v[:, ll]).all():
+                    raise _overflow(t, ~np.isfinite(v[:, ll]).all(axis=1))
             if self.all_lanes_contiguous:
                 out = v
             else:
@@ -399,12 +406,12 @@ class PackedSampler:
         if self.quat_chan.size:
             Q = np.empty((F, self.quat_chan.size, 4))
             for (g, chan, base, _cols, tabs, *_rest), sl in zip(self.groups, self.quat_slices):
-                rr = base + np.take(idx, chan, axis=1)  # (F, Cg)
-                u = np.take(dt, chan, axis=1) / np.take(tabs[_H_INDEX[g]], rr)
+                rr = base + idx.take(chan, axis=1)  # (F, Cg)
+                u = dt.take(chan, axis=1) / tabs[_H_INDEX[g]].take(rr)
                 Q[:, sl] = eval_segments(g, self.group_tables[g], rr, u)
             if self.qlin_local.size and not inside:
                 ql = self.qlin_local
-                extra = t[:, None] - np.take(tm, self.qlin_chan, axis=1)
+                extra = t[:, None] - tm.take(self.qlin_chan, axis=1)
                 om = np.where((extra < 0)[..., None], self.qlin_om0, self.qlin_om1)
                 Q[:, ql] = continue_rotation(Q[:, ql], om, extra)
             out[:, self.quat_cols] = Q.reshape(F, -1)

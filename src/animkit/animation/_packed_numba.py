@@ -14,6 +14,8 @@ A module-level function, so numba's on-disk cache (``cache=True``) is reused acr
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 from ..splines.numba_kernels import find_segment, horner, kks_at, slerp_at, squad_at, wrap_time
@@ -30,7 +32,9 @@ def sample(t, ctype, mode, t0, t1, kb, maxidx, col0, width, kp,
            sq_qa, sq_pp, sq_tp, sq_h,
            kk_base, kk_axes, kk_half, kk_c, kk_h, out):  # pragma: no cover - compiled
     """Fill ``out`` (F, width) with every channel at times ``t`` (F,); ``ctype`` per channel: 0 float lanes,
-    1 slerp, 2 squad, 3 bspline, 4 opaque (left to the caller).  Tables as built by ``PackedSampler``."""
+    1 slerp, 2 squad, 3 bspline, 4 opaque (left to the caller).  Tables as built by ``PackedSampler``.  Returns the
+    number of linear continuations that overflowed float64 (the caller raises)."""
+    bad = 0
     F = t.shape[0]
     C = ctype.shape[0]
     for f in range(F):
@@ -55,6 +59,8 @@ def sample(t, ctype, mode, t0, t1, kb, maxidx, col0, width, kp,
                     v = horner(table[r, 0], table[r, 1], table[r, 2], table[r, 3], x)
                     if extra != 0.0:
                         v += extra * (slope0[c0 + j] if extra < 0.0 else slope1[c0 + j])
+                        if not math.isfinite(v):
+                            bad += 1
                     out[f, c0 + j] = v
                 continue
             r = qbase[c] + lo
@@ -70,8 +76,10 @@ def sample(t, ctype, mode, t0, t1, kb, maxidx, col0, width, kp,
                 else:
                     ex, ey, ez, ew = quat_exp(extra * om1[c, 0], extra * om1[c, 1], extra * om1[c, 2])
                 qx, qy, qz, qw = quat_multiply(ex, ey, ez, ew, qx, qy, qz, qw)
+                if not (math.isfinite(qx) and math.isfinite(qw)):
+                    bad += 1
             out[f, c0] = qx
             out[f, c0 + 1] = qy
             out[f, c0 + 2] = qz
             out[f, c0 + 3] = qw
-    return out
+    return bad

@@ -9,7 +9,7 @@ quaternion curves are :func:`make_rotation`.  Every curve follows the :class:`Sp
 :func:`insert_key`, :func:`move_key`, :func:`delete_key`.  See ``docs/splines.md``.
 """
 
-from ._extrapolation import EXTRAPOLATION_MODES, MODE_CODES, wrap_time
+from ._extrapolation import EXTRAPOLATION_MODES, MODE_CODES, TimeRanges, wrap_time
 from ._protocol import Spline
 from ._recipe import Recipe
 from ._registry import KINDS, make, make_recipe
@@ -33,6 +33,7 @@ __all__ = [
     "QuaternionSpline",
     "Recipe",
     "Spline",
+    "TimeRanges",
     "bezier_from_hermite",
     "delete_key",
     "ease",

@@ -297,13 +297,20 @@ class EasedSpline:
             if m.any():
                 E[m] = ease(nm, x[m], nu, frames=frames[m], **self._params)
         out: F64
-        with np.errstate(over="ignore", invalid="ignore"):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             if nu == 0:  # x == 0 / x == 1 return the keys exactly
                 out = np.where((x == 1.0)[:, None], self._v[seg + 1], self._v[seg] + dv * E[:, None])
                 out = np.where((x == 0.0)[:, None], self._v[seg], out)
             else:
                 scale = h[seg] ** nu
-                out = np.where(dv == 0.0, 0.0, dv * (E / scale)[:, None])
+                r = E / scale
+                under = scale == 0.0  # h ** nu underflowed (key spans near 1e-300): divide step by step
+                if under.any():
+                    ru = E[under]
+                    for _ in range(nu):
+                        ru = ru / h[seg][under]
+                    r[under] = ru
+                out = np.where(dv == 0.0, 0.0, dv * r[:, None])
         # circ's vertical end is a true infinite slope (E = inf); anything else non-finite is an overflow
         bad = ~np.isfinite(out) & np.isfinite(E)[:, None]
         if bad.any():

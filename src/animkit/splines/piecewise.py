@@ -70,15 +70,13 @@ def _first_bad(a: F64) -> tuple[int, ...]:
     return tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
 
 
-def _cheap_bound_ok(knots: F64, c: F64) -> bool:
+def _cheap_bound_ok(knots: F64, cmax: float, cmin: float) -> bool:
     """Sufficient test that no piece (nor its derivatives up to the third) overflows between its keys: every
-    coefficient ``|c| <= m`` and every span ``h <= hmax`` bound each Horner stage by ``6 m (1 + hmax)^3``."""
-    if c.size == 0:
-        return True
-    m = max(abs(float(c.max())), abs(float(c.min())))
-    hmax = float(np.max(np.diff(knots))) if knots.size > 1 else 0.0
-    with np.errstate(over="ignore"):
-        return bool(np.isfinite(m * 6.0 * (1.0 + hmax) ** 3 * 4.0))
+    coefficient ``|c| <= m`` and every span ``h <= hmax`` (at most the key span) bound each Horner stage by
+    ``6 m (1 + hmax)^3``."""
+    m = max(abs(cmax), abs(cmin))
+    hmax = float(knots[-1] - knots[0])
+    return m * 24.0 * (1.0 + hmax) ** 3 < _FMAX if hmax < 1e100 else False
 
 
 def _check_range(knots: F64, c: F64, kind: str, nu: int) -> None:
@@ -185,14 +183,15 @@ class PiecewiseCubic:
             check_mode(extrapolate)
         # finite keys can still overflow float64 in the coefficients (|values| near 1e308, or huge slopes over
         # tiny key spacing), or in the values between keys: two reductions, the full checks only when they fail
-        if c.size and not (np.isfinite(c.max()) and np.isfinite(c.min())):
+        cmax, cmin = (float(c.max()), float(c.min())) if c.size else (0.0, 0.0)
+        if not (np.isfinite(cmax) and np.isfinite(cmin)):
             raise InvalidInputError(
                 f"the {kind} spline's coefficients overflow float64 (coeffs{list(_first_bad(c))}={c[_first_bad(c)]!r}): "
                 "key values or slopes are too large for the key spacing; rescale the values or the times"
             )
         V = int(np.prod(c.shape[2:], dtype=np.int64))
         c3 = c.reshape(4, c.shape[1], V)
-        safe = _cheap_bound_ok(k, c3)
+        safe = _cheap_bound_ok(k, cmax, cmin)
         if not safe:
             _check_range(k, c3, kind, 0)
         k.setflags(write=False)
@@ -262,7 +261,8 @@ class PiecewiseCubic:
     def _coef(self, nu: int) -> F64:
         got = self._cache.get(nu)
         if got is None:
-            got = np.ascontiguousarray(derivative_coeffs(self._c, nu))
+            with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported by _check_range
+                got = np.ascontiguousarray(derivative_coeffs(self._c, nu))
             if not self._cache["safe"]:
                 _check_range(self.knots, got, self.kind, nu)
             self._cache[nu] = got
@@ -306,6 +306,8 @@ class PiecewiseCubic:
         i = int(k.searchsorted(x, "right")) - 1
         if i >= c.shape[1]:
             i = c.shape[1] - 1
+        if c.shape[2] == 1:  # one component: Python floats (the same IEEE arithmetic, a fraction of the latency)
+            return np.array(horner(c[:, i, 0].tolist(), x - float(k[i]))).reshape(self.value_shape)
         return horner(c[:, i], x - k[i]).reshape(self.value_shape)  # type: ignore[no-any-return]
 
     def _eval_flat(self, t: F64, nu: int, backend: str | None) -> F64:

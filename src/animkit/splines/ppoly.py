@@ -38,18 +38,19 @@ F64 = NDArray[np.float64]
 
 _CHUNK = 1 << 16  # queries per chunk in the numpy kernel: keeps the temporaries in L2 cache
 
-# The compiled evaluator (animkit.splines.numba_kernels); the unit of work is one query times one value component.
-# Measured on the 2-core benchmark machine (numba 0.68, numpy 2.4; benchmarks/run.py splines and the costs
-# script in docs/splines.md): numpy 6.5 ns per sorted query on 1e3 keys (random queries on 1e5 keys: 0.2 us),
-# numba 2.1 ns; a cold compile 1.9 s, a load from numba's cache 0.05 s; below ~2000 queries the call overhead
-# of the compiled path eats its gain.
+# The compiled evaluator (animkit.splines.numba_kernels); one unit of work is one query times one value component.
+# Measured on the 2-core benchmark machine (numba 0.68, numpy 2.4, load ~5; /tmp scripts quoted in the report of
+# the "curves" branch): numpy 6.1 ms per 1e6 sorted queries on 1e3 keys, numba 2.0 ms; a cold compile of the
+# scalar and vector kernels 3.3 s; a load from numba's disk cache 0.7 s when it is the first compiled kernel of
+# the process (numba's runtime starts then; later kernels load in ~0.01 s).  Below ~2000 queries the call
+# overhead of the compiled path (argument checks, copies to C order) eats its gain.
 KERNEL = Kernel(
     name="splines.ppoly",
     module="animkit.splines.numba_kernels",
-    numpy_seconds=6.5e-9,
-    numba_seconds=2.1e-9,
-    compile_seconds=1.9,
-    load_seconds=0.05,
+    numpy_seconds=6.1e-9,
+    numba_seconds=2.0e-9,
+    compile_seconds=3.3,
+    load_seconds=0.7,
     min_work=2048,
 )
 
@@ -64,17 +65,17 @@ def horner(c: Any, s: Any, out: Any = None) -> Any:
     s : array_like
         Local times ``t - knots[i]`` (seconds).
     out : ndarray, optional
-        Where to write (shape of the broadcast result); default a new array.
+        Where to write (shape of the broadcast result), in place; default a new array (or a float when ``c`` and
+        ``s`` are Python floats).  Both ways round identically.
 
     Returns
     -------
-    ndarray
-        The broadcast shape of ``c[0]`` and ``s``.
+    ndarray or float
+        The broadcast shape of ``c`` and ``s``.
     """
-    if out is None:
-        out = np.multiply(c[0], s)
-    else:
-        np.multiply(c[0], s, out=out)
+    if out is None:  # Python floats stay floats (latency); arrays broadcast
+        return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
+    np.multiply(c[0], s, out=out)
     out += c[1]
     out *= s
     out += c[2]
@@ -168,7 +169,7 @@ def evaluate(
         for j in range(V):  # V is small (the caller passes lines only for <= 16 components)
             out[:, j] = np.interp(t, knots, lines[j])
         return out
-    if choose(KERNEL, n * V, backend) == "numba":
+    if backend != "numpy" and choose(KERNEL, n * V, backend) == "numba":
         from .numba_kernels import eval_pieces
 
         return eval_pieces(knots, c, t)

@@ -203,7 +203,7 @@ def _kks_kernel(
     relative rotation vectors, ``c`` (..., 3, 4) the cumulative basis polynomials on the span in the local
     variable ``x`` (coefficients of x^3, x^2, x, 1).  The derivative is per unit ``x``.
     """
-    cm = np.moveaxis(c, -1, 0)  # (4, ..., 3): the cumulative basis cubics, highest power first
+    cm = [c[..., m] for m in range(4)]  # the cumulative basis cubics (..., 3), highest power first
     b = horner(cm, x[..., None])
     E = quat_exp(b[..., None] * w)  # (..., 3, 4)
     q = quat_multiply(quat_multiply(quat_multiply(base, E[..., 0, :]), E[..., 1, :]), E[..., 2, :])
@@ -223,7 +223,7 @@ def _kks_kernel(
 
 def _kks_value(base: Array, axes: Array, half: Array, c: Array, x: Array) -> Array:
     """Cumulative B-spline value only, from unit axes (..., 3, 3) and half angles (..., 3) of the factors."""
-    ang = horner(np.moveaxis(c, -1, 0), x[..., None]) * half
+    ang = horner([c[..., m] for m in range(4)], x[..., None]) * half
     E = np.concatenate([axes * np.sin(ang)[..., None], np.cos(ang)[..., None]], axis=-1)  # (..., 3, 4)
     return quat_multiply(quat_multiply(quat_multiply(base, E[..., 0, :]), E[..., 1, :]), E[..., 2, :])
 
@@ -253,8 +253,8 @@ def eval_segments(kind: str, tables: Mapping[str, Array], rows: NDArray[np.intp]
     ndarray, shape S + (4,)
     """
 
-    def g(name: str) -> Array:  # row gather (np.take is several times faster than fancy indexing here)
-        return np.take(tables[name], rows, axis=0)
+    def g(name: str) -> Array:  # row gather (ndarray.take is several times faster than fancy indexing here)
+        return tables[name].take(rows, axis=0)
 
     if kind == "slerp":
         return _slerp_kernel(g("q"), g("p"), g("theta"), u)
@@ -276,9 +276,9 @@ def continue_rotation(q: Array, omega: Array, dt: Array) -> Array:
     """
     with np.errstate(over="ignore", invalid="ignore"):
         v = dt[..., None] * omega
-    finite = np.isfinite(v).all(axis=-1)
-    if not finite.all():
-        i = int(np.argmax(~finite.reshape(-1)))
+        ok = np.isfinite(np.add.reduce(v, axis=None))  # one pass; the full check only when it fails
+    if not ok and not np.isfinite(v).all():
+        i = int(np.argmax(~np.isfinite(v).all(axis=-1).reshape(-1)))
         raise InvalidInputError(
             f"linear extrapolation of a rotation overflows float64 {float(dt.reshape(-1)[i])!r} s past the end key "
             f"(flat index {i}); query closer to the keys"
@@ -503,17 +503,17 @@ class QuaternionSpline:
         n = len(self.knots)
         if n == 1 or self.kind == "step":
             idx = np.clip(np.searchsorted(self.knots, tm, side="right") - 1, 0, n - 1)
-            q = np.take(keys, idx, axis=0)
+            q = keys.take(idx, axis=0)
             return q, (np.zeros((*tm.shape, 3)) if deriv else None)
         br = self.breaks
         idx = np.clip(np.searchsorted(br, tm, side="right") - 1, 0, len(br) - 2)
-        h = np.take(self._h, idx)
-        u = (tm - np.take(br, idx)) / h
+        h = self._h.take(idx)
+        u = (tm - br.take(idx)) / h
         if not deriv:
             return eval_segments(self.kind, d, idx, u), None
 
         def g(name: str) -> Array:
-            return np.take(d[name], idx, axis=0)
+            return d[name].take(idx, axis=0)
 
         if self.kind == "slerp":
             q, dq = _slerp_kernel_d(g("q"), g("p"), g("theta"), u)

@@ -186,13 +186,13 @@ def quat_exp(rotvec: ArrayLike) -> Array:
     exact for that float angle, but the angle no longer carries information).
     """
     v = np.asarray(rotvec, dtype=float)
-    with np.errstate(over="ignore"):
-        theta = np.linalg.norm(v, axis=-1, keepdims=True)
-    if theta.size and not np.isfinite(theta).all():
+    theta = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]  # (einsum raises no overflow warning)
+    if theta.size and not theta.max() < np.inf:  # (one pass; NaN fails the comparison too)
         # |v|^2 overflowed (or v holds inf/nan): scale finite vectors by their largest component
         m = np.max(np.abs(v), axis=-1, keepdims=True)
         big = np.isfinite(m) & (m > 0)
-        scaled = np.linalg.norm(v / np.where(big, m, 1.0), axis=-1, keepdims=True) * m
+        vs = v / np.where(big, m, 1.0)
+        scaled = np.sqrt(np.einsum("...i,...i->...", vs, vs))[..., None] * m
         theta = np.where(big & ~np.isfinite(theta), scaled, theta)
     half = 0.5 * theta
     # sin(half)/theta, with its series near 0

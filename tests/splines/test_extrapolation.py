@@ -139,3 +139,25 @@ def test_query_shapes(shape, rng):
     out = s(q)
     assert out.shape == (*shape, 4, 4)
     assert_allclose(out.reshape(-1, 16), s(q.reshape(-1)).reshape(-1, 16))
+
+
+def test_wrap_time_with_per_range_modes_equals_one_range_at_a_time(rng):
+    # the packed clip sampler wraps every channel at once (TimeRanges); each column must equal the one-range call
+    from animkit.splines import MODE_CODES, TimeRanges
+
+    C = 50
+    t0 = rng.uniform(-1, 1, C)
+    t1 = t0 + rng.uniform(0, 2, C)
+    t1[::7] = t0[::7]  # single-key ranges clamp in every mode
+    codes = rng.integers(0, 4, C)
+    T = np.concatenate([rng.uniform(-10, 10, (200, 1)), t0[:, None], t1[:, None]])
+    w, sign = TimeRanges(t0, t1, codes).wrap(T, return_sign=True)
+    names = list(MODE_CODES)
+    for c in range(C):
+        ref, ref_sign = wrap_time(T[:, 0], t0[c], t1[c], names[codes[c]], return_sign=True)
+        assert np.array_equal(w[:, c], ref) and np.array_equal(sign[:, c], ref_sign), c
+    # ranges of any shape broadcast too (the general path)
+    w2, s2 = wrap_time(T[:, :, None], t0.reshape(5, 10), t1.reshape(5, 10), codes.reshape(5, 10), return_sign=True)
+    assert np.array_equal(w2.reshape(-1, C), w) and np.array_equal(s2.reshape(-1, C), sign)
+    with pytest.raises(InvalidInputError, match=r"mode codes must be integers 0\.\.3"):
+        wrap_time(T, t0, t1, codes + 4)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ._registry import make
+from .easing import EASINGS
 from .editing import move_key
 
 __all__ = ["LECTURE_TABLE", "PropertyRow", "SplineReport", "property_report"]
@@ -134,8 +135,6 @@ def _build(kind: str, t: np.ndarray, v: np.ndarray, rng: np.random.Generator) ->
         vv[-1] = vv[0]
         return make("natural", t, vv, bc="periodic")
     if kind == "eased":
-        from .easing import EASINGS
-
         names = [EASINGS[int(i)] for i in rng.integers(2, len(EASINGS), n - 1)]
         return make("eased", t, v, easing=names)
     if kind == "centripetal":

@@ -308,10 +308,11 @@ class PackedSampler:
         self.group_tables = {g: dict(zip(SEGMENT_TABLES[g], tabs)) for g, _c, _b, _cols, tabs, *_r in self.groups}
 
     # ------------------------------------------------------------------------------------------------------
-    def map_times(self, t: Array) -> Array:
-        """Per-channel mapped times ``(F, C)`` inside each channel's range (:func:`animkit.splines.wrap_time`)."""
+    def map_times(self, t: Array, inside: bool | None = None) -> Array:
+        """Per-channel mapped times ``(F, C)`` inside each channel's range (:func:`animkit.splines.wrap_time`);
+        ``inside`` is :meth:`all_inside` of ``t`` when the caller knows it."""
         T = t[:, None]
-        if self.all_inside(t):  # inside every channel's range: nothing to map
+        if self.all_inside(t) if inside is None else inside:  # inside every channel's range: nothing to map
             return np.repeat(T, self.n_channels, axis=1)
         return self.ranges.wrap(T)  # type: ignore[return-value]
 
@@ -384,7 +385,7 @@ class PackedSampler:
     def _sample_block(self, t: NDArray[Any], backend: str) -> NDArray[Any]:
         F = t.shape[0]
         inside = self.all_inside(t)
-        tm = self.map_times(t)
+        tm = self.map_times(t, inside)
         idx, dt = self.locate(tm)
         out: Array = np.empty((F, self.width))
         if self.lane_chan.size:

@@ -136,12 +136,12 @@ EXTREMES = {
 }
 
 
-@pytest.mark.parametrize("case", list(EXTREMES))
-@pytest.mark.parametrize("kind", ALL_KINDS)
+@pytest.mark.parametrize(("kind", "case"), [
+    (k, c) for c in EXTREMES for k in ALL_KINDS
+    if EXTREMES[c][0].size >= 4 or not (k.startswith("bspline") or k == "natural-not-a-knot")  # enough keys
+])
 def test_every_kind_raises_or_returns_finite_numbers(kind, case):
     t, v = EXTREMES[case]
-    if (kind.startswith("bspline") and t.size < 4) or (kind == "natural-not-a-knot" and t.size < 3):
-        pytest.skip("too few keys for the kind")
     q = np.concatenate([np.linspace(t[0], t[-1], 7), [t[0] - 1.0, t[-1] + 1.0, t[-1] + 1e300]])
     for mode in ("hold", "linear", "cycle", "ping-pong"):
         try:

@@ -275,8 +275,12 @@ def test_version_1_files_are_converted_on_load(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # converted paths need no legacy handling
         rot, trans = sample_pose(demo, body, exp["demo_times"])
-    assert_allclose(rot, exp["demo_pose"], atol=1e-12)
-    assert_allclose(trans, exp["demo_trans"], atol=1e-12)
+    # the file predates the humanoid's ponytail: its 21 bones come back as main posed them, the 5 new ones at rest
+    n_old = exp["demo_pose"].shape[1]
+    assert_allclose(rot[:, :n_old], exp["demo_pose"], atol=1e-12)
+    assert_allclose(rot[:, n_old:], 0.0, atol=0)
+    assert_allclose(trans[:, :n_old], exp["demo_trans"], atol=1e-12)
+    assert_allclose(trans[:, n_old:], 0.0, atol=0)
     # BVH clip of animkit 0.1: quaternion rotations keep their path, the offset-included translation is a position
     walk = load_clip(CLIPS / "bvh_walk5_v1.clip.json")
     bvh = read_bvh(DATA / "bvh" / "cmu_02_01.bvh")

@@ -242,13 +242,16 @@ def test_clip_saved_by_animkit_0_1_opens_with_the_same_poses() -> None:
     exp = np.load(DATA / "clips" / "v1_expected.npz")
     st = EditorState.from_file(DATA / "clips" / "editor_v1.clip.json", ik_backend="numpy")
     pose, trans = st.pose_at(exp["editor_frames"])
-    np.testing.assert_allclose(pose, exp["editor_pose"], atol=1e-12)
-    np.testing.assert_allclose(trans, exp["editor_trans"], atol=1e-12)
+    n_old = exp["editor_pose"].shape[-2]  # the file predates the ponytail: the bones it knew, and the new at rest
+    np.testing.assert_allclose(pose[..., :n_old, :], exp["editor_pose"], atol=1e-12)
+    np.testing.assert_allclose(pose[..., n_old:, :], 0.0, atol=0)
+    np.testing.assert_allclose(trans[..., :n_old, :], exp["editor_trans"], atol=1e-12)
+    np.testing.assert_allclose(trans[..., n_old:, :], 0.0, atol=0)
     assert st.property_key_frames("lights/key/intensity") == [0, 12]
     # and saving it again writes the current grammar, which reopens the same
     again = EditorState(st.skeleton, ik_backend="numpy")
     again._import_clip(st.to_clip())
-    np.testing.assert_allclose(again.pose_at(exp["editor_frames"])[0], exp["editor_pose"], atol=1e-12)
+    np.testing.assert_allclose(again.pose_at(exp["editor_frames"])[0], pose, atol=1e-12)
 
 
 def test_quaternion_clip_is_keyed_as_joint_angles() -> None:

@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from ._registry import make
+from .easing import EASINGS
+from .editing import move_key
 
 __all__ = ["LECTURE_TABLE", "PropertyRow", "SplineReport", "property_report"]
 
@@ -133,8 +135,6 @@ def _build(kind: str, t: np.ndarray, v: np.ndarray, rng: np.random.Generator) ->
         vv[-1] = vv[0]
         return make("natural", t, vv, bc="periodic")
     if kind == "eased":
-        from .easing import EASINGS
-
         names = [EASINGS[int(i)] for i in rng.integers(2, len(EASINGS), n - 1)]
         return make("eased", t, v, easing=names)
     if kind == "centripetal":
@@ -161,7 +161,7 @@ def _measure(kind: str, t: np.ndarray, v: np.ndarray, seed: int, tol: float) -> 
         jumps.append(float(np.abs(right - left).max()) / scale)
     # locality: move the middle key and compare every interval
     mid = t.size // 2
-    moved = s.move_key(mid, value=s.keys[1][mid] + 1.0)
+    moved = move_key(s, mid, value=s.keys[1][mid] + 1.0)
     diff = np.abs(moved(q) - s(q)).reshape(t.size - 1, u.size).max(axis=1)
     changed = int((diff > tol).sum())
     return PropertyRow(kind, interp, (jumps[0], jumps[1], jumps[2]), changed, t.size - 1, tol)

@@ -68,7 +68,8 @@ def _select(n_total: int, spec: str | None, default_single: bool) -> np.ndarray:
     except ValueError as err:
         raise InvalidInputError(f"--frames must be N or START:END (integers), got {spec!r}") from err
     if len(parts) == 2:
-        idx = np.arange(n_total)[slice(parts[0], parts[1])]
+        sel = range(n_total)[slice(parts[0], parts[1])]  # a range: nothing of size n_total is allocated
+        idx = np.arange(sel.start, sel.stop, sel.step)
     elif len(parts) == 1 and parts[0] is not None:
         k = parts[0]
         if not -n_total <= k < n_total:
@@ -81,10 +82,18 @@ def _select(n_total: int, spec: str | None, default_single: bool) -> np.ndarray:
     return idx
 
 
+_MAX_FRAMES = 200_000  # frames one render may draw
+
+
+def _too_many(n: int, fps: float) -> None:
+    if n > _MAX_FRAMES:
+        raise InvalidInputError(f"{n:,} frames at {fps:g} fps is too many to render (at most {_MAX_FRAMES:,}); "
+                                "lower --fps or pick --frames")
+
+
 def _frame_times(duration: float, fps: float) -> np.ndarray:
     n = math.floor(duration * fps + 1e-6) + 1
-    if n > 200_000:
-        raise InvalidInputError(f"{n} frames at {fps:g} fps is too many to render; lower --fps or pick --frames")
+    _too_many(n, fps)
     return np.arange(n) / fps
 
 
@@ -155,15 +164,22 @@ def _weight_colors(values: np.ndarray) -> Any:
 
 def _gltf(path: Path, fps: float | None, frames: str | None, still: bool, bones: bool, style: str,
           weights: str | None, animation: str | None) -> RenderSource:
-    from ..io.gltf import bake, frame_times, read_gltf
+    from ..io.gltf import bake, bake_bytes, check_sample_bytes, frame_count, read_gltf
     from ..render import Lines, Mesh
 
     doc = read_gltf(path)
     a_idx = doc.animation_index(animation)  # raises InvalidInputError naming the animations there are
     anim = None if a_idx is None else doc.animations[a_idx]
     out_fps = 30.0 if fps is None else float(fps)
-    all_times = frame_times(anim, fps=out_fps)
-    times = all_times[_select(all_times.size, frames, still)]
+    n_total = frame_count(anim, fps=out_fps)  # counted, not built: a long animation costs nothing here
+    if frames is None and not still:
+        _too_many(n_total, out_fps)
+    idx = _select(n_total, frames, still)
+    _too_many(idx.size, out_fps)
+    times = idx / out_fps if anim is None else np.minimum(idx / out_fps, anim.duration)  # the last key ends it
+    check_sample_bytes(bake_bytes(doc, times.size),
+                       f"rendering {times.size:,} frames of {path.name} (world matrices and deformed vertices)",
+                       "lower --fps or pick fewer --frames")
     baked = bake(doc, a_idx, times=times)
     world = baked["node_world"]  # (F, N, 4, 4)
     node_of_name = {nd.name: i for i, nd in enumerate(doc.nodes) if nd.name}

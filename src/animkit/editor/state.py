@@ -51,6 +51,9 @@ PROPERTIES: dict[str, tuple[float, ...]] = {
 }
 _DEFAULT_KIND = "catmull-rom"
 _UNDO_LIMIT = 200
+# frames x bones the timeline may span: the curves and the motion path evaluate every frame of the range
+# (~0.5 KB per frame and bone, so ~1 GiB at the cap); a clip keyed beyond it is refused when opened
+MAX_FRAME_BONES = 2_000_000
 
 
 @dataclass
@@ -318,10 +321,16 @@ class EditorState:
             raise InvalidInputError(f"fps must be positive and finite, got {fps!r}")
         return f
 
-    @staticmethod
-    def _check_range(start: Any, end: Any) -> None:
+    def _check_range(self, start: Any, end: Any) -> None:
         if int(start) != start or int(end) != end or int(start) >= int(end) or int(start) < 0:
             raise InvalidInputError(f"frame range must be integers 0 <= start < end, got [{start}, {end}]")
+        most = self._max_frame()
+        if int(end) > most:
+            raise InvalidInputError(f"frame range [{start}, {end}]: the timeline holds at most frame {most:,} "
+                                    f"for {self.n_bones} bones")
+
+    def _max_frame(self) -> int:
+        return MAX_FRAME_BONES // max(1, self.n_bones)
 
     def set_fps(self, fps: float) -> None:
         """Change the frame rate (keys stay on their frames)."""
@@ -812,6 +821,13 @@ class EditorState:
                 row[col] = v
             if kr.kind in KINDS:
                 kinds[b] = kr.kind
+        every = [*keys.values(), *prop_keys.values(), *handle_keys.values()]
+        last = max((max(d) for d in every if d), default=0)
+        if last > self._max_frame():  # refused before the document changes
+            raise InvalidInputError(
+                f"clip {getattr(clip, 'name', '')!r} has keys up to {last / self.doc.fps:g} s (frame {last:,} "
+                f"at {self.doc.fps:g} fps); the editor's timeline holds at most frame {self._max_frame():,} for "
+                f"{self.n_bones} bones")
         if replace:
             self._edit()
             self.doc.keys = keys
@@ -821,11 +837,8 @@ class EditorState:
             for b, hk in handle_keys.items():  # keyed IK targets come back as handles
                 self.doc.handles[b] = hk[min(hk)].copy()
         self._channels.clear()
-        every = [*keys.values(), *prop_keys.values(), *handle_keys.values()]
-        if every:
-            last = max(max(d) for d in every)
-            if last > self.doc.end:
-                self.doc.end = int(last)
+        if every and last > self.doc.end:
+            self.doc.end = int(last)
         self.set_frame(self.frame)
 
     def load_clip(self, path: str | os.PathLike[str]) -> None:

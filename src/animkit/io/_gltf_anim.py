@@ -1,7 +1,8 @@
 """glTF animation sampling (STEP, LINEAR with slerp, CUBICSPLINE), node poses, world matrices, skinning.
 
 All functions are vectorized over the query times; the only Python loops run over channels and over nodes in
-parent-before-child order.
+parent-before-child order.  Sampling costs memory in proportion to ``times x nodes``, never at load: callers that
+sample over a whole animation check :data:`MAX_SAMPLE_BYTES` first (:func:`check_sample_bytes`).
 """
 
 from __future__ import annotations
@@ -12,13 +13,60 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InvalidInputError
 from ..splines import make
 from ..transforms import matrix_from_quat, quat_normalize, quat_slerp
 from ._gltf_types import GltfDocument, GltfSampler
 
 Array = NDArray[np.float64]
 
-__all__ = ["local_matrices", "sample_pose", "sample_sampler", "skin_vertices", "trs_matrices", "world_from_local"]
+__all__ = [
+    "MAX_SAMPLE_BYTES",
+    "check_sample_bytes",
+    "local_from_trs",
+    "local_matrices",
+    "pose_bytes",
+    "sample_limit",
+    "sample_pose",
+    "sample_sampler",
+    "skin_vertices",
+    "trs_matrices",
+    "world_from_local",
+]
+
+#: Default ceiling, in bytes, on the arrays one call may allocate to sample an animation over many times (the
+#: bake, the render, the glTF -> BVH conversion, ``Scene.extras["sampled"]``): 1 GiB.  Those functions take
+#: ``max_bytes=`` to raise it; the value is read when they run (``animkit.io.gltf.MAX_SAMPLE_BYTES`` is a copy).
+MAX_SAMPLE_BYTES = 1 << 30
+
+
+def _size(n_bytes: float) -> str:
+    for unit, k in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if n_bytes >= 2**k / 10:
+            return f"{n_bytes / 2**k:.1f} {unit}"
+    return f"{int(n_bytes)} bytes"
+
+
+def sample_limit(max_bytes: int | None = None) -> int:
+    """``max_bytes``, or :data:`MAX_SAMPLE_BYTES` as it is now."""
+    return MAX_SAMPLE_BYTES if max_bytes is None else int(max_bytes)
+
+
+def check_sample_bytes(n_bytes: float, what: str, hint: str, max_bytes: int | None = None) -> None:
+    """Refuse, before allocating, work whose arrays would exceed ``max_bytes`` (default :data:`MAX_SAMPLE_BYTES`).
+
+    Raises :class:`animkit.errors.InvalidInputError` reading ``"<what> would allocate 9.3 GiB (limit 1.0 GiB);
+    <hint>"``: say what was asked (times x nodes) in ``what`` and how to ask for less in ``hint``.
+    """
+    cap = sample_limit(max_bytes)
+    if n_bytes > cap:
+        raise InvalidInputError(f"{what} would allocate {_size(n_bytes)} (limit {_size(cap)}); {hint}")
+
+
+def pose_bytes(doc: GltfDocument, n_times: int) -> int:
+    """Bytes of :func:`sample_pose` at ``n_times`` times: node TRS (80 per node) and morph weights, per time."""
+    n_morph = sum(doc.meshes[nd.mesh].primitives[0].n_targets for nd in doc.nodes if nd.mesh is not None)
+    return int(n_times) * (8 + 80 * len(doc.nodes) + 8 * n_morph)
 
 
 def trs_matrices(t: Any, q: Any, s: Any) -> Array:
@@ -109,6 +157,11 @@ def sample_pose(
 def local_matrices(doc: GltfDocument, animation: int | None, times: Array) -> Array:
     """Local transforms ``parent_from_node`` (T, N, 4, 4) at ``times`` (nodes with a matrix keep it)."""
     tr, rot, sc, _ = sample_pose(doc, animation, np.atleast_1d(times))
+    return local_from_trs(doc, tr, rot, sc)
+
+
+def local_from_trs(doc: GltfDocument, tr: Array, rot: Array, sc: Array) -> Array:
+    """Local transforms (..., N, 4, 4) of node TRS (..., N, 3 | 4 | 3) (nodes with a matrix keep it)."""
     m = trs_matrices(tr, rot, sc)
     for i, nd in enumerate(doc.nodes):
         if nd.matrix is not None:

@@ -165,17 +165,18 @@ def document_from_motion(motion: Any, *, with_mesh: bool = True, name: str | Non
 
 
 def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | str | None = None,
-                         fps: float = 30.0) -> Any:
+                         fps: float = 30.0, max_bytes: int | None = None) -> Any:
     """A :class:`animkit.rig.Motion` of skin ``skin``'s joints, animation ``animation`` sampled at ``fps``.
 
     Raises
     ------
     InvalidInputError
-        The document has no skin (BVH needs a skeleton).
+        The document has no skin (BVH needs a skeleton), or sampling it at ``fps`` would allocate more than
+        ``max_bytes`` (default :data:`animkit.io.gltf.MAX_SAMPLE_BYTES`, 1 GiB; checked before allocating).
     """
     from ..rig import Skeleton, joint_angles_from_local
     from ..rig.motion import Motion
-    from ._gltf_anim import local_matrices, world_from_local
+    from ._gltf_anim import check_sample_bytes, local_matrices, sample_limit, world_from_local
 
     if not doc.skins:
         raise InvalidInputError(f"{doc.path or 'document'} has no skin, so no skeleton to write as BVH")
@@ -190,12 +191,13 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
     else:
         end = doc.animations[ai].duration
         n_frames = int(np.floor(end * fps + 1e-9)) + 1
-        # world and local matrices of every node per frame, a few copies: refuse before allocating
-        n_bytes = n_frames * max(1, len(doc.nodes)) * 128 * 4
-        if n_frames > 10_000_000 or n_bytes > (4 << 30):
-            raise InvalidInputError(
-                f"{n_frames} frames at fps={fps:g} x {len(doc.nodes)} nodes would need {n_bytes / 2**30:.1f} GiB; "
-                "use a lower fps")
+        # per frame: TRS, local and world matrices of every node with their temporaries (~512 bytes a node) and
+        # the joints' locals, rotations and angles (~512 bytes a joint); refused before allocating
+        per_frame = 512 * (max(1, len(doc.nodes)) + sk.joints.size)
+        cap = sample_limit(max_bytes)
+        check_sample_bytes(
+            n_frames * per_frame, f"sampling {n_frames:,} frames ({end:g} s at {fps:g} fps) x {len(doc.nodes)} nodes",
+            f"use a lower --fps (at most {0.99 * cap / per_frame / max(end, 1e-300):.3g} fits)", cap)
         times = np.arange(n_frames) / fps
     world_t = world_from_local(doc, local_matrices(doc, ai, times))  # (T, N, 4, 4)
     world_r = world_from_local(doc, doc.rest_local_matrices()[None])[0]

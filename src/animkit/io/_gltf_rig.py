@@ -133,10 +133,30 @@ def _channel_of(sample_sampler: Any, path: str, s: GltfSampler, rot: bool, rotat
         assert s.in_tangents is not None and s.out_tangents is not None
         return Channel(path, s.input, floats(s.output, True), "hermite", value_type="float",
                        tangents=floats(s.out_tangents, False), in_tangents=floats(s.in_tangents, False))
-    t0, t1 = float(s.input[0]), float(s.input[-1])
-    grid = np.arange(int(np.floor((t1 - t0) * rotation_fps)) + 1) / rotation_fps + t0
-    t = np.unique(np.concatenate([s.input, grid[grid < t1]]))
+    t = _rotation_sample_times(np.asarray(s.input, dtype=float), rotation_fps)
     return Channel(path, t, quats(sample_sampler(s, t, rotation=True)), "slerp", value_type="quat")
+
+
+#: Samples a CUBICSPLINE rotation key interval gets at most on import (longer intervals: evenly spaced instead of
+#: the frame grid), so that a clip costs memory in proportion to the file's keys, not to its duration.
+_MAX_SAMPLES_PER_INTERVAL = 64
+
+
+def _rotation_sample_times(keys: Array, fps: float) -> Array:
+    """The keys and, inside each key interval, the grid ``t0 + k / fps`` -- or, where an interval holds more
+    than :data:`_MAX_SAMPLES_PER_INTERVAL` grid points, that many evenly spaced times (t_i + j dt / cap)."""
+    t0 = float(keys[0])
+    cap = _MAX_SAMPLES_PER_INTERVAL
+    a, b = keys[:-1], keys[1:]
+    k_lo = np.ceil((a - t0) * fps)
+    k_hi = np.ceil((b - t0) * fps)  # grid points k in [k_lo, k_hi) lie in [a, b)
+    dense = (k_hi - k_lo) > cap
+    counts = np.where(dense, cap, np.maximum(k_hi - k_lo, 0)).astype(np.int64)
+    seg = np.repeat(np.arange(a.size), counts)
+    j = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    inside = np.where(dense[seg], a[seg] + (b[seg] - a[seg]) * (j / cap), (k_lo[seg] + j) / fps + t0)
+    t = np.unique(np.concatenate([keys, inside]))
+    return t[(t >= keys[0]) & (t <= keys[-1])]
 
 
 # ------------------------------------------------------------------------------------------------ rig -> glTF

@@ -7,6 +7,11 @@
 * :func:`save_glb` -- write a document (or a rig + skinned mesh + clips via :func:`build_document`) to ``.glb``.
 * :func:`bake_to_npz` -- world matrices of every node and deformed vertices of every skinned/morphed primitive.
 
+Loading costs memory in proportion to the file: nothing is sampled over time until asked (``extras["sampled"]``
+samples an animation when it is first looked up).  Calls that sample over a whole animation (:func:`bake`, the
+render, the glTF -> BVH conversion) refuse, before allocating, arrays over :data:`MAX_SAMPLE_BYTES` (1 GiB) with
+an :class:`~animkit.errors.InvalidInputError` that names the size and how to ask for less.
+
 Conventions: matrices are numpy row-major acting on column vectors (translation in ``[..., :3, 3]``); quaternions
 (x, y, z, w); seconds.  Skinning follows the spec: ``v' = sum_j w_j World(joint_j) IBM_j v`` and the skinned mesh
 node's own transform is ignored; morph targets apply first (``base + sum_k w_k delta_k``).
@@ -15,6 +20,7 @@ node's own transform is ignored; morph targets apply first (``base + sum_k w_k d
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +30,18 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
 from ..rig.skeleton import Skeleton
-from ._gltf_anim import local_matrices, morph, sample_pose, sample_sampler, skin_vertices, world_from_local
+from ._gltf_anim import (
+    MAX_SAMPLE_BYTES,
+    check_sample_bytes,
+    local_from_trs,
+    morph,
+    pose_bytes,
+    sample_limit,
+    sample_pose,
+    sample_sampler,
+    skin_vertices,
+    world_from_local,
+)
 from ._gltf_read import DEFAULT_MAX_DEPTH, GltfWarning, read_document
 from ._gltf_rig import JointRest, clips_from_document
 from ._gltf_types import (
@@ -40,6 +57,7 @@ from ._gltf_types import (
 from .scene import Scene
 
 __all__ = [
+    "MAX_SAMPLE_BYTES",
     "GltfAnimation",
     "GltfChannel",
     "GltfDocument",
@@ -51,10 +69,14 @@ __all__ = [
     "GltfWarning",
     "SkinnedMesh",
     "bake",
+    "bake_bytes",
     "bake_to_npz",
+    "check_sample_bytes",
     "deformed_vertices",
     "export_glb",
     "export_motion_glb",
+    "frame_count",
+    "frame_times",
     "load_scene",
     "read_gltf",
     "sample_pose",
@@ -214,7 +236,8 @@ def load_scene(
     max_depth : int
         Node hierarchy depth cap.
     sample_fps : float or None
-        Rate at which ``extras["sampled"]`` holds each animation's node TRS (None: not sampled).
+        Rate at which ``extras["sampled"]`` samples each animation's node TRS when it is looked up (None: an
+        empty mapping).
 
     Returns
     -------
@@ -227,8 +250,12 @@ def load_scene(
         grammar in ``docs/animation.md``); ``extras["document"]``: the :class:`GltfDocument`;
         ``extras["spring_bones"]``: the ``VRMC_springBone`` extension as :class:`animkit.dynamics.SpringBones` on
         ``skeletons[0]`` (None when absent);
-        ``extras["animations"]``: the :class:`GltfAnimation` list; ``extras["sampled"]``: per animation a dict
-        ``times (T,), translation (T, N, 3), rotation (T, N, 4), scale (T, N, 3)`` over all nodes.
+        ``extras["animations"]``: the :class:`GltfAnimation` list; ``extras["sampled"]``: a read-only mapping,
+        animation name -> dict ``times (T,), translation (T, N, 3), rotation (T, N, 4), scale (T, N, 3),
+        weights {node: (T, M)}`` over all nodes at ``sample_fps``, sampled when first looked up (then kept), so
+        that loading costs memory in proportion to the file, not to duration x nodes.  A lookup that would
+        allocate more than :data:`MAX_SAMPLE_BYTES` raises :class:`~animkit.errors.InvalidInputError`; sample
+        chosen times with :func:`sample_pose` instead.
     """
     doc = read_document(path, max_depth=max_depth)
     skeletons: list[Skeleton] = []
@@ -257,12 +284,7 @@ def load_scene(
                 None if sk is None else sk.joints, pr.morph_positions, pr.morph_normals, mw,
             ))
     clips = clips_from_document(doc, joints)
-    sampled = {}
-    if sample_fps:
-        for a in doc.animations:
-            times = frame_times(a, fps=sample_fps)
-            tr, rot, sc, w = sample_pose(doc, doc.animations.index(a), times)
-            sampled[a.name] = {"times": times, "translation": tr, "rotation": rot, "scale": sc, "weights": w}
+    sampled = _SampledAnimations(doc, sample_fps)
     springs = None
     if skeletons and "VRMC_springBone" in ((doc.json or {}).get("extensions") or {}):
         from ._gltf_vrm import spring_bones_from_document
@@ -281,23 +303,91 @@ def load_scene(
     return Scene(skeletons=skeletons, clips=clips, meshes=meshes, source=Path(path), format="gltf", extras=extras)
 
 
+class _SampledAnimations(Mapping[str, dict[str, Any]]):
+    """``Scene.extras["sampled"]``: animation name -> its node TRS at ``fps``, sampled on first lookup, then kept.
+
+    Names repeated in a file resolve to the last animation of that name (as the eager dict of 0.1 did).
+    """
+
+    def __init__(self, doc: GltfDocument, fps: float | None) -> None:
+        self._doc = doc
+        self._fps = fps
+        self._index = {a.name: i for i, a in enumerate(doc.animations)} if fps else {}
+        self._done: dict[str, dict[str, Any]] = {}
+
+    def __getitem__(self, name: str) -> dict[str, Any]:
+        hit = self._done.get(name)
+        if hit is not None:
+            return hit
+        i = self._index[name]  # KeyError for unknown names, as a dict
+        assert self._fps is not None
+        anim = self._doc.animations[i]
+        n = frame_count(anim, self._fps)
+        check_sample_bytes(
+            pose_bytes(self._doc, n) * 2,  # the TRS arrays and the per-channel samples made on the way
+            f'extras["sampled"][{name!r}]: {n:,} frames ({anim.duration:g} s at {self._fps:g} fps) x '
+            f"{len(self._doc.nodes)} nodes",
+            "sample the times you need with animkit.io.gltf.sample_pose(doc, animation, times), or load with a "
+            "lower sample_fps")
+        times = frame_times(anim, fps=self._fps)
+        tr, rot, sc, w = sample_pose(self._doc, i, times)
+        out = {"times": times, "translation": tr, "rotation": rot, "scale": sc, "weights": w}
+        self._done[name] = out
+        return out
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def __repr__(self) -> str:
+        return f"<sampled on lookup at {self._fps} fps: {', '.join(map(repr, self._index)) or 'nothing'}>"
+
+
 # ------------------------------------------------------------------------------------------------------ bake
+
+
+def _frame_grid(anim: GltfAnimation | None, fps: float) -> tuple[int, bool]:
+    """(number of frames k / fps within the animation, whether its last key falls between frames)."""
+    if not (isinstance(fps, (int, float)) and fps > 0 and np.isfinite(fps)):
+        raise InvalidInputError(f"fps must be positive and finite, got {fps}")
+    if anim is None:
+        return 1, False
+    end = anim.duration
+    n = int(np.floor(end * fps + 1e-9)) + 1
+    if n > 10_000_000:
+        raise InvalidInputError(f"{n:,} frames ({end:g} s at fps={fps:g}) is too many; use a lower fps or a "
+                                "time range")
+    return n, (n - 1) / fps < end - 1e-9
+
+
+def frame_count(anim: GltfAnimation | None, fps: float = 30.0) -> int:
+    """How many times :func:`frame_times` returns, without building them (refused above 10,000,000)."""
+    n, extra = _frame_grid(anim, fps)
+    return n + extra
 
 
 def frame_times(anim: GltfAnimation | None, fps: float = 30.0) -> Array:
     """Frame times 0, 1/fps, ... up to and including the animation's last key (just [0] without animation)."""
-    if fps <= 0 or not np.isfinite(fps):
-        raise InvalidInputError(f"fps must be positive and finite, got {fps}")
-    if anim is None:
-        return np.zeros(1)
-    end = anim.duration
-    n = int(np.floor(end * fps + 1e-9)) + 1
-    if n > 10_000_000:
-        raise InvalidInputError(f"{n} frames at fps={fps} is too many")
+    n, extra = _frame_grid(anim, fps)
     t = np.arange(n) / fps
-    if t[-1] < end - 1e-9:
-        t = np.append(t, end)
+    if extra:
+        assert anim is not None
+        t = np.append(t, anim.duration)
     return t
+
+
+def bake_bytes(doc: GltfDocument, n_times: int) -> int:
+    """Bytes of what :func:`bake` returns for ``n_times`` times: ``node_world`` (128 per node) and the deformed
+    vertices (24 per vertex) of every skinned or morphed primitive, per time."""
+    per = 8 + 128 * max(1, len(doc.nodes))
+    for nd in doc.nodes:
+        if nd.mesh is not None:
+            for pr in doc.meshes[nd.mesh].primitives:
+                if (nd.skin is not None and pr.joints is not None and pr.weights is not None) or pr.n_targets:
+                    per += 24 * pr.positions.shape[0]
+    return int(n_times) * per
 
 
 def deformed_vertices(doc: GltfDocument, animation: int | str | None, times: ArrayLike) -> dict[str, Array]:
@@ -305,12 +395,18 @@ def deformed_vertices(doc: GltfDocument, animation: int | str | None, times: Arr
 
     Returns ``{"vertices_n{NODE}_p{PRIM}": (T, V, 3)}``: morph targets first, then skinning with the joints'
     world matrices (the mesh node's own transform ignored, as the spec says); morphed meshes without a skin
-    use the mesh node's world transform.
+    use the mesh node's world transform.  A joint whose world matrix is singular (a zero scale on it or above
+    it) collapses the vertices it weighs onto a point, line or plane, as three.js and the spec formula do.
     """
     idx = doc.animation_index(animation)
     t = np.atleast_1d(np.asarray(times, dtype=float))
-    world = world_from_local(doc, local_matrices(doc, idx, t))
-    _, _, _, weights = sample_pose(doc, idx, t)
+    tr, rot, sc, weights = sample_pose(doc, idx, t)
+    return _deformed(doc, world_from_local(doc, local_from_trs(doc, tr, rot, sc)), weights)
+
+
+def _deformed(doc: GltfDocument, world: Array, weights: dict[int, Array]) -> dict[str, Array]:
+    """:func:`deformed_vertices` from node world matrices (T, N, 4, 4) and morph weights {node: (T, M)}."""
+    nt = world.shape[0]
     out: dict[str, Array] = {}
     for ni, nd in enumerate(doc.nodes):
         if nd.mesh is None:
@@ -329,7 +425,7 @@ def deformed_vertices(doc: GltfDocument, animation: int | str | None, times: Arr
                 mats = world[:, skin.joints] @ skin.inverse_bind_matrices
                 res = skin_vertices(v, pr.joints, pr.weights, mats)
             else:
-                vv = np.broadcast_to(v, (t.size, *pr.positions.shape))
+                vv = np.broadcast_to(v, (nt, *pr.positions.shape))
                 w = world[:, ni]
                 res = np.einsum("tij,tvj->tvi", w[:, :3, :3], vv) + w[:, None, :3, 3]
             out[f"vertices_n{ni}_p{ip}"] = np.asarray(res, dtype=float)
@@ -341,36 +437,57 @@ def bake(
     animation: int | str | None = None,
     times: ArrayLike | None = None,
     fps: float | None = None,
+    *,
+    max_bytes: int | None = None,
 ) -> dict[str, np.ndarray]:
-    """The arrays :func:`bake_to_npz` writes, as a dict (see there)."""
+    """The arrays :func:`bake_to_npz` writes, as a dict (see there).
+
+    The work runs in chunks of times, so memory peaks near the size of the result; a result over ``max_bytes``
+    (default :data:`MAX_SAMPLE_BYTES`, 1 GiB; see :func:`bake_bytes`) is refused before anything is allocated.
+    """
     doc = source if isinstance(source, GltfDocument) else read_document(source)
     idx = doc.animation_index(animation)
     if times is not None and fps is not None:
         raise InvalidInputError("give times or fps, not both")
+    anim = None if idx is None else doc.animations[idx]
+    rate = 30.0 if fps is None else fps
     if times is not None:
         t = np.atleast_1d(np.asarray(times, dtype=float))
         if t.ndim != 1 or not np.isfinite(t).all():
             raise InvalidInputError(f"times must be a finite 1-D array, got {t!r:.80}")
+        n = t.size
     else:
-        t = frame_times(None if idx is None else doc.animations[idx], fps=30.0 if fps is None else fps)
-    n_bytes = t.size * max(1, len(doc.nodes)) * 128
-    for nd in doc.nodes:  # deformed vertices (T, V, 3) float64 of every skinned or morphed primitive
-        if nd.mesh is not None:
-            for pr in doc.meshes[nd.mesh].primitives:
-                if (nd.skin is not None and pr.joints is not None) or pr.n_targets:
-                    n_bytes += t.size * pr.positions.shape[0] * 24
-    if n_bytes > (4 << 30):
-        raise InvalidInputError(
-            f"{t.size} times x {len(doc.nodes)} nodes would need {n_bytes / 2**30:.1f} GiB of world matrices and "
-            "deformed vertices; "
-            "bake fewer times (lower fps)")
-    world = world_from_local(doc, local_matrices(doc, idx, t))
+        n = frame_count(anim, rate)
+    n_bytes = bake_bytes(doc, n)
+    cap = sample_limit(max_bytes)
+    what = (f"baking {n:,} times" if times is not None else
+            f"baking {n:,} frames ({0.0 if anim is None else anim.duration:g} s at {rate:g} fps)")
+    fits = 0.99 * rate * cap / n_bytes if times is None and anim is not None else None
+    check_sample_bytes(
+        n_bytes, f"{what} x {len(doc.nodes)} nodes (world matrices and deformed vertices)",
+        "bake fewer times (a lower --fps" + (f", at most {fits:.3g} fits" if fits else "") + "; or fewer --times)",
+        cap)
+    if times is None:
+        t = frame_times(anim, fps=rate)
+    per_time = max(1, n_bytes // max(1, n))
+    step = max(1, (32 << 20) // per_time)  # a chunk's working arrays stay near 4 x 32 MB
+    world = np.empty((n, len(doc.nodes), 4, 4))
+    verts: dict[str, Array] = {}
+    for a in range(0, max(n, 1), step):  # once for no times: the keys of the empty vertex arrays
+        tt = t[a:a + step]
+        tr, rot, sc, wts = sample_pose(doc, idx, tt)
+        w = world_from_local(doc, local_from_trs(doc, tr, rot, sc))
+        world[a:a + step] = w
+        for key, v in _deformed(doc, w, wts).items():
+            if key not in verts:
+                verts[key] = np.empty((n, *v.shape[1:]))
+            verts[key][a:a + step] = v
     out: dict[str, np.ndarray] = {
         "times": t,
         "node_names": np.array(doc.node_names, dtype=str),
         "node_world": world,
     }
-    out.update(deformed_vertices(doc, idx, t))
+    out.update(verts)
     return out
 
 
@@ -380,6 +497,8 @@ def bake_to_npz(
     animation: int | str | None = None,
     times: ArrayLike | None = None,
     fps: float | None = None,
+    *,
+    max_bytes: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Bake a glTF animation to an ``.npz`` file (written atomically).
 
@@ -395,6 +514,8 @@ def bake_to_npz(
         Seconds; outside the keys the pose clamps to the end keys.
     fps : float, optional
         Sample from 0 to the animation's end at this rate (default 30 when ``times`` is not given).
+    max_bytes : int, optional
+        Refuse results larger than this (default :data:`MAX_SAMPLE_BYTES`, 1 GiB; see :func:`bake_bytes`).
 
     Returns
     -------
@@ -405,7 +526,7 @@ def bake_to_npz(
     """
     from .._fileio import atomic_write
 
-    arrays = bake(path, animation, times, fps)
+    arrays = bake(path, animation, times, fps, max_bytes=max_bytes)
     with atomic_write(out) as fh:
         np.savez(fh, **arrays)  # type: ignore[arg-type]
     return arrays

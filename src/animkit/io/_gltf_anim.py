@@ -22,6 +22,7 @@ Array = NDArray[np.float64]
 
 __all__ = [
     "MAX_SAMPLE_BYTES",
+    "ancestor_from_node",
     "check_sample_bytes",
     "local_from_trs",
     "local_matrices",
@@ -210,6 +211,27 @@ def world_from_local(doc: GltfDocument, local: Array) -> Array:
     for nodes, parents in levels:
         world[..., nodes, :, :] = world[..., parents, :, :] @ local[..., nodes, :, :]
     return world
+
+
+def ancestor_from_node(doc: GltfDocument, local: Array, nodes: Any, ancestors: Any) -> Array:
+    """``ancestor_from_node`` (..., K, 4, 4): the product of the local transforms (..., N, 4, 4) on the path below
+    each ancestor down to its node (``ancestors[k] = -1``: from the scene root, i.e. the node's world matrix).
+
+    Never inverts a matrix, so a zero scale above or on the path (a valid pose) gives the exact, singular
+    product where ``solve(world[ancestor], world[node])`` would fail.  Each ancestor must be an ancestor of its
+    node (or -1).
+    """
+    out = np.empty((*local.shape[:-3], len(nodes), 4, 4))
+    for k, (node, top) in enumerate(zip(nodes, ancestors)):
+        m = local[..., int(node), :, :]
+        p = int(doc.parents[int(node)])
+        while p != int(top) and p >= 0:
+            m = local[..., p, :, :] @ m
+            p = int(doc.parents[p])
+        if p != int(top):
+            raise InvalidInputError(f"node {top} is not an ancestor of node {node}")
+        out[..., k, :, :] = m
+    return out
 
 
 def morph(base: Array, deltas: Array | None, w: Array) -> Array:

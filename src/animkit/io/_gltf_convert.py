@@ -176,7 +176,8 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
     """
     from ..rig import Skeleton, joint_angles_from_local
     from ..rig.motion import Motion
-    from ._gltf_anim import check_sample_bytes, local_matrices, sample_limit, world_from_local
+    from ..transforms import polar_rotation
+    from ._gltf_anim import ancestor_from_node, check_sample_bytes, local_from_trs, sample_limit, sample_pose
 
     if not doc.skins:
         raise InvalidInputError(f"{doc.path or 'document'} has no skin, so no skeleton to write as BVH")
@@ -199,8 +200,9 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
             n_frames * per_frame, f"sampling {n_frames:,} frames ({end:g} s at {fps:g} fps) x {len(doc.nodes)} nodes",
             f"use a lower --fps (at most {0.99 * cap / per_frame / max(end, 1e-300):.3g} fits)", cap)
         times = np.arange(n_frames) / fps
-    world_t = world_from_local(doc, local_matrices(doc, ai, times))  # (T, N, 4, 4)
-    world_r = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    tr_t, rot_t, sc_t, _ = sample_pose(doc, ai, times)  # (T, N, 3 | 4 | 3)
+    local_t = local_from_trs(doc, tr_t, rot_t, sc_t)  # (T, N, 4, 4)
+    del tr_t, sc_t
     # depth-first preorder (BVH writes each joint's subtree contiguously)
     dfs: list[int] = []
     stack = [int(r) for r in np.nonzero(doc.parents < 0)[0]][::-1]
@@ -230,19 +232,25 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
         seen.add(nm)
         names.append(nm)
 
-    def locals_of(world: Array) -> Array:
-        out = np.empty((*world.shape[:-3], len(joint_nodes), 4, 4))
-        for b, (node, p) in enumerate(zip(joint_nodes, parent_nodes)):
-            out[..., b, :, :] = world[..., node, :, :] if p < 0 else np.linalg.solve(world[..., p, :, :],
-                                                                                    world[..., node, :, :])
-        return out
-
-    rest_local = locals_of(world_r)
-    anim_local = locals_of(world_t)
+    # each joint relative to its parent joint: products of local matrices down the path (roots: from the scene
+    # root, folding in e.g. a Z-up matrix), never an inverse, so zero scales (a valid pose) are exact
+    rest_local = ancestor_from_node(doc, doc.rest_local_matrices(), joint_nodes, parent_nodes)
+    anim_local = ancestor_from_node(doc, local_t, joint_nodes, parent_nodes)  # (T, J, 4, 4)
+    del local_t
     sc = np.linalg.norm(anim_local[..., :3, :3], axis=-2)
     if np.abs(sc - 1).max(initial=0) > 1e-4:
         warnings.warn("BVH has no scale: joint scales other than 1 were dropped", GltfWarning, stacklevel=2)
-    rmat = anim_local[..., :3, :3] / np.where(sc > 0, sc, 1.0)[..., None, :]
+    rmat, undetermined = polar_rotation(anim_local[..., :3, :3])
+    for b in np.flatnonzero(undetermined.any(axis=0)):
+        # a zero scale leaves the matrix without a rotation: take the nodes' own TRS rotations on the path
+        frames = np.flatnonzero(undetermined[:, b])
+        trs_rot = np.zeros((frames.size, len(doc.nodes), 4, 4))
+        trs_rot[..., :3, :3] = matrix_from_quat(rot_t[frames])
+        trs_rot[..., 3, 3] = 1.0
+        rmat[frames, b] = ancestor_from_node(doc, trs_rot, [joint_nodes[b]], [parent_nodes[b]])[:, 0, :3, :3]
+        warnings.warn(f"joint {doc.nodes[joint_nodes[b]].name!r}: a zero scale (on it or above it) at {frames.size} "
+                      f"of {times.size} frames; its rotation there is the nodes' rotations, scale ignored",
+                      GltfWarning, stacklevel=2)
     offsets = rest_local[:, :3, 3]
     skel = Skeleton.from_arrays(names, parents, offsets)
     ang = joint_angles_from_local(skel, rmat)  # (T, J, 3): ZYX, continuous over the frames

@@ -525,16 +525,17 @@ def _normalize_quats(ctx: _Ctx, q: np.ndarray, ptr: str) -> np.ndarray:
 
 
 def _decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from ..transforms import quat_from_matrix
+    """TRS of a node matrix: scales are the column lengths (x negated for a mirror, as three.js reads it), the
+    rotation is the polar rotation (exact for TRS matrices, also with one zero scale; identity with two or three
+    zero scales, where the matrix holds no rotation)."""
+    from ..transforms import polar_rotation, quat_from_matrix
 
     t = m[:3, 3].copy()
     a = m[:3, :3]
     s = np.linalg.norm(a, axis=0)
     if np.linalg.det(a) < 0:
         s[0] = -s[0]
-    r = a / np.where(s == 0, 1.0, s)
-    q = quat_from_matrix(r) if np.all(s != 0) else np.array([0.0, 0.0, 0.0, 1.0])
-    return t, q, s
+    return t, quat_from_matrix(polar_rotation(a)[0]), s
 
 
 def read_nodes(ctx: _Ctx) -> tuple[list[GltfNode], np.ndarray, np.ndarray]:

@@ -153,7 +153,7 @@ def spring_bones_from_document(doc: GltfDocument, skeleton: Any, bone_of_node: d
         if last in bone_of_node:
             tail = bone_of_node[last]
         else:
-            tail = tuple(float(x) for x in np.linalg.solve(world[heads[-1]], world[last])[:3, 3])
+            tail = tuple(float(x) for x in _head_from_node(doc, world, heads[-1], last)[:3, 3])
         group_idx = tuple(index(g, len(groups), f"{ptr}/colliderGroups/{k}", "collider group")
                           for k, g in enumerate(arr(sp.get("colliderGroups", []), f"{ptr}/colliderGroups")))
         center = None
@@ -275,3 +275,17 @@ def bone_nodes(doc: GltfDocument, skeleton: Any) -> dict[str, int]:
     if missing:
         raise InvalidInputError(f"the document has no node for bone(s) {missing[:3]}")
     return {b: by_name[b] for b in skeleton.names}
+
+
+def _head_from_node(doc: GltfDocument, world: Any, head: int, node: int) -> Any:
+    """``head_from_node`` (4, 4) at rest: the product of local matrices below ``head`` when ``node`` descends from
+    it (exact, a zero scale on the way included), else the least-squares ``pinv(world[head]) world[node]``."""
+    from ._gltf_anim import ancestor_from_node
+
+    p = int(doc.parents[node])
+    while p >= 0 and p != head:
+        p = int(doc.parents[p])
+    if p == head:
+        return ancestor_from_node(doc, doc.rest_local_matrices(), [node], [head])[0]
+    return np.linalg.pinv(world[head]) @ world[node]
+

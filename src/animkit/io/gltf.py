@@ -164,15 +164,25 @@ class SkinnedMesh:
     extras: dict[str, Any] = field(default_factory=dict)
 
 
-def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None = None
+def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, local: Array | None = None
                         ) -> tuple[Skeleton, NDArray[np.int64]]:
     """An :class:`animkit.rig.Skeleton` of a skin's joints, ordered parents first; returns (skeleton, order)
     where ``order[b]`` is the skin joint index of bone b.  Non-joint nodes between joints are folded into the
-    child's rest offset and rotation; scale is dropped (kept in the document)."""
-    from ..transforms import quat_from_matrix
+    child's rest offset and rotation; scale is dropped (kept in the document).
 
-    if world is None:
-        world = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    ``parent_from_node`` of a bone is the product of the rest local matrices from its parent joint down (roots:
+    from the scene root), never an inverse, so zero scales are fine: the offset is that product's translation,
+    the rotation its polar rotation (:func:`animkit.transforms.polar_rotation`); where a zero scale leaves the
+    rotation undetermined, the product of the nodes' own TRS rotations on the path is used instead, with a
+    :class:`GltfWarning` naming the joints.
+    """
+    import warnings
+
+    from ..transforms import matrix_from_quat, polar_rotation, quat_from_matrix
+    from ._gltf_anim import ancestor_from_node
+
+    if local is None:
+        local = doc.rest_local_matrices()
     joint_set = {int(j): k for k, j in enumerate(skin.joints)}
     # keep the skin's joint order when it already lists parents first (the usual case); else depth-first order
     def joint_parent(node: int) -> int:
@@ -197,27 +207,34 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
     bone_of = {int(skin.joints[k]): b for b, k in enumerate(order)}
     parents: list[int] = []
     names: list[str] = []
-    parent_world = []
+    above: list[int] = []
     seen: dict[str, int] = {}
     for k in order:
         node = int(skin.joints[k])
-        p = int(doc.parents[node])
-        while p >= 0 and p not in joint_set:
-            p = int(doc.parents[p])
+        p = joint_parent(node)
         parents.append(bone_of[p] if p >= 0 else -1)
-        parent_world.append(world[p] if p >= 0 else np.eye(4))  # roots carry everything above them
+        above.append(p)  # roots carry everything above them (-1: from the scene root)
         name = doc.nodes[node].name
         if name in seen:
             seen[name] += 1
             name = f"{name}.{seen[name]:03d}"
         seen.setdefault(name, 0)
         names.append(name)
-    parent_from_node = np.linalg.solve(np.array(parent_world), world[skin.joints[order]])
-    a = parent_from_node[:, :3, :3]
-    sc = np.linalg.norm(a, axis=1, keepdims=True)
+    nodes = skin.joints[order]
+    parent_from_node = ancestor_from_node(doc, local, nodes, above)
     offsets = parent_from_node[:, :3, 3]
-    rots = quat_from_matrix(a / np.where(sc > 0, sc, 1.0))
-    skel = Skeleton.from_arrays(names, parents, offsets, rest_rotations=rots)
+    rot, undetermined = polar_rotation(parent_from_node[:, :3, :3])
+    if undetermined.any():
+        trs_rot = np.zeros((len(doc.nodes), 4, 4))
+        trs_rot[:, :3, :3] = matrix_from_quat(np.array([nd.rotation for nd in doc.nodes]))
+        trs_rot[:, 3, 3] = 1.0
+        bad = np.flatnonzero(undetermined)
+        rot[bad] = ancestor_from_node(doc, trs_rot, nodes[bad], [above[b] for b in bad])[:, :3, :3]
+        warnings.warn(f"skin {skin.name!r}: joint(s) "
+                      f"{', '.join(repr(doc.nodes[int(nodes[b])].name) for b in bad[:5])}"
+                      f"{' ...' if bad.size > 5 else ''} have a zero scale (on them or above them) in the rest pose; "
+                      "their rest rotations come from the nodes' rotations, scale ignored", GltfWarning, stacklevel=3)
+    skel = Skeleton.from_arrays(names, parents, offsets, rest_rotations=quat_from_matrix(rot))
     return skel, order
 
 
@@ -260,10 +277,10 @@ def load_scene(
     doc = read_document(path, max_depth=max_depth)
     skeletons: list[Skeleton] = []
     joint_orders: list[NDArray[np.int64]] = []
-    rest_world = world_from_local(doc, doc.rest_local_matrices()[None])[0] if doc.skins else None
+    rest_local = doc.rest_local_matrices() if doc.skins else None
     joints: dict[int, JointRest] = {}
     for skin in doc.skins:
-        skel, order = _skeleton_from_skin(doc, skin, rest_world)
+        skel, order = _skeleton_from_skin(doc, skin, rest_local)
         skeletons.append(skel)
         joint_orders.append(order)
         for b, k in enumerate(order.tolist()):  # a joint shared by several skins: the first skin's bone

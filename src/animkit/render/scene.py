@@ -378,7 +378,9 @@ def ground_grid(
     h = float(np.min(p @ up_v)) if height is None else float(height)
     u, v = p @ right, p @ front
     cu, cv = 0.5 * (u.min() + u.max()), 0.5 * (v.min() + v.max())
-    half = max(0.5 * (u.max() - u.min()), 0.5 * (v.max() - v.min()), 0.5 * float(np.ptp(p @ up_v)), 1e-6)
+    half = max(0.5 * (u.max() - u.min()), 0.5 * (v.max() - v.min()), 0.5 * float(np.ptp(p @ up_v)))
+    if half < 1e-9 * max(1.0, float(np.abs(p).max())):
+        half = 0.5  # a single point (e.g. a mesh collapsed by a zero scale): the unit box fit_camera frames
     half *= max(float(extent), 1.0)
     step = _nice_step(2 * half / 20.0) if spacing is None else float(spacing)
     if not (step > 0 and math.isfinite(step)) or 2 * half / step > 1000:

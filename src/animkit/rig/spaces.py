@@ -36,6 +36,10 @@ def _local_from(fk: FKResult, space: str, bone: int | None, world_from_local: Ar
         return np.broadcast_to(np.eye(4), (*batch, 4, 4) if bone is not None else (*batch, lfb.shape[-3], 4, 4))
     if space == "world":
         w = np.eye(4) if world_from_local is None else world_from_local
+        sig = np.linalg.svd(np.asarray(w)[..., :3, :3], compute_uv=False)
+        if (sig[..., 2] <= 1e-12 * sig[..., 0]).any():  # a zero scale: world points have no local position
+            raise InvalidInputError("world_from_local is singular (a zero scale), so points and directions cannot "
+                                    "be mapped from world space; only into it")
         inv = np.linalg.inv(w)  # the object transform may scale: a general inverse
         shape = (*batch, 4, 4) if bone is not None else (*batch, lfb.shape[-3], 4, 4)
         return np.broadcast_to(inv if bone is not None or inv.ndim == 2 else inv[..., None, :, :], shape)
@@ -60,7 +64,9 @@ def space_transform(fk: FKResult, dst: str, src: str, bone: int | str | None = N
     bone : int or str, optional
         The bone whose bind / pose space is meant.
     world_from_local : array_like (4, 4) or (..., 4, 4), optional
-        Object transform; defaults to ``fk.world_from_local`` or the identity.
+        Object transform; defaults to ``fk.world_from_local`` or the identity.  It may scale, by zero too (a
+        hidden object): mapping into world space works, mapping out of it (``src="world"``) then raises
+        :class:`~animkit.errors.InvalidInputError`, as world points have no position in a collapsed space.
     """
     for name, s in (("dst", dst), ("src", src)):
         if s not in SPACES:
@@ -77,15 +83,15 @@ def space_transform(fk: FKResult, dst: str, src: str, bone: int | str | None = N
     w = world_from_local if world_from_local is not None else fk.world_from_local
     wa = None if w is None else as_float_array("world_from_local", w, trailing=(4, 4))
     loc_src = _local_from(fk, "pose" if src == "bone" else src, j, wa)
-    loc_dst = _local_from(fk, "pose" if dst == "bone" else dst, j, wa)
     dst_from_local: Array
     if dst in ("pose", "bone", "bind"):
-        dst_from_local = invert_rigid(loc_dst)
-    elif dst == "world":
+        dst_from_local = invert_rigid(_local_from(fk, "pose" if dst == "bone" else dst, j, wa))  # FK: rigid
+    elif dst == "world":  # no inverse needed: a singular object transform maps into world space fine
         wl = np.eye(4) if wa is None else wa
-        dst_from_local = np.broadcast_to(wl if j is not None or wl.ndim == 2 else wl[..., None, :, :], loc_dst.shape)
+        dst_from_local = np.broadcast_to(wl if j is not None or wl.ndim == 2 else wl[..., None, :, :],
+                                         _local_from(fk, "local", j, wa).shape)
     else:
-        dst_from_local = loc_dst  # identity
+        dst_from_local = _local_from(fk, "local", j, wa)  # identity
     return np.asarray(dst_from_local @ loc_src)
 
 

@@ -1,0 +1,371 @@
+"""Singular transforms are valid poses (issue #11): a skin joint under a node of scale 0 (tools hide parts that
+way), a joint of scale 0, a scale keyed to 0, and a one-byte change to RiggedSimple.glb (a node matrix entry
+1.0 -> 0.0) crashed ``info`` and ``convert`` with a raw ``numpy.linalg.LinAlgError``.  Every command now exits 0;
+the values follow the spec's formulas (three.js computes the same: ``boneMatrix = matrixWorld * boneInverse``),
+computed here independently with scipy from the file's keys.
+
+Rules (docs/gltf.md "Zero scale"): nothing inverts a world matrix; a joint relative to its parent joint is the
+product of the local matrices between them; its rotation is the polar rotation of that product, or, where zero
+scales leave the product without one, the product of the nodes' own TRS rotations (a warning names the joint);
+skinning collapses the vertices a zero-scaled joint weighs, as the formula does."""
+
+from __future__ import annotations
+
+import base64
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.spatial.transform import Rotation, Slerp
+
+from _helpers import DATA
+from animkit.cli.main import main
+
+SIMPLE_SKIN = DATA / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf"
+RIGGED_SIMPLE = DATA / "gltf" / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
+HIDER_T = np.array([1.0, 2.0, 3.0])
+HIDER_Q = np.array([np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)])  # 90 degrees about x
+
+
+def simple_skin() -> dict[str, Any]:
+    """SimpleSkin: node 0 the skinned mesh, node 1 the root joint (identity TRS), node 2 its child joint (at y = 1,
+    its rotation keyed 0 -> 45 -> 90 -> ... degrees about z every 0.5 s); vertex weights go from joint 0 to 1."""
+    return dict(json.loads(SIMPLE_SKIN.read_text()))
+
+
+def hidden_by_parent(tmp: Path) -> Path:
+    """The root joint under a new node "hider" of scale 0 (translated and turned 90 degrees about x)."""
+    d = simple_skin()
+    d["nodes"].append({"name": "hider", "scale": [0, 0, 0], "translation": HIDER_T.tolist(),
+                       "rotation": HIDER_Q.tolist(), "children": [1]})
+    d["scenes"][0]["nodes"] = [0, 3]
+    (tmp / "hidden_by_parent.gltf").write_text(json.dumps(d))
+    return tmp / "hidden_by_parent.gltf"
+
+
+def zero_joint(tmp: Path) -> Path:
+    """The root joint itself of scale 0."""
+    d = simple_skin()
+    d["nodes"][1]["scale"] = [0, 0, 0]
+    (tmp / "zero_joint.gltf").write_text(json.dumps(d))
+    return tmp / "zero_joint.gltf"
+
+
+SCALE_KEYS = np.ones((12, 3), dtype=np.float32)
+SCALE_KEYS[6:] = 0.0  # 1 until t = 2.5 s, then linearly to 0 at t = 3 s, 0 after
+
+
+def scale_keyed_to_zero(tmp: Path, node: int = 2) -> Path:
+    """A scale channel on ``node`` (sharing the rotation's 12 key times): SCALE_KEYS."""
+    d = simple_skin()
+    data = SCALE_KEYS.tobytes()
+    d["buffers"].append({"byteLength": len(data),
+                         "uri": "data:application/octet-stream;base64," + base64.b64encode(data).decode()})
+    d["bufferViews"].append({"buffer": len(d["buffers"]) - 1, "byteLength": len(data)})
+    d["accessors"].append({"bufferView": len(d["bufferViews"]) - 1, "componentType": 5126, "count": 12,
+                           "type": "VEC3"})
+    d["animations"][0]["samplers"].append({"input": 5, "output": len(d["accessors"]) - 1})
+    d["animations"][0]["channels"].append({"sampler": 1, "target": {"node": node, "path": "scale"}})
+    p = tmp / f"scale_keyed_to_zero_{node}.gltf"
+    p.write_text(json.dumps(d))
+    return p
+
+
+def rigged_simple_mutation(tmp: Path) -> Path:
+    """RiggedSimple.glb with one byte changed: the first entry of node "Bone"'s matrix, 1.0 -> 0.0 (its x axis
+    scaled to 0; what fuzzing found)."""
+    raw = bytearray(RIGGED_SIMPLE.read_bytes())
+    at = raw.index(b'"matrix":[1.0', raw.index(b'"children":[4]')) + len(b'"matrix":[')
+    raw[at] = ord("0")
+    p = tmp / "RiggedSimple_mutated.glb"
+    p.write_bytes(bytes(raw))
+    assert sum(a != b for a, b in zip(raw, RIGGED_SIMPLE.read_bytes())) == 1
+    return p
+
+
+CASES = {
+    "hidden_by_parent": hidden_by_parent,
+    "zero_joint": zero_joint,
+    "scale_keyed_to_zero": scale_keyed_to_zero,
+    "root_scale_keyed_to_zero": lambda tmp: scale_keyed_to_zero(tmp, node=1),
+    "rigged_simple_mutation": rigged_simple_mutation,
+}
+
+
+def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    code = 0
+    try:
+        main(list(args))
+    except SystemExit as e:
+        code = int(e.code or 0)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+# ------------------------------------------------------------------------------------------ independent reference
+
+
+def trs(t: Any, q: Any, s: Any) -> np.ndarray:
+    m = np.zeros((*np.shape(q)[:-1], 4, 4))
+    m[..., :3, :3] = Rotation.from_quat(np.reshape(q, (-1, 4))).as_matrix().reshape(*np.shape(q)[:-1], 3, 3) \
+        * np.asarray(s)[..., None, :]
+    m[..., :3, 3] = t
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def simple_skin_rotation(t: np.ndarray) -> Rotation:
+    """Node 2's keyed rotation at times t (LINEAR = slerp), from the file's keys via scipy."""
+    from animkit.io.gltf import read_gltf
+
+    s = read_gltf(SIMPLE_SKIN).animations[0].samplers[0]
+    return Slerp(s.input, Rotation.from_quat(s.output))(np.clip(t, s.input[0], s.input[-1]))
+
+
+def skin_reference(world_joints: np.ndarray) -> np.ndarray:
+    """Spec / three.js skinning of SimpleSkin's vertices, per vertex: sum_j w_j (World_j IBM_j) v."""
+    from animkit.io.gltf import read_gltf
+
+    doc = read_gltf(SIMPLE_SKIN)
+    pr = doc.meshes[0].primitives[0]
+    ibm = doc.skins[0].inverse_bind_matrices
+    out = np.zeros((world_joints.shape[0], pr.positions.shape[0], 3))
+    for v in range(pr.positions.shape[0]):
+        for k in range(pr.joints.shape[1]):
+            m = world_joints[:, pr.joints[v, k]] @ ibm[pr.joints[v, k]]
+            out[:, v] += pr.weights[v, k] * (m[:, :3, :3] @ pr.positions[v] + m[:, :3, 3])
+    return out
+
+
+# ------------------------------------------------------------------------------------------ every command
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_every_command_exits_0_without_traceback(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = CASES[case](tmp_path)
+    frame = "160" if "keyed" in case else "0"  # a frame where the scale is 0
+    commands = [
+        ("info", str(src)),
+        ("convert", str(src), str(tmp_path / "out.glb")),
+        ("convert", str(src), str(tmp_path / "out.bvh")),
+        ("bake", str(src), "--out", str(tmp_path / "out.npz")),
+        ("render", str(src), "-o", str(tmp_path / "out.png"), "--backend", "numpy", "--size", "48x36",
+         "--frames", frame),
+    ]
+    for cmd in commands:
+        code, out, err = run(capsys, *cmd)
+        assert code == 0, (cmd, err)
+        assert "Traceback" not in out + err and "LinAlgError" not in out + err, (cmd, err)
+    for name in ("out.glb", "out.bvh", "out.npz", "out.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    code, out, err = run(capsys, "info", str(tmp_path / "out.glb"))  # the converted file reads back
+    assert code == 0 and "1 skeleton(s)" in out, err
+    z = np.load(tmp_path / "out.npz")
+    assert all(np.isfinite(z[k]).all() for k in z.files if z[k].dtype.kind == "f")
+
+
+# ------------------------------------------------------------------------------------------ values
+
+
+def test_hidden_by_parent_skeleton_bake_and_bvh(tmp_path: Path) -> None:
+    """Under the hider, both joints' world matrices have a zero linear part and its translation: every vertex
+    collapses onto (1, 2, 3).  The skeleton keeps the hider's rotation (the TRS fallback, with a warning naming
+    the joint) and translation; the BVH root turns 90 degrees about x at every frame."""
+    import animkit
+    from animkit.io._gltf_convert import motion_from_document
+    from animkit.io.gltf import bake, read_gltf
+
+    src = hidden_by_parent(tmp_path)
+    with pytest.warns(animkit.io.gltf.GltfWarning, match="'node_1'.*zero scale"):
+        sk = animkit.load(src).skeleton
+    assert_allclose(sk.offsets, [HIDER_T, [0, 1, 0]], atol=1e-12)
+    assert_allclose(np.abs(np.sum(np.asarray(sk.rest_rotations) * [HIDER_Q, [0, 0, 0, 1]], axis=-1)), 1, atol=1e-12)
+    z = bake(src, fps=10)
+    (key,) = [k for k in z if k.startswith("vertices_")]
+    assert_allclose(z[key], np.broadcast_to(HIDER_T, z[key].shape), atol=1e-12)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        motion = motion_from_document(read_gltf(src), fps=10)
+    assert any("joint 'node_1': a zero scale" in str(w.message) for w in seen)
+    rot = Rotation.from_euler("ZYX", np.asarray(motion.rotations)[..., ::-1].reshape(-1, 3)).as_quat().reshape(
+        *motion.rotations.shape[:-1], 4)
+    assert_allclose(np.abs(np.sum(rot[:, 0] * HIDER_Q, axis=-1)), 1, atol=1e-9)
+    # the child keeps its own animated rotation (relative to a parent that is only hidden)
+    t = np.arange(motion.n_frames) / 10
+    want = simple_skin_rotation(t)
+    got = Rotation.from_quat(rot[:, 1])
+    assert np.degrees((got.inv() * want).magnitude()).max() < 1e-6
+
+
+def test_scale_keyed_to_zero_bake_matches_the_spec_formula(tmp_path: Path) -> None:
+    """Joint 2's world = T(0, 1, 0) R(t) S(t), S from SCALE_KEYS: after t = 3 s the vertices it weighs fully
+    collapse onto its origin (0, 1, 0); mixed ones blend (spec and three.js formula, computed here)."""
+    from animkit.io.gltf import bake
+
+    z = bake(scale_keyed_to_zero(tmp_path), fps=10)
+    t = z["times"]
+    s = np.array([np.interp(t, np.arange(12) * 0.5, SCALE_KEYS[:, c]) for c in range(3)]).T
+    world = np.zeros((t.size, 2, 4, 4))
+    world[:, 0] = np.eye(4)
+    world[:, 1] = trs([0, 1, 0], simple_skin_rotation(t).as_quat(), s)
+    (key,) = [k for k in z if k.startswith("vertices_")]
+    assert_allclose(z[key], skin_reference(world), atol=1e-6)
+    late = t >= 3.0
+    assert late.sum() > 10
+    assert_allclose(z[key][late][:, 8:], np.broadcast_to([0.0, 1.0, 0.0], (late.sum(), 2, 3)), atol=1e-6)
+
+
+@pytest.mark.parametrize("node", [1, 2])
+def test_scale_keyed_to_zero_bvh_keeps_the_keyed_rotation(tmp_path: Path, node: int) -> None:
+    """Where the scale is 0 the matrix holds no rotation: the joint's own keyed rotation is used (a warning
+    counts the frames); elsewhere the polar rotation, equal to it.  Node 2's BVH rotation is the file's slerp at
+    every frame; the root's (identity TRS) is the identity."""
+    from animkit.io._gltf_convert import motion_from_document
+    from animkit.io.gltf import GltfWarning, read_gltf
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        motion = motion_from_document(read_gltf(scale_keyed_to_zero(tmp_path, node)), fps=10)
+    zero_frames = [w for w in seen if issubclass(w.category, GltfWarning) and "a zero scale" in str(w.message)]
+    assert len(zero_frames) == 1 and f"'node_{node}'" in str(zero_frames[0].message)
+    assert " 26 of 56 frames" in str(zero_frames[0].message)  # t = 3.0 .. 5.5 s at 10 fps
+    t = np.arange(motion.n_frames) / 10
+    r = Rotation.from_euler("ZYX", np.asarray(motion.rotations)[:, :, ::-1].reshape(-1, 3)).as_quat().reshape(
+        t.size, 2, 4)
+    assert_allclose(np.abs(r[:, 0, 3]), 1.0, atol=1e-9)
+    assert np.degrees((Rotation.from_quat(r[:, 1]).inv() * simple_skin_rotation(t)).magnitude()).max() < 1e-6
+
+
+def test_zero_joint_bvh_and_skeleton(tmp_path: Path) -> None:
+    import animkit
+
+    with pytest.warns(animkit.io.gltf.GltfWarning, match="'node_1'"):
+        sk = animkit.load(zero_joint(tmp_path)).skeleton
+    assert_allclose(sk.offsets, [[0, 0, 0], [0, 1, 0]], atol=1e-12)
+    assert_allclose(np.abs(np.asarray(sk.rest_rotations)[:, 3]), 1.0, atol=1e-12)
+
+
+def test_rigged_simple_mutation_keeps_the_rotations(tmp_path: Path) -> None:
+    """One axis scaled to 0 leaves the rotation determined (rank 2): the skeleton and the BVH equal those of the
+    unchanged file (which differs only by that scale); the bake follows the spec with Bone's x axis collapsed:
+    World'_Bone = World_Bone D, World'_Bone.001 = World_Bone D World_Bone^-1 World_Bone.001 (D = diag(0, 1, 1)),
+    from the unchanged file's bake."""
+    import animkit
+    from animkit.io._gltf_convert import motion_from_document
+    from animkit.io.gltf import bake, read_gltf
+
+    mut = rigged_simple_mutation(tmp_path)
+    a, b = animkit.load(RIGGED_SIMPLE).skeleton, animkit.load(mut).skeleton
+    assert_allclose(a.offsets, b.offsets, atol=1e-12)
+    assert_allclose(np.abs(np.sum(np.asarray(a.rest_rotations) * np.asarray(b.rest_rotations), -1)), 1, atol=1e-12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ma = motion_from_document(read_gltf(RIGGED_SIMPLE), fps=30)
+        mb = motion_from_document(read_gltf(mut), fps=30)
+    assert_allclose(mb.rotations, ma.rotations, atol=1e-9)
+    za, zb = bake(RIGGED_SIMPLE, fps=30), bake(mut, fps=30)
+    doc = read_gltf(mut)
+    names = list(za["node_names"])
+    bone, child = names.index("Bone"), names.index("Bone.001")
+    d = np.diag([0.0, 1.0, 1.0, 1.0])
+    wa = za["node_world"]
+    world = np.stack([wa[:, bone] @ d, wa[:, bone] @ d @ np.linalg.inv(wa[:, bone]) @ wa[:, child]], axis=1)
+    assert_allclose(zb["node_world"][:, [bone, child]], world, atol=1e-9)
+    (key,) = [k for k in zb if k.startswith("vertices_")]
+    pr = doc.meshes[0].primitives[0]
+    ibm = doc.skins[0].inverse_bind_matrices
+    mats = world[:, pr.joints] @ ibm[pr.joints]  # (T, V, K, 4, 4): the skin's joints are [Bone, Bone.001]
+    want = np.einsum("vk,tvkij,vj->tvi", pr.weights, mats[..., :3, :3], pr.positions) + np.einsum(
+        "vk,tvki->tvi", pr.weights, mats[..., :3, 3])
+    assert_allclose(zb[key], want, atol=1e-6)
+
+
+def test_converted_glb_bakes_like_its_source(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """glTF -> glb keeps the zero scales: the written file deforms exactly as its source."""
+    from animkit.io.gltf import bake
+
+    for make in (hidden_by_parent, scale_keyed_to_zero):
+        src = make(tmp_path)
+        out = tmp_path / (src.stem + ".glb")
+        assert run(capsys, "convert", str(src), str(out))[0] == 0
+        za, zb = bake(src, fps=10), bake(out, fps=10)
+        va = [za[k] for k in sorted(za) if k.startswith("vertices_")]
+        vb = [zb[k] for k in sorted(zb) if k.startswith("vertices_")]
+        assert len(va) == len(vb) == 1
+        assert_allclose(vb[0], va[0], atol=1e-6)
+
+
+def test_node_matrix_with_one_zero_scale_decomposes_exactly(tmp_path: Path) -> None:
+    """A node matrix R diag(0, 2, 3): scale (0, 2, 3) and the rotation R (the polar rotation; rank 2), where
+    the old decomposition gave the identity."""
+    from animkit.io.gltf import read_gltf
+
+    r = Rotation.from_euler("xyz", [0.3, -0.7, 1.1])
+    m = np.eye(4)
+    m[:3, :3] = r.as_matrix() * [0.0, 2.0, 3.0]
+    m[:3, 3] = [4, 5, 6]
+    d = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+         "nodes": [{"name": "m", "matrix": m.T.reshape(-1).tolist()}]}
+    (tmp_path / "m.gltf").write_text(json.dumps(d))
+    nd = read_gltf(tmp_path / "m.gltf").nodes[0]
+    assert_allclose(nd.scale, [0, 2, 3], atol=1e-12)
+    assert_allclose(nd.translation, [4, 5, 6])
+    assert abs(abs(float(np.dot(nd.rotation, r.as_quat()))) - 1) < 1e-12
+
+
+def test_ancestor_products_equal_the_inverse_where_it_exists() -> None:
+    """On Fox (invertible everywhere) the product of locals below an ancestor is solve(world[a], world[n])."""
+    from animkit.io._gltf_anim import ancestor_from_node, local_matrices, world_from_local
+    from animkit.io.gltf import read_gltf
+
+    doc = read_gltf(DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb")
+    local = local_matrices(doc, 0, np.array([0.0, 0.37, 1.2]))
+    world = world_from_local(doc, local)
+    nodes = [int(j) for j in doc.skins[0].joints]
+    anc = [int(doc.parents[n]) for n in nodes]
+    anc = [int(doc.parents[a]) if a >= 0 and doc.parents[a] >= 0 else a for a in anc]  # two levels up where there
+    got = ancestor_from_node(doc, local, nodes, anc)
+    for k, (n, a) in enumerate(zip(nodes, anc)):
+        want = world[:, n] if a < 0 else np.linalg.solve(world[:, a], world[:, n])
+        assert_allclose(got[:, k], want, atol=1e-9)
+
+
+def test_skinning_collapses_what_a_zero_scaled_joint_weighs() -> None:
+    """LBS and DQS (numpy and numba): a joint whose skin matrix has a zero linear part maps every vertex to its
+    translation; blended vertices take their weights' share, normals of a singular blend are kept."""
+    from animkit.skinning import dual_quaternion_skinning, linear_blend_skinning
+
+    v = np.array([[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [1.0, 1.0, 0.0]])
+    n = np.eye(3)
+    j = np.array([[0, 1], [1, 0], [0, 1]])
+    w = np.array([[0.5, 0.5], [1.0, 0.0], [0.2, 0.8]])
+    m = np.tile(np.eye(4), (2, 1, 1))
+    m[1, :3, :3] = 0.0
+    m[1, :3, 3] = [0.0, 5.0, 0.0]
+    want = np.array([0.5 * v[0] + [0, 2.5, 0], [0, 5, 0], 0.2 * v[2] + [0, 4, 0]])
+    for f in (linear_blend_skinning, dual_quaternion_skinning):
+        for backend in ("numpy", "numba"):
+            pos, nrm = f(v, j, w, m, n, backend=backend)
+            assert_allclose(pos, want, atol=1e-12)
+            assert_allclose(nrm[1], n[1], atol=1e-12)  # weighed only by the collapsed joint: kept
+            assert np.isfinite(nrm).all()
+
+
+def test_world_to_local_under_a_singular_object_transform() -> None:
+    """Into world space works (everything collapses onto the object's origin); out of it is refused."""
+    import animkit
+    from animkit.errors import InvalidInputError
+    from animkit.rig import forward_kinematics
+    from animkit.rig.spaces import convert_points
+
+    sk = animkit.load(SIMPLE_SKIN).skeleton
+    fk = forward_kinematics(sk, sk.zero_pose())
+    w = np.diag([0.0, 0.0, 0.0, 1.0])
+    w[:3, 3] = [1, 2, 3]
+    assert_allclose(convert_points(np.ones(3), fk, "bone", "world", 1, world_from_local=w), [1, 2, 3])
+    with pytest.raises(InvalidInputError, match="singular"):
+        convert_points(np.ones(3), fk, "world", "bone", 1, world_from_local=w)

@@ -4,7 +4,7 @@ way), a joint of scale 0, a scale keyed to 0, and a one-byte change to RiggedSim
 the values follow the spec's formulas (three.js computes the same: ``boneMatrix = matrixWorld * boneInverse``),
 computed here independently with scipy from the file's keys.
 
-Rules (docs/gltf.md "Zero scale"): nothing inverts a world matrix; a joint relative to its parent joint is the
+Rules (docs/gltf.md, "Zero scale and other singular transforms"): nothing inverts a world matrix; a joint relative to its parent joint is the
 product of the local matrices between them; its rotation is the polar rotation of that product, or, where zero
 scales leave the product without one, the product of the nodes' own TRS rotations (a warning names the joint);
 skinning collapses the vertices a zero-scaled joint weighs, as the formula does."""

@@ -324,3 +324,21 @@ def test_editor_refuses_a_clip_beyond_its_timeline(tmp_path: Path) -> None:
     with pytest.raises(InvalidInputError, match="at most frame"):
         st.set_range(0, 10**9)
     assert st.end < 10**9
+
+
+def test_export_of_a_long_euler_clip_is_refused_before_allocating(tmp_path: Path) -> None:
+    """Euler bone channels are baked at ``fps`` over their keys (pose rows and FK of every bone per sample):
+    333,333 s at 30 fps would be 55 GiB; refused with the channel and the fps; 0.01 fps writes the file."""
+    from animkit.animation import Channel, Clip
+    from animkit.animation.paths import bone_path
+    from animkit.characters.humanoid import humanoid_skeleton
+    from animkit.io.gltf import export_glb, read_gltf
+
+    sk = humanoid_skeleton()
+    ch = Channel(bone_path(sk.names[3], "euler"), [0.0, 1.0, END], np.zeros((3, 3)), "catmull-rom")
+    clip = Clip("long", END, [ch])
+    with peak_memory() as peak, pytest.raises(InvalidInputError, match=r"bones/neck/euler.*GiB.*lower fps"):
+        export_glb(tmp_path / "a.glb", sk, [], [clip])
+    assert peak() < 16 * MIB
+    export_glb(tmp_path / "b.glb", sk, [], [clip], fps=0.01)
+    assert read_gltf(tmp_path / "b.glb").animations[0].duration == pytest.approx(END)

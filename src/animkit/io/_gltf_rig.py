@@ -162,8 +162,15 @@ def _rotation_sample_times(keys: Array, fps: float) -> Array:
 # ------------------------------------------------------------------------------------------------ rig -> glTF
 
 
-def _frame_grid(t0: float, t1: float, fps: float) -> Array:
+def _frame_grid(t0: float, t1: float, fps: float, path: str = "", per_time: int = 64,
+                hint: str = "export with a lower fps") -> Array:
+    """Times ``t0 + k / fps`` up to ``t1`` (appended when between frames); refused before allocating when the
+    bake built on them (``per_time`` bytes each) would pass :data:`animkit.io.gltf.MAX_SAMPLE_BYTES`."""
+    from ._gltf_anim import check_sample_bytes
+
     n = int(np.floor((t1 - t0) * fps + 1e-9)) + 1
+    check_sample_bytes(n * per_time, f"channel {path!r}: baking {n:,} samples ({t1 - t0:g} s at {fps:g} fps)",
+                       hint)
     t = t0 + np.arange(n) / fps
     if t[-1] < t1 - 1e-9:
         t = np.append(t, t1)
@@ -196,7 +203,9 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
         # joint angles -> full local rotation quaternions, baked (Euler interpolation is not slerp); the rig's own
         # bone-to-parent transform gives R_rest A R(pose) A^T for every joint kind (ball, hinge, ...)
         skel, bone = euler
-        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)])) if times.size > 1 else times
+        per_time = 224 * len(skel.names) + 64  # the pose rows and FK transforms of every bone per sample
+        t = (np.unique(np.concatenate([times, _frame_grid(t0, t1, fps, channel.path, per_time)]))
+             if times.size > 1 else times)
         ang = np.asarray(channel.sample(t), dtype=float)
         if ang.ndim == 1:  # a hinge angle: component 0 of the pose row
             ang = np.stack([ang, np.zeros_like(ang), np.zeros_like(ang)], axis=-1)
@@ -222,7 +231,7 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
             return GltfSampler(times, vals, "STEP")
         if kind in ("slerp", "linear"):
             return GltfSampler(times, vals, "LINEAR")
-        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)]))
+        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps, channel.path)]))
         return GltfSampler(t, frame(np.asarray(channel.sample(t), dtype=float)), "LINEAR")
     if channel.value_type != "float":
         raise InvalidInputError(f"channel {channel.path!r}: glTF animates numbers only, got {channel.value_type}")
@@ -250,7 +259,7 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
         in_t[0] = out_t[0]
         out_t[-1] = in_t[-1]
         return GltfSampler(kn, v + shift, "CUBICSPLINE", in_t, out_t)
-    t = _frame_grid(t0, t1, fps)
+    t = _frame_grid(t0, t1, fps, channel.path, 32 + 24 * width, "export with a lower fps, or cubic='exact'")
     t = np.unique(np.concatenate([times, t]))
     return GltfSampler(t, np.asarray(channel.sample(t), dtype=float).reshape(t.size, width) + shift, "LINEAR")
 
@@ -267,7 +276,7 @@ def _piston_sampler(channel: Channel, skel: Any, bone: int, fps: float) -> GltfS
     if kind in ("step", "linear") or times.size == 1:
         t = times  # the translation is affine in the DoF: the keys reproduce it exactly
     else:
-        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)]))
+        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps, channel.path, 224 * len(skel.names) + 64)]))
     vals = np.asarray(channel.sample(t), dtype=float).reshape(t.size, -1)
     pose = np.zeros((t.size, len(skel.names), 3))
     pose[:, bone, 0] = vals[:, 0]

@@ -20,7 +20,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation, Slerp
 
 from _helpers import DATA
-from animkit.cli.main import main
+from _helpers import run_cli as run
 from animkit.errors import InvalidInputError
 
 END = 333_333.0
@@ -88,16 +88,6 @@ def peak_memory() -> Iterator[Callable[[], int]]:
     finally:
         peak[0] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    code = 0
-    try:
-        main(list(args))
-    except SystemExit as e:
-        code = int(e.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def one_line_error(code: int, err: str) -> None:

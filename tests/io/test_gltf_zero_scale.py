@@ -23,7 +23,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation, Slerp
 
 from _helpers import DATA
-from animkit.cli.main import main
+from _helpers import run_cli as run
 
 SIMPLE_SKIN = DATA / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf"
 RIGGED_SIMPLE = DATA / "gltf" / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
@@ -94,16 +94,6 @@ CASES = {
     "root_scale_keyed_to_zero": lambda tmp: scale_keyed_to_zero(tmp, node=1),
     "rigged_simple_mutation": rigged_simple_mutation,
 }
-
-
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    code = 0
-    try:
-        main(list(args))
-    except SystemExit as e:
-        code = int(e.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 # ------------------------------------------------------------------------------------------ independent reference

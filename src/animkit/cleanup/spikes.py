@@ -183,8 +183,8 @@ def find_gaps(motion: Motion, *, threshold: float = 8.0, min_angle: float = 2.0,
     skel = motion.skeleton
     F, J = motion.n_frames, skel.n_bones
     rot = motion.rotations
-    active = np.asarray(skel.dof_mask).any(axis=-1)
-    zero = np.all(rot == 0, axis=-1) & active[None, :]  # (F, J)
+    active = np.asarray(np.asarray(skel.dof_mask).any(axis=-1), dtype=bool).reshape(J)
+    zero = np.all(rot == 0, axis=-1) & active.reshape(1, J)  # (F, J)
     rest = zero.sum(axis=1) >= 0.5 * max(int(active.sum()), 1)
     usual = (~zero).mean(axis=0) > 0.5 if F else np.zeros(J, dtype=bool)
     rg = np.zeros((F, J), dtype=bool)

@@ -65,7 +65,9 @@ def test_lecture_fk_reaches_targets_keeps_foot_and_follows_pole(rng):
     p = pole - hip
     p -= np.sum(p * m, axis=1, keepdims=True) * m
     cos = np.sum(k * p, axis=1) / np.linalg.norm(k, axis=1) / np.linalg.norm(p, axis=1)
-    assert_allclose(cos, 1.0, atol=1e-9)
+    bent = np.minimum(np.linalg.norm(k, axis=1), np.linalg.norm(p, axis=1)) >= 0.05 * 0.87
+    assert bent.mean() > 0.8
+    assert_allclose(cos[bent], 1.0, atol=1e-9)
     # bone lengths are kept
     assert_allclose(np.linalg.norm(fk2.positions[:, 1] - hip, axis=1), 0.45, atol=1e-12)
 
@@ -80,6 +82,21 @@ def test_without_pole_the_knee_keeps_its_bend_plane_and_side(rng):
     assert np.dot(normal0, normal1) > 0  # same bending sense
     assert res.mid[2] > 0.1  # bends further forward, not backwards
     assert abs(res.mid[0]) < 1e-12  # stays in its plane
+
+
+def test_straightening_leg_does_not_spin_about_its_axis():
+    # the knee hint is the current knee; as the leg straightens the swivel fades out instead of flipping
+    a = np.zeros(3)
+    bends = np.linspace(0.3, 1e-6, 200)
+    b = np.stack([np.zeros_like(bends), -0.45 * np.cos(bends), 0.45 * np.sin(bends)], axis=1)
+    c = b + np.array([0.0, -0.42, 0.0])
+    t = c + np.array([0.0, 0.002, 0.001])
+    pole = b + np.array([0.0, 0.0, 1e-9])  # the pole is at the knee, on the axis when straight
+    res = two_bone_ik(a, b, c, t, pole=pole)
+    # consecutive root rotations stay close: no half-turn about the leg between frames
+    d = np.abs(np.sum(res.root_rotation[1:] * res.root_rotation[:-1], axis=1))
+    assert np.all(2 * np.degrees(np.arccos(np.clip(d, 0, 1))) < 2.0)
+    assert_allclose(res.tip, t, atol=1e-12)
 
 
 def test_target_at_current_tip_is_the_identity(rng):

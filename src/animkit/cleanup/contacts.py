@@ -13,12 +13,14 @@ slow:
 Thresholds are in body heights (:func:`animkit.cleanup.body_height`) and body heights per second, so they work
 in any units: a contact starts where height < ``height`` and speed < ``speed`` and lasts while height <
 ``height_off`` and speed < ``speed_off`` (hysteresis: noise at the threshold does not chatter).  A foot is in
-contact when its heel or its toe is; contacts shorter than ``min_contact`` seconds are dropped and gaps shorter
-than ``min_gap`` seconds closed.
+contact when its heel or its toe is; gaps shorter than ``min_gap`` seconds are closed.  A contact is a plant, so
+where the point on the ground (the toe while it is down, else the heel) has slid more than ``max_slide`` body
+heights since the contact began (a shuffle, a dance slide) the contact is cut there, ``min_gap`` seconds
+released around the cut; contacts shorter than ``min_contact`` seconds are dropped.
 
-Defaults (0.02 / 0.04 body heights, 0.3 / 0.6 body heights per second, 0.08 s) were set on the CMU walks at
-120 fps: planted feet there move 0.01-0.2 body heights per second and sit within 0.02 of the local ground;
-swinging feet move 1-3 body heights per second.
+Defaults (0.02 / 0.04 body heights, 0.3 / 0.6 body heights per second, 0.08 s, 0.06 body heights of slide) were
+set on the CMU walks at 120 fps: planted feet there move 0.01-0.2 body heights per second, sit within 0.02 of the
+local ground and skate up to 0.05 body heights over a stance; swinging feet move 1-3 body heights per second.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ Array = NDArray[Any]
 BoolArray = NDArray[Any]
 
 DEFAULTS: dict[str, float] = {"height": 0.02, "height_off": 0.04, "speed": 0.3, "speed_off": 0.6,
-                              "min_contact": 0.08, "min_gap": 0.08, "ground_window": 1.0}
+                              "min_contact": 0.08, "min_gap": 0.08, "ground_window": 1.0, "max_slide": 0.06}
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,9 +146,9 @@ def detect_contacts(heel: Any, toe: Any, frame_time: float, body_height: float, 
     up_axis : int
         0, 1 or 2 (1: y up, as BVH and glTF).
     **params
-        ``height``, ``height_off`` (body heights), ``speed``, ``speed_off`` (body heights per second),
-        ``min_contact``, ``min_gap``, ``ground_window`` (seconds); defaults in :data:`DEFAULTS` and the module
-        docstring.
+        ``height``, ``height_off``, ``max_slide`` (body heights), ``speed``, ``speed_off`` (body heights per
+        second), ``min_contact``, ``min_gap``, ``ground_window`` (seconds); defaults in :data:`DEFAULTS` and the
+        module docstring.
 
     Returns
     -------
@@ -182,8 +184,36 @@ def detect_contacts(heel: Any, toe: Any, frame_time: float, body_height: float, 
     n_gap = max(1, round(p["min_gap"] / dt))
     contact = heel_c | toe_c
     for i in range(contact.shape[1]):
-        contact[:, i] = drop_short(fill_short_gaps(contact[:, i], n_gap), n_min)
+        c = drop_short(fill_short_gaps(contact[:, i], n_gap), n_min)
+        c = _split_slides(c, toe_c[:, i], h[:, i], t[:, i], p["max_slide"] * bh, max(2, n_gap), up_axis)
+        contact[:, i] = drop_short(c, n_min)
     return heel_c & contact, toe_c & contact, contact
+
+
+def _split_slides(contact: BoolArray, toe_on: BoolArray, heel: Array, toe: Array, max_slide: float, gap: int,
+                  up_axis: int) -> BoolArray:
+    """Cut contacts where the point on the ground (the toe while it is down, else the heel) has slid more than
+    ``max_slide`` (horizontally, file units) since the contact (or the last cut) began; ``gap`` frames around
+    each cut are released, so each piece is one plant."""
+    out = contact.copy()
+    s, e = runs(contact)
+    for a, b in zip(s.tolist(), e.tolist()):
+        inc = np.zeros((b - a, 3))
+        # displacement of the same point from one frame to the next (the pinned point may change)
+        same = np.where(toe_on[a + 1:b, None], toe[a + 1:b] - toe[a:b - 1], heel[a + 1:b] - heel[a:b - 1])
+        inc[1:] = same
+        inc[:, up_axis] = 0.0
+        start = 0
+        while start < b - a:
+            drift = np.linalg.norm(np.cumsum(inc[start:], axis=0) - inc[start], axis=-1)
+            over = np.flatnonzero(drift > max_slide)
+            if over.size == 0:
+                break
+            cut = start + int(over[0])
+            lo, hi = max(start, cut - gap // 2), min(b - a, cut + (gap + 1) // 2)
+            out[a + lo:a + hi] = False
+            start = hi
+    return out
 
 
 def foot_contacts(motion: Motion, feet: Sequence[Foot] | Sequence[str] | str | None = None, *, up_axis: int = 1,

@@ -11,12 +11,14 @@ For every contact span of a foot (:mod:`animkit.cleanup.contacts`):
    moves straight from one plant's correction to the next when two contacts are closer than twice that; frames
    further from any contact are not touched.
 3. **Floor.**  No foot point goes below the floor: ``floor`` (file units along the up axis) when given, else
-   each point's lowest height while it is on the ground in the input.
+   each point's lowest height while it is on the ground in the input (in the pieces between cuts where the
+   foot touches the ground at all).
 4. **Reach.**  Where a corrected ankle is further from the hip than the leg reaches (more than the input's own
    extension and more than ``max_stretch`` of the leg length), the root is lowered just enough, the drop spread
    over ``blend`` seconds either side (a running maximum with a smoothstep taper, so it never falls short).
-5. **IK.**  Each leg (hip -> knee -> ankle) is solved by :func:`animkit.ik.solve_two_bone` with the input knee as
-   the knee hint (knees keep bending the way they bent), keeping the foot's world orientation; joints outside
+5. **IK.**  Each leg (hip -> knee -> ankle) is solved by :func:`animkit.ik.solve_two_bone` with a knee hint in
+   the direction the input knee bends, nudged towards the toes (knees keep bending the way they bent, and a leg
+   that was straight bends forward, the way its foot points), keeping the foot's world orientation; joints outside
    the legs and the root are unchanged except for the root's drop.
 
 The result is verified by forward kinematics: :class:`FootSkateReport` gives the pinned points' largest drift
@@ -26,6 +28,7 @@ while the toe is on the ground, file units per second) and how far anything move
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -212,6 +215,7 @@ def fix_foot_skate(
     blend: float = 0.1,
     floor: float | None = None,
     max_stretch: float = 0.999,
+    cuts: Sequence[int] | str | None = "auto",
     up_axis: int = 1,
     backend: str | None = None,
     contact_options: dict[str, float] | None = None,
@@ -231,6 +235,9 @@ def fix_foot_skate(
         Floor height along the up axis (file units); default: each foot point's lowest planted height.
     max_stretch : float
         Fraction of the full leg length the IK may use before the root is lowered (a straight knee snaps).
+    cuts : "auto", sequence of int or None
+        Frames starting a new piece (a T-pose frame before the take, a splice: :func:`animkit.cleanup.find_cuts`
+        with ``"auto"``); corrections never blend across a cut.
     up_axis : int
         0, 1 or 2 (1: y up).
     backend : str, optional
@@ -265,6 +272,18 @@ def fix_foot_skate(
     heel, toe = foot_points(pos, tips, ft)
     up = np.zeros(3)
     up[up_axis] = 1.0
+    if cuts == "auto":
+        from .filters import find_cuts
+
+        cut_frames = find_cuts(pos, motion.frame_time, contacts.body_height)
+    elif cuts is None:
+        cut_frames = np.zeros(0, dtype=np.int64)
+    elif isinstance(cuts, str):
+        raise InvalidInputError(f"cuts must be 'auto', a list of frames or None, got {cuts!r}")
+    else:
+        cut_frames = np.asarray(cuts, dtype=np.int64)
+    edges = [0, *sorted(int(k) for k in cut_frames if 0 < int(k) < F), F]
+    pieces = [(a, b) for a, b in itertools.pairwise(edges) if b > a]
     # 1-3: ankle targets
     corr = np.zeros((F, len(ft), 3))
     plants = np.full((F, len(ft), 3), np.nan)
@@ -272,8 +291,11 @@ def fix_foot_skate(
     for i in range(len(ft)):
         c = contacts.contact[:, i]
         pinned_toe[:, i] = _pin_modes(c, contacts.toe[:, i], contacts.heel[:, i])
-        d, plant = _plant(heel[:, i], toe[:, i], c, pinned_toe[:, i])
-        d = _blend(d, c, nb)
+        d = np.zeros((F, 3))
+        plant = np.full((F, 3), np.nan)
+        for a, b in pieces:  # plants and blends never reach across a cut
+            dp, pp = _plant(heel[a:b, i], toe[a:b, i], c[a:b], pinned_toe[a:b, i])
+            d[a:b], plant[a:b] = _blend(dp, c[a:b], nb), pp
         new_heel = heel[:, i] + d
         new_toe = toe[:, i] + d
         if floor is not None:
@@ -283,6 +305,9 @@ def fix_foot_skate(
             fh = float(hz[contacts.heel[:, i]].min()) if contacts.heel[:, i].any() else -np.inf
             ft_ = float(tz[contacts.toe[:, i]].min()) if contacts.toe[:, i].any() else -np.inf
         lift = np.maximum(0.0, np.maximum(fh - new_heel[:, up_axis], ft_ - new_toe[:, up_axis]))
+        for a, b in pieces:  # a piece where this foot never touches the ground (a T-pose frame) is left alone
+            if not c[a:b].any():
+                lift[a:b] = 0.0
         d[:, up_axis] += lift
         plant[:, up_axis] += np.where(np.isnan(plant[:, up_axis]), 0.0, lift)
         corr[:, i] = d
@@ -296,7 +321,9 @@ def fix_foot_skate(
     drop = np.zeros(F)
     for i in range(len(ft)):
         drop = np.maximum(drop, _drop_needed(hip[:, i], target[:, i], limit[:, i], up))
-    drop = _taper_max(drop, nb) if nb else drop
+    if nb:
+        for a, b in pieces:
+            drop[a:b] = _taper_max(drop[a:b], nb)
     roots = {skel.chain(f.hip)[-1] for f in ft}
     if len(roots) > 1:
         raise InvalidInputError("the feet hang from different roots; cannot lower one root for both")
@@ -317,8 +344,8 @@ def fix_foot_skate(
         if busy.size == 0:
             continue
         sol = solve_two_bone(skel, rotations[busy], (f.hip, f.knee, f.ankle), target[busy, i],
-                             pole=lfb_s[busy, f.knee, :3, 3], keep_tip_orientation=True,
-                             local_from_bone=lfb_s[busy])
+                             pole=_knee_hint(lfb_s[busy, :, :3, 3], f, toe[busy, i] + shift[busy]),
+                             keep_tip_orientation=True, local_from_bone=lfb_s[busy])
         rotations[busy] = sol.pose
         unreached += int(np.sum(~sol.reached & contacts.contact[busy, i]))
     out = replace(motion, rotations=rotations, translations=translations)
@@ -355,6 +382,23 @@ def fix_foot_skate(
     )
     return out, report
 
+
+
+def _knee_hint(pos: Array, f: Foot, toe: Array) -> Array:
+    """Knee hint (F, 3): the knee pushed away from the hip-ankle line the way it bends, plus 5% of the leg length
+    towards the toes (so a straight leg, whose bend is undefined, bends forward, the way its foot points)."""
+    hip, knee, ankle = pos[:, f.hip], pos[:, f.knee], pos[:, f.ankle]
+    axis = ankle - hip
+    axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+
+    def perp(v: Array) -> Array:
+        return v - np.sum(v * axis, axis=-1, keepdims=True) * axis
+
+    bend = perp(knee - hip)
+    fwd = perp(toe - ankle)
+    fwd = fwd / np.maximum(np.linalg.norm(fwd, axis=-1, keepdims=True), 1e-12)
+    leg = np.linalg.norm(knee - hip, axis=-1, keepdims=True) + np.linalg.norm(ankle - knee, axis=-1, keepdims=True)
+    return knee + bend + 0.05 * leg * fwd
 
 
 def _dilate(mask: Array, n: int) -> Array:

@@ -83,7 +83,8 @@ class ReduceReport:
     method : str
         ``"bounded"`` or ``"greedy"``.
     tolerance : float
-        The bound asked for (file units; NaN for the greedy peer, whose tolerance is per value).
+        The bound asked for (file units), or for the greedy peer its per-value tolerance (quaternion components,
+        file units for translations).
     keys : int
         Keys kept over all channels.
     dense_keys : int
@@ -633,6 +634,6 @@ def greedy_decimate(motion: Motion, tolerance: float = 1e-4, *, up_axis: int = 1
     clip = Clip(name or motion.name or "decimated", motion.duration, out)
     worst, where, frame = _measure(motion, clip, backend, q_all)
     per = {c.path: c.n_keys for c in clip.channels}
-    report = ReduceReport("greedy", float("nan"), int(sum(per.values())), motion.n_frames * ch.n, kinds_n, per,
+    report = ReduceReport("greedy", float(tolerance), int(sum(per.values())), motion.n_frames * ch.n, kinds_n, per,
                           worst, where, frame, float("nan"), body_height(skel, up_axis))
     return clip, report

@@ -25,6 +25,8 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "splines": ("animkit.cli.splines_cmd", "splines", "Spline property report and plots."),
     "info": ("animkit.cli.rig_cmd", "info", "Print a file's hierarchy, channels, frame count and duration."),
     "bake": ("animkit.cli.rig_cmd", "bake", "Bake joint world transforms of a BVH or glTF file to .npz."),
+    "clean": ("animkit.cli.clean_cmd", "clean", "Clean motion capture: filters, spikes, gaps, foot skate."),
+    "reduce": ("animkit.cli.clean_cmd", "reduce", "Reduce keyframes with a bound on joint positions in space."),
     "ik": ("animkit.cli.ik_cmd", "ik", "Solve inverse kinematics for bone-tip handles; write the pose."),
     "edit": ("animkit.cli.edit_cmd", "edit", "Open the interactive animation editor in the browser (viser)."),
 }

@@ -6,11 +6,13 @@ target, it returns two world-frame rotations that put the tip on the target (or 
 1. ``mid_rotation`` turns the lower bone about the knee (through the mid joint) so that the root-to-tip distance
    equals the root-to-target distance (clamped to what the chain can reach).  The axis is ``mid_axis`` when given
    (a hinge knee) or the normal of the chain's own plane (a ball knee: the knee keeps bending the way it bends,
-   the smaller of the two solutions is taken), so the distance is ``A cos(phi) + B sin(phi) + C`` in the angle
-   and is solved in closed form;
+   the smaller of the two solutions is taken; a straight chain bends towards the pole), so the distance is
+   ``A cos(phi) + B sin(phi) + C`` in the angle and is solved in closed form;
 2. ``root_rotation`` turns the whole chain about the root: the shortest arc from the new tip direction to the
    target direction, then (when a ``pole`` is given) a twist about the root-to-target axis that puts the knee in
-   the half-plane of the pole (the knee hint).
+   the half-plane of the pole (the knee hint).  Where the knee or the pole lies within 5% of the chain length of
+   the root-to-target line the swivel is ill-defined (a straight leg): the twist fades out there, so a leg that
+   straightens never spins about its own axis from one frame to the next.
 
 Apply ``mid_rotation`` first (about the mid joint, in the original pose), then ``root_rotation`` (about the root):
 ``mid' = root + R1 (mid - root)`` and ``tip' = root + R1 (mid + R2 (tip - mid) - root)``.
@@ -40,6 +42,7 @@ __all__ = ["TwoBoneResult", "TwoBoneSolution", "solve_two_bone", "two_bone_ik"]
 
 Array = NDArray[np.float64]
 _EPS = 1e-12
+_SWIVEL = 0.05  # knee / pole closer than this fraction of the chain length to the root-target line: no twist
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,8 +115,9 @@ def two_bone_ik(root: ArrayLike, mid: ArrayLike, tip: ArrayLike, target: ArrayLi
         Where the tip should go.
     pole : array_like (..., 3), optional
         Knee hint: a point the knee should point towards.  The knee ends in the half-plane bounded by the
-        root-to-target line that contains the pole.  Without it the chain turns by the smallest rotation (the knee
-        keeps its swivel angle).
+        root-to-target line that contains the pole (the twist fades out where knee or pole come within 5% of the
+        chain length of that line).  Without it the chain turns by the smallest rotation (the knee keeps its
+        swivel angle).
     mid_axis : array_like (..., 3), optional
         Hinge axis of the mid joint in the same frame (a knee that bends about one axis).  Without it the knee
         bends in the plane of the chain (a ball joint).
@@ -158,7 +162,7 @@ def two_bone_ik(root: ArrayLike, mid: ArrayLike, tip: ArrayLike, target: ArrayLi
             raise InvalidInputError("mid_axis must be non-zero")
     else:
         n, n_len = _unit(np.cross(g, w))
-        flat = n_len < 1e-9 * scale * scale
+        flat = n_len < 1e-3 * np.maximum(l1 * l2, _EPS)  # interior angle within ~0.06 degrees of 0 or 180
         if np.any(flat):
             alt = _any_perpendicular(np.where((l1 > _EPS)[..., None], g, np.where((l2 > _EPS)[..., None], w,
                                                                                 np.array([0.0, 1.0, 0.0]))))
@@ -181,6 +185,13 @@ def two_bone_ik(root: ArrayLike, mid: ArrayLike, tip: ArrayLike, target: ArrayLi
     phi1 = np.remainder(psi + delta + np.pi, 2 * np.pi) - np.pi
     phi2 = np.remainder(psi - delta + np.pi, 2 * np.pi) - np.pi
     phi = np.where(np.abs(phi1) <= np.abs(phi2), phi1, phi2)
+    if pv is not None and ax is None and np.any(flat):
+        # a straight (or folded) chain bends either way: bend so that the knee ends towards the pole, i.e. the
+        # tip swings away from the pole's side
+        side = pv - b
+        s1 = np.sum((_rotate(quat_from_axis_angle(n, phi1), w) - w) * side, axis=-1)
+        s2 = np.sum((_rotate(quat_from_axis_angle(n, phi2), w) - w) * side, axis=-1)
+        phi = np.where(flat, np.where(s1 <= s2, phi1, phi2), phi)
     phi = np.where(amp > _EPS * scale * scale, phi, 0.0)
     q2 = quat_from_axis_angle(n, phi)
     c1 = b + _rotate(q2, w)
@@ -192,10 +203,12 @@ def two_bone_ik(root: ArrayLike, mid: ArrayLike, tip: ArrayLike, target: ArrayLi
         pr = pv - a
         kp = k1 - np.sum(k1 * m, axis=-1, keepdims=True) * m
         pp = pr - np.sum(pr * m, axis=-1, keepdims=True) * m
-        ok = (np.linalg.norm(kp, axis=-1) > 1e-9 * scale) & (np.linalg.norm(pp, axis=-1) > 1e-9 * scale) & (
-            d > _EPS * scale)
+        # the swivel is ill-defined when the knee (or the pole) is near the root-target line: fade the twist out
+        # over the last 5% of the chain length, so a straightening leg never spins about its own axis
+        near = np.minimum(np.linalg.norm(kp, axis=-1), np.linalg.norm(pp, axis=-1)) / (_SWIVEL * scale)
+        weight = np.where(d > _EPS * scale, np.clip(near, 0.0, 1.0), 0.0)
         theta = np.arctan2(np.sum(m * np.cross(kp, pp), axis=-1), np.sum(kp * pp, axis=-1))
-        q1 = quat_multiply(quat_from_axis_angle(m, np.where(ok, theta, 0.0)), q1)
+        q1 = quat_multiply(quat_from_axis_angle(m, weight * theta), q1)
     new_mid = a + _rotate(q1, g)
     new_tip = a + _rotate(q1, c1 - a)
     reached = reach_ok & (np.linalg.norm(new_tip - t, axis=-1) <= 1e-9 * scale)

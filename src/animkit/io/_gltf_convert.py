@@ -32,7 +32,7 @@ from ._gltf_types import (
     GltfSkin,
 )
 
-__all__ = ["bone_mesh", "document_from_motion", "motion_from_document"]
+__all__ = ["bone_mesh", "document_from_motion", "document_with_clip", "motion_from_document", "skin_joint_table"]
 
 Array = NDArray[np.float64]
 
@@ -164,42 +164,11 @@ def document_from_motion(motion: Any, *, with_mesh: bool = True, name: str | Non
                         0, np.array(order, dtype=np.int64), pa)
 
 
-def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | str | None = None,
-                         fps: float = 30.0) -> Any:
-    """A :class:`animkit.rig.Motion` of skin ``skin``'s joints, animation ``animation`` sampled at ``fps``.
-
-    Raises
-    ------
-    InvalidInputError
-        The document has no skin (BVH needs a skeleton).
-    """
-    from ..rig import Skeleton
-    from ..rig.motion import Motion
-    from ..transforms import euler_from_matrix
-    from ._gltf_anim import local_matrices, world_from_local
-
-    if not doc.skins:
-        raise InvalidInputError(f"{doc.path or 'document'} has no skin, so no skeleton to write as BVH")
-    if not 0 <= skin < len(doc.skins):
-        raise InvalidInputError(f"skin must be in [0, {len(doc.skins)}), got {skin}")
-    if not (isinstance(fps, (int, float)) and fps > 0 and np.isfinite(fps)):
-        raise InvalidInputError(f"fps must be positive and finite, got {fps}")
+def skin_joint_table(doc: GltfDocument, skin: int = 0) -> tuple[list[str], list[int], list[int], list[int]]:
+    """The BVH-style joints of skin ``skin`` (as :func:`motion_from_document` builds them): joint names
+    (whitespace -> ``_``, made unique), parent joint indices (-1 for roots), the joint nodes, and for each
+    joint the node of its parent joint (-1 for roots), joints in depth-first order of the node tree."""
     sk = doc.skins[skin]
-    ai = doc.animation_index(animation)
-    if ai is None:
-        times = np.zeros(1)
-    else:
-        end = doc.animations[ai].duration
-        n_frames = int(np.floor(end * fps + 1e-9)) + 1
-        # world and local matrices of every node per frame, a few copies: refuse before allocating
-        n_bytes = n_frames * max(1, len(doc.nodes)) * 128 * 4
-        if n_frames > 10_000_000 or n_bytes > (4 << 30):
-            raise InvalidInputError(
-                f"{n_frames} frames at fps={fps:g} x {len(doc.nodes)} nodes would need {n_bytes / 2**30:.1f} GiB; "
-                "use a lower fps")
-        times = np.arange(n_frames) / fps
-    world_t = world_from_local(doc, local_matrices(doc, ai, times))  # (T, N, 4, 4)
-    world_r = world_from_local(doc, doc.rest_local_matrices()[None])[0]
     # depth-first preorder (BVH writes each joint's subtree contiguously)
     dfs: list[int] = []
     stack = [int(r) for r in np.nonzero(doc.parents < 0)[0]][::-1]
@@ -228,7 +197,45 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
             k += 1
         seen.add(nm)
         names.append(nm)
+    return names, parents, joint_nodes, parent_nodes
 
+
+def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | str | None = None,
+                         fps: float = 30.0) -> Any:
+    """A :class:`animkit.rig.Motion` of skin ``skin``'s joints, animation ``animation`` sampled at ``fps``.
+
+    Raises
+    ------
+    InvalidInputError
+        The document has no skin (BVH needs a skeleton).
+    """
+    from ..rig import Skeleton
+    from ..rig.motion import Motion
+    from ..transforms import euler_from_matrix
+    from ._gltf_anim import local_matrices, world_from_local
+
+    if not doc.skins:
+        raise InvalidInputError(f"{doc.path or 'document'} has no skin, so no skeleton to write as BVH")
+    if not 0 <= skin < len(doc.skins):
+        raise InvalidInputError(f"skin must be in [0, {len(doc.skins)}), got {skin}")
+    if not (isinstance(fps, (int, float)) and fps > 0 and np.isfinite(fps)):
+        raise InvalidInputError(f"fps must be positive and finite, got {fps}")
+    ai = doc.animation_index(animation)
+    if ai is None:
+        times = np.zeros(1)
+    else:
+        end = doc.animations[ai].duration
+        n_frames = int(np.floor(end * fps + 1e-9)) + 1
+        # world and local matrices of every node per frame, a few copies: refuse before allocating
+        n_bytes = n_frames * max(1, len(doc.nodes)) * 128 * 4
+        if n_frames > 10_000_000 or n_bytes > (4 << 30):
+            raise InvalidInputError(
+                f"{n_frames} frames at fps={fps:g} x {len(doc.nodes)} nodes would need {n_bytes / 2**30:.1f} GiB; "
+                "use a lower fps")
+        times = np.arange(n_frames) / fps
+    world_t = world_from_local(doc, local_matrices(doc, ai, times))  # (T, N, 4, 4)
+    world_r = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    names, parents, joint_nodes, parent_nodes = skin_joint_table(doc, skin)
     def locals_of(world: Array) -> Array:
         out = np.empty((*world.shape[:-3], len(joint_nodes), 4, 4))
         for b, (node, p) in enumerate(zip(joint_nodes, parent_nodes)):
@@ -254,3 +261,101 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
     name = doc.animations[ai].name if ai is not None else "rest"
     return Motion.from_arrays(skel, ang, trans if np.abs(trans).max(initial=0) > 1e-12 else None, 1.0 / fps,
                               name)
+
+
+def document_with_clip(doc: GltfDocument, clip: Any, *, skin: int = 0, animation: int | str | None = None,
+                       name: str | None = None) -> GltfDocument:
+    """``doc`` with the skin's joint rotations and translations in one animation taken from ``clip``.
+
+    ``clip`` holds ``bones/<joint>/rotation`` (x y z w quaternions: slerp, step, or 4-float Hermite) and
+    ``bones/<joint>/translation`` channels in the terms of :func:`motion_from_document` (joint names, full local
+    rotation relative to the parent *joint*, translation = offset + channels), e.g. a cleaned motion or a reduced
+    clip.  Animation ``animation`` (default the first; a new one when the document has none) loses its
+    rotation / translation channels on the skin's joints and gets the clip's instead, as STEP, LINEAR or
+    CUBICSPLINE samplers that reproduce the clip's curves; its other channels (scale, morph weights, other nodes),
+    the other animations, meshes and skins are kept.
+
+    A joint whose node hangs below non-joint nodes gets the clip's values expressed in its own parent's frame,
+    which needs those in-between nodes unanimated and unscaled.
+
+    Raises
+    ------
+    InvalidInputError
+        No such skin or animation, a channel naming no joint, or animated / scaled nodes between joints.
+    """
+    from dataclasses import replace as dc_replace
+
+    from ..animation import Channel
+    from ..transforms import quat_multiply
+    from ._gltf_anim import world_from_local
+    from ._gltf_rig import _sampler_for
+
+    if not 0 <= skin < len(doc.skins):
+        raise InvalidInputError(f"skin must be in [0, {len(doc.skins)}), got {skin}")
+    names, _, joint_nodes, parent_nodes = skin_joint_table(doc, skin)
+    ai = doc.animation_index(animation)
+    old = doc.animations[ai] if ai is not None else GltfAnimation(name or clip.name, (), ())
+    animated = {c.node for c in old.channels if c.path in ("translation", "rotation", "scale")}
+    rest_world = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    joints = {nm: (node, pn) for nm, node, pn in zip(names, joint_nodes, parent_nodes)}
+    samplers: list[GltfSampler] = []
+    channels: list[GltfChannel] = []
+    replaced: set[tuple[int, str]] = set()
+    for ch in clip.channels:
+        parts = ch.path.split("/")
+        if len(parts) != 3 or parts[0] != "bones" or parts[2] not in ("rotation", "translation"):
+            raise InvalidInputError(f"channel {ch.path!r} is not bones/<joint>/rotation or .../translation")
+        if parts[1] not in joints:
+            raise InvalidInputError(f"channel {ch.path!r} names no joint of skin {skin}")
+        node, pnode = joints[parts[1]]
+        # nodes between the parent joint (or the scene root) and this joint's own parent
+        between = []
+        p = int(doc.parents[node])
+        while p >= 0 and p != pnode:
+            between.append(p)
+            p = int(doc.parents[p])
+        if any(b in animated for b in between):
+            raise InvalidInputError(f"joint {parts[1]!r} hangs below animated non-joint nodes; its clip values "
+                                    "cannot be written back into the document (write a .bvh instead)")
+        parent_world = rest_world[doc.parents[node]] if doc.parents[node] >= 0 else np.eye(4)
+        joint_world = rest_world[pnode] if pnode >= 0 else np.eye(4)
+        corr = np.linalg.solve(parent_world, joint_world)  # node local = corr @ joint local
+        sc = np.linalg.norm(corr[:3, :3], axis=0)
+        if np.abs(sc - 1).max() > 1e-6:
+            raise InvalidInputError(f"joint {parts[1]!r} hangs below scaled non-joint nodes; its clip values "
+                                    "cannot be written back into the document (write a .bvh instead)")
+        if not np.allclose(corr, np.eye(4), atol=1e-12):
+            ch = _transform_channel(Channel, quat_multiply, ch, corr)
+        samplers.append(_sampler_for(ch, parts[2], "exact", 30.0, None))
+        channels.append(GltfChannel(len(samplers) - 1, node, parts[2]))
+        replaced.add((node, parts[2]))
+    joint_set = set(joint_nodes)
+    for c in old.channels:  # keep what the clip does not replace
+        if c.node in joint_set and c.path in ("rotation", "translation"):
+            continue
+        samplers.append(old.samplers[c.sampler])
+        channels.append(GltfChannel(len(samplers) - 1, c.node, c.path))
+    new = GltfAnimation(name or old.name, tuple(channels), tuple(samplers))
+    anims = list(doc.animations)
+    if ai is None:
+        anims.append(new)
+    else:
+        anims[ai] = new
+    return dc_replace(doc, animations=tuple(anims))
+
+
+def _transform_channel(Channel: Any, quat_multiply: Any, ch: Any, corr: Array) -> Any:
+    """A bones/... channel re-expressed in a node's parent frame: ``node local = corr @ joint local``."""
+    from ..transforms import quat_from_matrix
+
+    rot = corr[:3, :3]
+    if ch.path.endswith("/rotation"):
+        qc = quat_from_matrix(rot)
+        vals = quat_multiply(qc, np.asarray(ch.values, dtype=float))
+        opts = {k: quat_multiply(qc, np.asarray(v, dtype=float)) for k, v in ch.options.items()
+                if k in ("tangents", "in_tangents")}  # Hermite tangents: linear in the components
+        return Channel(ch.path, ch.times, vals, ch.kind, value_type=ch.value_type, extrapolate=ch.extrapolate,
+                       **opts)
+    vals = np.asarray(ch.values, dtype=float) @ rot.T + corr[:3, 3]
+    opts = {k: np.asarray(v, dtype=float) @ rot.T for k, v in ch.options.items() if k in ("tangents", "in_tangents")}
+    return Channel(ch.path, ch.times, vals, ch.kind, value_type=ch.value_type, extrapolate=ch.extrapolate, **opts)

@@ -54,6 +54,7 @@ __all__ = [
     "export_glb",
     "load_scene",
     "read_gltf",
+    "replace_skin_animation",
     "sample_pose",
     "sample_sampler",
     "save_glb",
@@ -475,3 +476,19 @@ def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> Gl
         return doc
     skel = scene.skeletons[0] if scene.skeletons else None
     return export_glb(path, skel, list(scene.meshes), list(scene.clips), **options)
+
+
+def replace_skin_animation(document: GltfDocument, clip: Any, *, skin: int = 0, animation: int | str | None = None,
+                           name: str | None = None) -> GltfDocument:
+    """``document`` with one animation's joint rotations and translations of skin ``skin`` taken from ``clip``.
+
+    ``clip`` has ``bones/<joint>/rotation`` (quaternions, x y z w: slerp, step or 4-float Hermite) and
+    ``bones/<joint>/translation`` channels named and valued as :func:`animkit.io.gltf` conversion to BVH names
+    the skin's joints (full local rotation relative to the parent joint; offset + translation), e.g. a cleaned
+    motion's clip or a reduced clip.  The animation's other channels, the other animations, meshes and skins are
+    kept; the clip's curves become STEP, LINEAR or CUBICSPLINE samplers that reproduce them.  See
+    :func:`animkit.io._gltf_convert.document_with_clip` for the exact rules and errors.
+    """
+    from ._gltf_convert import document_with_clip
+
+    return document_with_clip(document, clip, skin=skin, animation=animation, name=name)

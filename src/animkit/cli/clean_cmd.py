@@ -5,6 +5,7 @@ Thin: parse, call :mod:`animkit.cleanup` and :mod:`animkit.io.motionfile`, print
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,7 @@ def _report_path(report: str | None) -> Path | None:
     return p
 
 
-def _table(title: str, headers: tuple[str, ...], rows: list[tuple[str, ...]]) -> None:
+def _table(title: str, headers: tuple[str, ...], rows: Sequence[tuple[str, ...]]) -> None:
     from rich.console import Console
     from rich.table import Table
 

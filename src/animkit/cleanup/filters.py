@@ -5,11 +5,12 @@ Every filter takes a **cut-off in Hz**: the frequency where the filter's (zero-p
 
 * ``"butterworth"`` -- :func:`scipy.signal.sosfiltfilt` of a Butterworth low-pass of ``order`` (default 2),
   run forward and backward (no lag).  The double pass squares the gain, so the design cut-off is raised by
-  Winter's correction ``1 / (sqrt(2) - 1) ** (1 / (2 order))`` (1.247 for order 2) to keep -3 dB at ``cutoff``.
-  Ends are padded by odd reflection (scipy's default).
-* ``"savgol"`` -- :func:`scipy.signal.savgol_filter`, cubic by default; the window ``2 M + 1`` follows Schafer's
-  (2011) cut-off rule ``fc / (fs / 2) = (N + 1) / (3.2 M - 4.6)`` (approximate for short windows).  Ends are
-  fitted (``mode="interp"``).
+  Winter's correction (``(sqrt(2) - 1) ** (1 / (2 order))``, 0.802 for order 2, applied to the prewarped
+  frequency) to keep -3 dB at ``cutoff``.  Ends are padded by odd reflection over three periods of the cut-off.
+* ``"savgol"`` -- :func:`scipy.signal.savgol_filter`, cubic by default, with the longest window whose gain at the
+  cut-off is still at least 1/sqrt(2) (computed from the filter's coefficients; Schafer's 2011 rule
+  ``fc / (fs / 2) = (N + 1) / (3.2 M - 4.6)`` is close for even degrees, and degrees 2k and 2k+1 smooth alike).
+  Ends are fitted (``mode="interp"``).
 * ``"gaussian"`` -- :func:`scipy.ndimage.gaussian_filter1d` with ``sigma = sqrt(ln 2) / (2 pi fc)`` seconds,
   ends padded by odd reflection.
 * ``"spline"`` -- :func:`scipy.interpolate.make_smoothing_spline` with ``lam = (sqrt(2) - 1) / (h (2 pi fc)^4)``
@@ -18,7 +19,7 @@ Every filter takes a **cut-off in Hz**: the frequency where the filter's (zero-p
 The default, 6 Hz Butterworth, is the usual choice for human body capture (Winter's recommendation for gait;
 body motion has little power above 6-10 Hz while marker jitter is broadband); raise it for fast motion (sport,
 dance) and at high frame rates where detail matters.  The cut-off must be below the Nyquist frequency
-``fps / 2`` (and the Butterworth design cut-off, 1.25 times higher, below it too).
+``fps / 2``.
 
 **Rotations** are filtered on the rotation manifold, never as Euler angles: each joint's quaternions are made
 hemisphere-continuous (``q`` and ``-q`` are one rotation; a flip would filter into a spurious half-turn), their
@@ -57,8 +58,15 @@ FILTERS = ("butterworth", "savgol", "gaussian", "spline")
 DEFAULT_CUTOFF = 6.0
 
 
-def _butter_factor(order: int) -> float:
-    return float((math.sqrt(2.0) - 1.0) ** (-1.0 / (2 * order)))
+def _butter_design(fc: float, fs: float, order: int) -> float:
+    """Design cut-off of a digital Butterworth whose forward-backward gain is 1/sqrt(2) at ``fc``.
+
+    The double pass squares the gain; with scipy's bilinear design ``|H(f)|^2 = 1 / (1 + (tan(pi f / fs) /
+    tan(pi fd / fs))^(2 n))``, so ``tan(pi fd / fs) = tan(pi fc / fs) / (sqrt(2) - 1)^(1 / (2 n))`` (Winter's
+    correction, exact in the digital domain, and always below Nyquist).
+    """
+    c = (math.sqrt(2.0) - 1.0) ** (1.0 / (2 * order))
+    return fs / math.pi * math.atan(math.tan(math.pi * fc / fs) / c)
 
 
 def _check(method: str, fps: float, cutoff: float, order: int, polyorder: int) -> tuple[str, float, float]:
@@ -74,22 +82,25 @@ def _check(method: str, fps: float, cutoff: float, order: int, polyorder: int) -
     if fc >= nyq:
         raise InvalidInputError(f"cutoff {fc:g} Hz must be below the Nyquist frequency {nyq:g} Hz (fps / 2 at "
                                 f"{fs:g} fps)")
-    if method == "butterworth":
-        if not (isinstance(order, (int, np.integer)) and 1 <= order <= 8):
-            raise InvalidInputError(f"order must be an integer in 1..8, got {order!r}")
-        if fc * _butter_factor(int(order)) >= nyq:
-            raise InvalidInputError(
-                f"cutoff {fc:g} Hz is too close to the Nyquist frequency {nyq:g} Hz for a zero-phase Butterworth "
-                f"of order {order} (its design cut-off is {_butter_factor(int(order)):.3f} times higher); use at "
-                f"most {nyq / _butter_factor(int(order)):.4g} Hz")
+    if method == "butterworth" and not (isinstance(order, (int, np.integer)) and 1 <= order <= 8):
+        raise InvalidInputError(f"order must be an integer in 1..8, got {order!r}")
     if method == "savgol" and not (isinstance(polyorder, (int, np.integer)) and 0 <= polyorder <= 6):
         raise InvalidInputError(f"polyorder must be an integer in 0..6, got {polyorder!r}")
     return method, fs, fc
 
 
 def _savgol_window(fs: float, fc: float, polyorder: int) -> int:
-    m = ((polyorder + 1) * 0.5 * fs / fc + 4.6) / 3.2
-    half = max(round(m), polyorder // 2 + 1)
+    """The longest window (odd) whose Savitzky-Golay gain at ``fc`` is still at least 1/sqrt(2)."""
+    from scipy.signal import savgol_coeffs
+
+    half = polyorder // 2 + 1
+    w = 2.0 * math.pi * fc / fs
+    while half < 100_000:
+        c = savgol_coeffs(2 * (half + 1) + 1, polyorder)
+        k = np.arange(c.size) - (c.size - 1) / 2
+        if abs(np.sum(c * np.exp(-1j * w * k))) < 1.0 / math.sqrt(2.0):
+            break
+        half += 1
     return 2 * half + 1
 
 
@@ -123,8 +134,10 @@ def _filter0(x: Array, method: str, fs: float, fc: float, order: int, polyorder:
     if method == "butterworth":
         from scipy.signal import butter, sosfiltfilt
 
-        sos = butter(int(order), fc * _butter_factor(int(order)), btype="low", fs=fs, output="sos")
-        out = sosfiltfilt(sos, flat, axis=0)
+        sos = butter(int(order), _butter_design(fc, fs, int(order)), btype="low", fs=fs, output="sos")
+        # pad (odd reflection) over about three periods of the cut-off, so ramps at the ends settle
+        pad = min(F - 1, max(3 * (2 * sos.shape[0] + 1), round(3.0 * fs / fc)))
+        out = sosfiltfilt(sos, flat, axis=0, padlen=pad)
     elif method == "savgol":
         from scipy.signal import savgol_filter
 
@@ -304,7 +317,8 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
         full = motion.quaternions()
         full[:, sel] = qf
         eul = euler_from_quat_per_joint(skel, full, reference=motion.rotations)
-        rot[:, sel] = eul[:, sel]
+        for a, b in pieces:  # frames of pieces too short to filter keep their exact values
+            rot[a:b, sel] = eul[a:b, sel]
     tr = motion.translations
     if translations and tr is not None:
         moving = [j for j in tsel if np.any(tr[:, j] != tr[0, j])]

@@ -1,12 +1,17 @@
-"""Motions shared by the cleanup tests: two real CMU walks (read once per session)."""
+"""Motions shared by the cleanup tests: two real CMU walks (read once per session); ``_synth`` importable."""
 
 from __future__ import annotations
+
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from _helpers import DATA
 from animkit.io.bvh import read_bvh
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 @pytest.fixture(scope="session")

@@ -143,10 +143,11 @@ class _Channels:
 def _channels(motion: Motion, q_all: Array) -> _Channels:
     skel = motion.skeleton
     rj = [j for j in range(skel.n_bones) if skel.dof_mask[j].any() and skel.joint_kinds[j] != "fixed"]
-    q = hemisphere_continuous(q_all[:, rj]).transpose(1, 0, 2) if rj else np.zeros((0, 0, 4))
+    F = motion.n_frames
+    q = hemisphere_continuous(q_all[:, rj]).transpose(1, 0, 2) if rj else np.zeros((0, F, 4))
     tr = motion.translations
     tj = [] if tr is None else [j for j in range(skel.n_bones) if np.any(tr[:, j] != 0) or skel.parents[j] < 0]
-    x = (np.asarray(tr)[:, tj] + np.asarray(skel.offsets)[tj]).transpose(1, 0, 2) if tj else np.zeros((0, 0, 3))
+    x = (np.asarray(tr)[:, tj] + np.asarray(skel.offsets)[tj]).transpose(1, 0, 2) if tj else np.zeros((0, F, 3))
     return _Channels(rj, tj, np.ascontiguousarray(q), np.ascontiguousarray(x), motion.frame_time)
 
 

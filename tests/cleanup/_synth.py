@@ -31,7 +31,7 @@ def add_mocap_noise(m: Motion, rng: np.random.Generator, sigma: float, spike_fra
     jitter = rng.normal(scale=sigma, size=(F, J, 3)) * rot[None, :, None]
     qn = quat_multiply(q, quat_exp(jitter))
     truth = np.zeros((F, J), dtype=bool)
-    n_spikes = int(round(spike_fraction * F))
+    n_spikes = round(spike_fraction * F)
     if n_spikes:
         frames = rng.choice(np.arange(2, F - 2), size=n_spikes, replace=False)
         joints = np.flatnonzero(rot)

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-
 from _synth import leg_skeleton
+
 from animkit.characters import humanoid_skeleton
 from animkit.cleanup import body_height, find_feet
 from animkit.errors import InvalidInputError

@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from _synth import add_mocap_noise, rms_joint_error
+
 from animkit.cleanup import body_height, clean, reduce_motion
 from animkit.cleanup.report import clean_rows, plot_clean, plot_reduce, reduce_rows
 from animkit.errors import InvalidInputError

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from _synth import gait_points
+
 from animkit.cleanup import contact_arrays, detect_contacts, find_feet, foot_contacts
 from animkit.errors import InvalidInputError
 

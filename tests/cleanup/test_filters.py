@@ -48,7 +48,7 @@ def test_butterworth_is_scipy_sosfiltfilt_with_winters_correction(rng):
 def test_savgol_is_scipy_savgol_filter_with_the_window_at_minus_3_db(rng):
     x = rng.normal(size=(400, 3, 2))
     for fps, fc, n in ((120.0, 6.0, 3), (30.0, 6.0, 3), (120.0, 10.0, 2), (120.0, 6.0, 4)):
-        def g(window: int) -> float:
+        def g(window: int, n: int = n, fc: float = fc, fps: float = fps) -> float:
             c = signal.savgol_coeffs(window, n)
             return float(abs(signal.freqz(c, worN=[2 * np.pi * fc / fps])[1][0]))
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _synth import leg_skeleton
 from numpy.testing import assert_allclose
 
-from _synth import leg_skeleton
 from animkit.cleanup import FootContacts, clean, find_feet, fix_foot_skate, foot_points
 from animkit.errors import InvalidInputError
 from animkit.rig import Skeleton
@@ -36,7 +36,7 @@ def test_planted_feet_are_still_and_knees_keep_their_bend(walk_tpose):
     m = walk_tpose
     out, rep = fix_foot_skate(m, backend="numpy")
     c = rep.contacts
-    pos0, (heel0, toe0) = points(m, c.feet)
+    pos0, (_, toe0) = points(m, c.feet)
     pos1, (heel1, toe1) = points(out, c.feet)
     for i, f in enumerate(c.feet):
         assert still_runs(c.toe[:, i], toe1[:, i]) < 1e-6  # toe down: the toe does not move
@@ -62,7 +62,6 @@ def test_straight_knees_bend_forward_towards_the_toes(walk131):
     # the 3ds Max release clamps the knees at exactly 0: when a plant needs a bend, it must go forward
     out, rep = fix_foot_skate(walk131, backend="numpy")
     c = rep.contacts
-    pos0, _ = points(walk131, c.feet)
     pos1, (_, toe1) = points(out, c.feet)
     checked = 0
     for i, f in enumerate(c.feet):

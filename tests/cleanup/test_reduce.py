@@ -77,7 +77,7 @@ def test_reduction_never_exceeds_its_bound(case, relax, units):
 
 
 def test_walk_keeps_at_most_ten_percent_within_one_percent_of_body_height(walk131):
-    clip, rep = reduce_motion(walk131, 0.01, backend="numpy")
+    _, rep = reduce_motion(walk131, 0.01, backend="numpy")
     assert rep.fraction <= 0.10
     assert rep.worst_error <= 0.01 * rep.body_height
     assert rep.kinds["hermite"] > 0 and rep.kinds["linear"] > 0
@@ -106,7 +106,7 @@ def test_kinds_step_linear_hermite():
     b = clip[bone_channel_path("b", "rotation")]
     assert b.kind == "hermite" and 2 < b.n_keys < 20
     assert rep.kinds == {"step": 2, "linear": 1, "hermite": 1}
-    only_linear, rep2 = reduce_motion(m, 1e-3, kinds=["linear"], backend="numpy")
+    _, rep2 = reduce_motion(m, 1e-3, kinds=["linear"], backend="numpy")
     assert rep2.kinds["hermite"] == 0 and rep2.keys > rep.keys
 
 

@@ -6,9 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from _synth import add_mocap_noise
 from numpy.testing import assert_allclose
 
-from _synth import add_mocap_noise
 from animkit.cleanup import despike, fill_gaps, fill_gaps_array, find_gaps, find_spikes, repair
 from animkit.errors import InvalidInputError
 from animkit.splines import make

@@ -63,7 +63,7 @@ def test_reduce_to_glb_and_json(capsys, tmp_path):
     glb = tmp_path / "walk.glb"
     code, text, err = run(capsys, "reduce", str(WALK131), "--out", str(glb), "--tolerance", "0.01", "--report")
     assert code == 0, err
-    assert "bounded" in text and "greedy per-channel" in text and "0.0001 per value" in text  # the peer rows
+    assert "bounded, 1% of body height" in text and "greedy peer, 0.0001 per value" in text  # the peer rows
     doc = read_gltf(glb)
     kinds = {s.interpolation for s in doc.animations[0].samplers}
     assert "CUBICSPLINE" in kinds and "LINEAR" in kinds
@@ -109,7 +109,7 @@ def test_no_feet_names_the_option(capsys, tmp_path):
 def test_too_short_for_the_filter(capsys, tmp_path):
     lines = WALK.read_text().splitlines()
     i = next(k for k, ln in enumerate(lines) if ln.startswith("Frames:"))
-    short = "\n".join(lines[:i] + ["Frames: 5", lines[i + 1]] + lines[i + 2:i + 7]) + "\n"
+    short = "\n".join([*lines[:i], "Frames: 5", lines[i + 1], *lines[i + 2:i + 7]]) + "\n"
     src = tmp_path / "short.bvh"
     src.write_text(short)
     code, _, err = run(capsys, "clean", str(src), "--out", str(tmp_path / "o.bvh"))

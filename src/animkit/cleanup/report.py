@@ -70,11 +70,12 @@ def clean_rows(result: CleanResult, backend: str | None = None) -> list[tuple[st
 
 
 def reduce_rows(reports: Sequence[ReduceReport]) -> list[tuple[str, str, str, str, str]]:
-    """Rows ``(method, keys kept, kinds, worst error, where)`` for reduction reports (ours and peers)."""
+    """Rows ``(method, keys kept, kinds, worst error, where)`` for reduction reports (ours, and the greedy
+    per-channel peer of :func:`animkit.cleanup.greedy_decimate`)."""
     out = []
     for r in reports:
-        label = (f"bounded, {_len(r.tolerance, r.body_height)}" if r.method == "bounded"
-                 else f"greedy per-channel (gltf-transform), {r.tolerance:g} per value")
+        label = (f"bounded, {100 * r.tolerance / r.body_height:.3g}% of body height" if r.method == "bounded"
+                 else f"greedy peer, {r.tolerance:g} per value")
         kinds = ", ".join(f"{k} {n}" for k, n in r.kinds.items() if n)
         out.append((label, f"{r.keys} of {r.dense_keys} ({100 * r.fraction:.2f}%)", kinds,
                     _len(r.worst_error, r.body_height), f"{r.worst_point} at frame {r.worst_frame}"))

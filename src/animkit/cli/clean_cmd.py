@@ -38,16 +38,19 @@ def _report_path(report: str | None) -> Path | None:
     return p
 
 
-def _table(title: str, headers: tuple[str, ...], rows: Sequence[tuple[str, ...]]) -> None:
+def _table(title: str, headers: tuple[str, ...], rows: Sequence[tuple[str, ...]], caption: str | None = None
+           ) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=title, show_lines=False)
+    table = Table(title=title, caption=caption, show_lines=False)
     for h in headers:
-        table.add_column(h)
+        table.add_column(h, no_wrap=True)
     for r in rows:
         table.add_row(*r)
-    Console(width=140).print(table)
+    import shutil
+
+    Console(width=max(160, shutil.get_terminal_size().columns)).print(table)
 
 
 def _anim(animation: str | None) -> int | str | None:
@@ -154,7 +157,8 @@ def reduce(src: Path, out: Path, tolerance: float, units: str, kinds: str, repor
 
         peers = [greedy_decimate(source.motion, t)[1] for t in (1e-4, 1e-2)]
         rows = reduce_rows([rep, *peers])
-        _table(f"animkit reduce {src.name}", ("method", "keys kept", "kinds", "worst joint error", "where"), rows)
+        _table(f"animkit reduce {src.name}", ("method", "keys kept", "kinds", "worst joint error", "where"), rows,
+               caption="greedy peer: gltf-transform-style per-channel decimation of every frame's keys (resample)")
         if png is not None:
             from ..cleanup.report import plot_reduce
 

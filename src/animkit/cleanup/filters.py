@@ -310,11 +310,11 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
         tsel = sel
     rot = np.array(motion.rotations, copy=True)
     if sel:
-        q = motion.quaternions()[:, sel]
+        full = motion.quaternions()
+        q = full[:, sel]
         qf = q.copy()
         for a, b in pieces:
             qf[a:b] = filter_rotations(q[a:b], fs, method, fc, order=order, polyorder=polyorder)
-        full = motion.quaternions()
         full[:, sel] = qf
         eul = euler_from_quat_per_joint(skel, full, reference=motion.rotations)
         for a, b in pieces:  # frames of pieces too short to filter keep their exact values

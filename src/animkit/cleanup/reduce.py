@@ -15,11 +15,12 @@ add up at the hand -- so the per-channel tolerances are derived from the bound i
    none is.  Values at keys are the dense values, tangents the dense central-difference derivatives (so a key
    at every frame reproduces the motion exactly and the loop always ends).
 3. **Allocate.**  The lever sum is pessimistic (errors of different joints rarely peak together, nor point
-   the same way), so the channels are first tightened until ``B <= relax * tolerance`` (default 3: divide the
-   tolerance of every channel above an out-of-bound point by that point's excess, continue splitting), then
-   forward kinematics of the fitted channels measures the true error at every frame and the channels above each
-   point still out of tolerance are tightened by its excess, until no point is (a few rounds).  ``relax=1`` keeps
-   the lever bound itself (guaranteed without the forward-kinematics rounds, and used as the fallback).
+   the same way), so the channels are first tightened only until ``B <= relax * tolerance`` (default 3: divide
+   the tolerance of every channel above an out-of-bound point by that point's excess, continue splitting).
+   Then forward kinematics of the fitted channels measures the true error at every frame, and each point still
+   out of tolerance gets a key at its worst frame in the channel that moves it most there, until no point is out
+   (a few rounds; each round recomputes forward kinematics only for the frames whose curves changed).
+   ``relax=1`` keeps the lever bound itself (which alone guarantees the tolerance).
 4. **Verify.**  The output :class:`animkit.animation.Clip` is sampled at every original frame, run through
    forward kinematics and compared with the dense motion; the report gives the worst error (never above the
    tolerance) and the keys kept.
@@ -235,15 +236,17 @@ def _chord(fit: Array, v: Array, rotation: bool) -> Array:
 
 def _split(kind: str, v: Array, m: Array, keys: BoolArray, tol: Array, dt: float, rotation: bool,
            fit: Array | None = None, err: Array | None = None, max_iter: int = 2000
-           ) -> tuple[BoolArray, Array, Array]:
+           ) -> tuple[BoolArray, Array, Array, BoolArray]:
     """Insert keys at the worst frame of every out-of-tolerance segment until none is.
 
-    Returns the keys (C, F), the residual (C, F) and the fitted values (C, F, D).  ``fit`` / ``err`` are the
-    current curve's values and residual when known.  After each insertion only the frames whose neighbouring
-    keys changed are evaluated again.
+    Returns the keys (C, F), the residual (C, F), the fitted values (C, F, D) and the frames (F,) whose fitted
+    value changed.  ``fit`` / ``err`` are the current curve's values and residual when known.  After each
+    insertion only the frames whose neighbouring keys changed are evaluated again.
     """
     keys = keys.copy()
+    changed = np.zeros(v.shape[1], dtype=bool)
     if fit is None or err is None:
+        changed[:] = True
         fit = _evaluate(kind, v, m, keys, dt, rotation)
         err = _chord(fit, v, rotation)
     else:
@@ -252,7 +255,7 @@ def _split(kind: str, v: Array, m: Array, keys: BoolArray, tol: Array, dt: float
     for _ in range(max_iter):
         bad = err > tol[:, None]
         if not bad.any():
-            return keys, err, fit
+            return keys, err, fit, changed
         # segments start at keys; the worst frame of each segment with a violation becomes a key
         flat_keys = np.flatnonzero(keys.reshape(-1))
         seg_max = np.maximum.reduceat(err.reshape(-1), flat_keys)
@@ -262,16 +265,18 @@ def _split(kind: str, v: Array, m: Array, keys: BoolArray, tol: Array, dt: float
         keys.reshape(-1)[cand[first]] = True
         new_prev, new_nxt = _neighbours(keys)
         rows, frames = np.nonzero((new_prev != prev) | (new_nxt != nxt))
+        changed[frames] = True
         prev, nxt = new_prev, new_nxt
         val = _eval_at(kind, v, m, rows, frames, prev[rows, frames], nxt[rows, frames], dt, rotation)
         fit[rows, frames] = val
         err[rows, frames] = _chord(val, v[rows, frames], rotation)
     keys[:] = True  # pragma: no cover - a key at every frame reproduces the channel
-    return keys, np.zeros_like(err), v.copy()
+    return keys, np.zeros_like(err), v.copy(), np.ones(v.shape[1], dtype=bool)
 
 
 def _split_coarse_to_fine(kind: str, v: Array, m: Array, keys: BoolArray, tol: Array, dt: float,
-                          rotation: bool, step: int = 4, min_frames: int = 200) -> tuple[BoolArray, Array, Array]:
+                          rotation: bool, step: int = 4, min_frames: int = 200
+                          ) -> tuple[BoolArray, Array, Array, BoolArray]:
     """:func:`_split` run first on every ``step``-th frame (keys found there seed the full-rate pass, which
     then only splits the segments that the skipped frames still violate): a similar key set for far fewer
     evaluations on long clips (every frame is still checked by the full-rate pass)."""
@@ -279,7 +284,7 @@ def _split_coarse_to_fine(kind: str, v: Array, m: Array, keys: BoolArray, tol: A
     if F < min_frames * step:
         return _split(kind, v, m, keys, tol, dt, rotation)
     sub = np.arange(0, F, step)
-    ck, _, _ = _split_coarse_to_fine(kind, v[:, sub], m[:, sub], keys[:, sub], tol, dt * step, rotation, step,
+    ck, _, _, _ = _split_coarse_to_fine(kind, v[:, sub], m[:, sub], keys[:, sub], tol, dt * step, rotation, step,
                                      min_frames)
     seeded = keys.copy()
     seeded[:, sub] |= ck
@@ -298,6 +303,7 @@ class _Fit:
     keys: BoolArray  # (C, F)
     err: Array  # (C, F) chord / distance residuals
     val: Array  # (C, F, D) fitted values at every frame
+    dirty: BoolArray  # (F,) frames whose values changed since the last forward-kinematics check
 
 
 def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[str]) -> _Fit:
@@ -308,7 +314,7 @@ def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[st
     if F:
         keys0[:, 0] = True
         keys0[:, -1] = True
-    best = _Fit(["linear"] * C, np.ones((C, F), dtype=bool), np.zeros((C, F)), v.copy())
+    best = _Fit(["linear"] * C, np.ones((C, F), dtype=bool), np.zeros((C, F)), v.copy(), np.ones(F, dtype=bool))
     best_n = np.full(C, F + 1)
     for kind in KINDS:
         if kind not in kinds:
@@ -321,7 +327,7 @@ def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[st
             err = _chord(val, v, rotation)
             n = np.where(np.all(err <= tol[:, None], axis=1), 1, F + 2)
         else:
-            k, err, val = _split_coarse_to_fine(kind, v, m, keys0, tol, dt, rotation)
+            k, err, val, _ = _split_coarse_to_fine(kind, v, m, keys0, tol, dt, rotation)
             n = k.sum(axis=1)
         better = n < best_n
         best_n = np.where(better, n, best_n)
@@ -346,11 +352,38 @@ def _refit(fit: _Fit, v: Array, tol: Array, dt: float, rotation: bool, which: ND
             for c in sel.tolist():
                 fit.kind[c] = "linear"
             kind = "linear"
-        k, err, val = _split(kind, v[sel], _tangents(v[sel], dt), keys, tol[sel], dt, rotation,
-                             fit.val[sel] if old else None, fit.err[sel] if old else None)
+        k, err, val, changed = _split(kind, v[sel], _tangents(v[sel], dt), keys, tol[sel], dt, rotation,
+                                      fit.val[sel] if old else None, fit.err[sel] if old else None)
+        fit.dirty |= changed
         fit.keys[sel] = k
         fit.err[sel] = err
         fit.val[sel] = val
+
+
+def _add_keys(fit: _Fit, v: Array, dt: float, rotation: bool, chans: NDArray[np.int64],
+              frames: NDArray[np.int64]) -> None:
+    """Key channels ``chans`` at ``frames`` (pairs) and re-evaluate the segments that changed, in place."""
+    if chans.size == 0:
+        return
+    for kind in sorted(set(fit.kind[c] for c in chans.tolist())):
+        pick = np.array([fit.kind[c] == kind for c in chans.tolist()])
+        sel = np.unique(chans[pick])
+        keys = fit.keys[sel].copy()
+        if kind == "step":  # a constant channel that must follow the motion after all
+            keys[:, -1] = True
+            for c in sel.tolist():
+                fit.kind[c] = "linear"
+            kind = "linear"
+        prev0, nxt0 = _neighbours(keys)
+        keys[np.searchsorted(sel, chans[pick]), frames[pick]] = True
+        prev, nxt = _neighbours(keys)
+        rows, fr = np.nonzero((prev != prev0) | (nxt != nxt0) | keys & ~fit.keys[sel])
+        m = _tangents(v[sel], dt)
+        val = _eval_at(kind, v[sel], m, rows, fr, prev[rows, fr], nxt[rows, fr], dt, rotation)
+        fit.keys[sel] = keys
+        fit.val[sel[rows], fr] = val
+        fit.err[sel[rows], fr] = _chord(val, v[sel][rows, fr], rotation)
+        fit.dirty[fr] = True
 
 
 # ----------------------------------------------------------------------------------------- clip in / out
@@ -429,17 +462,19 @@ def _fk_points(motion: Motion, quats: Array, translations: Array | None, backend
 
 
 def _point_positions(motion: Motion, q_all: Array, ch: _Channels | None, fits: tuple[_Fit, _Fit] | None,
-                     backend: str | None) -> Array:
+                     backend: str | None, frames: NDArray[np.int64] | None = None) -> Array:
     """Measured points (F, K, 3) of the dense motion (``fits`` None) or of the fitted channels (``q_all`` the
-    motion's joint quaternions)."""
-    q = np.array(q_all, copy=True)
-    tr = motion.translations
+    motion's joint quaternions), at every frame or at ``frames``."""
+    sel: Any = slice(None) if frames is None else frames
+    q = np.array(q_all[sel], copy=True)
+    tr = None if motion.translations is None else np.array(motion.translations[sel], copy=True)
     if ch is not None and fits is not None:
         if ch.rot_joints:
-            q[:, ch.rot_joints] = fits[0].val.transpose(1, 0, 2)
+            q[:, ch.rot_joints] = fits[0].val[:, sel].transpose(1, 0, 2)
         if ch.tr_joints:
-            tr = np.zeros((*q.shape[:-1], 3)) if tr is None else np.array(tr, copy=True)
-            tr[:, ch.tr_joints] = fits[1].val.transpose(1, 0, 2) - np.asarray(motion.skeleton.offsets)[ch.tr_joints]
+            tr = np.zeros((*q.shape[:-1], 3)) if tr is None else tr
+            tr[:, ch.tr_joints] = (fits[1].val[:, sel].transpose(1, 0, 2)
+                                   - np.asarray(motion.skeleton.offsets)[ch.tr_joints])
     return _fk_points(motion, q, tr, backend)
 
 
@@ -546,11 +581,25 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
         if bound <= target * (1 - 1e-9):
             break
         ctol = tighten(below(np.where(b > target * (1 - 1e-9), b / target, 1.0).max(axis=1)))
-    for _ in range(12):
-        e = np.linalg.norm(_point_positions(motion, q_all, ch, (fit_r, fit_t), backend) - dense, axis=-1)  # (F, K)
+    pts = np.empty_like(dense)
+    fit_r.dirty[:] = True
+    for _ in range(200):
+        # forward kinematics again only for the frames whose fitted values changed since the last check
+        dirty = np.flatnonzero(fit_r.dirty | fit_t.dirty)
+        if dirty.size:
+            pts[dirty] = _point_positions(motion, q_all, ch, (fit_r, fit_t), backend, dirty)
+        fit_r.dirty[:] = False
+        fit_t.dirty[:] = False
+        e = np.linalg.norm(pts - dense, axis=-1)  # (F, K)
         if e.max(initial=0.0) <= tol * (1 - 1e-9):
             break
-        ctol = tighten(below(np.where(e > tol * (1 - 1e-9), e / tol, 1.0).max(axis=0)))
+        # each point still out of tolerance: at its worst frame, key the channel that moves it most there
+        kv = np.flatnonzero(e.max(axis=0) > tol * (1 - 1e-9))
+        fv = np.argmax(e[:, kv], axis=0)
+        err = np.concatenate([fit_r.err, fit_t.err], axis=0)  # (C, F)
+        cv = np.argmax(lever[:, kv] * err[:, fv], axis=0)
+        for fit, vals, rotation, sel in ((fit_r, ch.q, True, cv < R), (fit_t, ch.x, False, cv >= R)):
+            _add_keys(fit, vals, ch.dt, rotation, cv[sel] - (0 if rotation else R), fv[sel])
     else:  # pragma: no cover - fall back on the lever bound at the tolerance itself, which always holds
         for _ in range(400):
             b = lever.T @ np.concatenate([fit_r.err, fit_t.err], axis=0)

@@ -110,7 +110,7 @@ def _spike_runs(step: Array, thr: float, through: Any, max_len: int) -> list[tup
 
 
 def find_spikes(motion: Motion, *, threshold: float = 8.0, max_length: float = 0.05, min_angle: float = 2.0,
-                min_move: float = 0.005) -> tuple[BoolArray, BoolArray]:
+                min_move: float = 0.005, quaternions: Array | None = None) -> tuple[BoolArray, BoolArray]:
     """Spike frames per joint (see the module docstring).
 
     Parameters
@@ -124,6 +124,8 @@ def find_spikes(motion: Motion, *, threshold: float = 8.0, max_length: float = 0
         Smallest rotation step in degrees that can be a spike.
     min_move : float
         Smallest translation step in body heights that can be a spike.
+    quaternions : ndarray (F, J, 4), optional
+        ``motion.quaternions()``, when already computed.
 
     Returns
     -------
@@ -142,7 +144,7 @@ def find_spikes(motion: Motion, *, threshold: float = 8.0, max_length: float = 0
     if F < 3:
         return rot_bad, tr_bad
     n_max = max(1, round(max_length / motion.frame_time))
-    q = hemisphere_continuous(motion.quaternions())
+    q = hemisphere_continuous(motion.quaternions() if quaternions is None else quaternions)
     ang = quat_angle_between(q[1:], q[:-1])  # (F-1, J)
     thr = _robust_threshold(ang, threshold, np.deg2rad(min_angle))
     for j in range(J):
@@ -240,7 +242,7 @@ def _interp_reference(rot: Array, bad: BoolArray) -> Array:
 
 
 def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike | None = None, *,
-           kind: str = "spike") -> tuple[Motion, ChangeReport]:
+           kind: str = "spike", quaternions: Array | None = None) -> tuple[Motion, ChangeReport]:
     """Replace the marked frames of each joint by spline interpolation from its good frames.
 
     Parameters
@@ -252,6 +254,8 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
         Frames whose translations to replace.
     kind : str
         Label of the changes in the report (``"spike"`` or ``"gap"``).
+    quaternions : ndarray (F, J, 4), optional
+        ``motion.quaternions()``, when already computed.
 
     Returns
     -------
@@ -280,7 +284,7 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
     rot = np.array(motion.rotations, copy=True)
     cols = np.flatnonzero(rb.any(axis=0))
     if cols.size:
-        q = hemisphere_continuous(motion.quaternions())
+        q = hemisphere_continuous(motion.quaternions() if quaternions is None else quaternions)
         full = q.copy()
         ref = np.array(motion.rotations, copy=True)
         for j in cols.tolist():
@@ -308,8 +312,9 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
 
 def despike(motion: Motion, **options: float) -> tuple[Motion, ChangeReport]:
     """Find spikes (:func:`find_spikes`, same options) and repair them (:func:`repair`)."""
-    rb, tb = find_spikes(motion, **options)
-    return repair(motion, rb, tb, kind="spike")
+    q = motion.quaternions()
+    rb, tb = find_spikes(motion, quaternions=q, **options)
+    return repair(motion, rb, tb, kind="spike", quaternions=q)
 
 
 def fill_gaps(motion: Motion, missing: ArrayLike | None = None, *,

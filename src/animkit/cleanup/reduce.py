@@ -593,11 +593,16 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
         e = np.linalg.norm(pts - dense, axis=-1)  # (F, K)
         if e.max(initial=0.0) <= tol * (1 - 1e-9):
             break
-        # each point still out of tolerance: at its worst frame, key the channel that moves it most there
-        kv = np.flatnonzero(e.max(axis=0) > tol * (1 - 1e-9))
-        fv = np.argmax(e[:, kv], axis=0)
+        # every (frame, point) still out of tolerance blames the channel that moves that point most in that
+        # frame; each blamed channel gets a key at the worst such frame of each of its segments
+        fv, kv = np.nonzero(e > tol * (1 - 1e-9))
         err = np.concatenate([fit_r.err, fit_t.err], axis=0)  # (C, F)
         cv = np.argmax(lever[:, kv] * err[:, fv], axis=0)
+        keys_all = np.concatenate([fit_r.keys, fit_t.keys], axis=0)
+        seg = np.cumsum(keys_all, axis=1)[cv, fv]  # segment of the blamed channel holding each frame
+        order = np.lexsort((-e[fv, kv], seg, cv))  # by channel, segment, worst first
+        _, first = np.unique(np.stack([cv[order], seg[order]], axis=1), axis=0, return_index=True)
+        cv, fv = cv[order][first], fv[order][first]
         for fit, vals, rotation, sel in ((fit_r, ch.q, True, cv < R), (fit_t, ch.x, False, cv >= R)):
             _add_keys(fit, vals, ch.dt, rotation, cv[sel] - (0 if rotation else R), fv[sel])
     else:  # pragma: no cover - fall back on the lever bound at the tolerance itself, which always holds

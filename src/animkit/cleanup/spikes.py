@@ -290,7 +290,9 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
         for j in cols.tolist():
             full[:, j] = quat_normalize(_natural_fill(t, q[:, j], rb[:, j]))
             ref[:, j] = _interp_reference(motion.rotations[:, j], rb[:, j])
-        eul = euler_from_quat_per_joint(skel, full, reference=ref)
+        rows = np.flatnonzero(rb.any(axis=1))  # only the frames that change need new Euler angles
+        eul = np.zeros(rot.shape)
+        eul[rows] = euler_from_quat_per_joint(skel, full[rows], reference=ref[rows])
         for j in cols.tolist():
             rot[rb[:, j], j] = eul[rb[:, j], j]
             amount = np.rad2deg(quat_angle_between(q[rb[:, j], j], full[rb[:, j], j]))

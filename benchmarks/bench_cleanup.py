@@ -76,6 +76,19 @@ def _euler_filtfilt(m: Motion, cutoff: float = 6.0) -> Motion:
     return Motion(m.skeleton, rot, tr, m.frame_time, m.name)
 
 
+def _cpu(fn, repeat: int) -> float:
+    """Best process (CPU) time of ``fn``: on this shared 2-core machine wall time also counts other jobs."""
+    import time
+
+    fn()
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
 def run(quick: bool = False) -> list[Row]:
     rows: list[Row] = []
     walks = ["cmu_02_01.bvh"] if quick else ["cmu_02_01.bvh", "cmu_131_01_max.bvh", "cmu_131_02_max.bvh"]
@@ -123,17 +136,24 @@ def run(quick: bool = False) -> list[Row]:
     if quick:
         big = big.take(np.arange(1000))
     rep_n = 2 if quick else 5
-    t_clean = best_time(lambda: clean(big, despike=True, backend="numpy"), repeat=rep_n)
-    t_peer = best_time(lambda: _euler_filtfilt(big), repeat=rep_n)
-    rows.append(Row(f"clean --despike, {big.n_frames} frames x {big.skeleton.n_bones} joints", t_clean, "s",
-                    "Euler-channel filtfilt only", t_peer, False, "well under 1 s"))
+    x = np.linspace(0, 10, 1_000_000)
+    rows.append(Row("context: numpy sin of 1e6 floats (this machine, now)", 1e3 * best_time(lambda: np.sin(x),
+                                                                                           repeat=rep_n), "ms",
+                    target="machine speed now: compare runs"))
     cleaned = clean(big, backend="numpy").motion
-    t_red = best_time(lambda: reduce_motion(cleaned, 0.01, backend="numpy"), repeat=rep_n)
-    t_greedy = best_time(lambda: greedy_decimate(cleaned, 1e-2, backend="numpy"), repeat=rep_n)
-    rows.append(Row(f"reduce 1% BH (cleaned take), {big.n_frames} frames", t_red, "s", "greedy decimation",
-                    t_greedy, False, "well under 1 s"))
-    t_raw = best_time(lambda: reduce_motion(big, 0.01, backend="numpy"), repeat=max(2, rep_n - 2))
-    rows.append(Row(f"reduce 1% BH (raw, jittery take), {big.n_frames} frames", t_raw, "s", target=""))
-    t_feet = best_time(lambda: fix_foot_skate(cleaned, backend="numpy"), repeat=rep_n)
-    rows.append(Row(f"clean --feet (foot skate only), {big.n_frames} frames", t_feet, "s", target=""))
+    cases = [
+        ("clean --despike", lambda: clean(big, despike=True, backend="numpy"),
+         "Euler-channel filtfilt only", lambda: _euler_filtfilt(big)),
+        ("reduce 1% BH (cleaned take)", lambda: reduce_motion(cleaned, 0.01, backend="numpy"),
+         "greedy decimation 1e-2", lambda: greedy_decimate(cleaned, 1e-2, backend="numpy")),
+        ("reduce 1% BH (raw, jittery take)", lambda: reduce_motion(big, 0.01, backend="numpy"), None, None),
+        ("clean --feet (foot skate only)", lambda: fix_foot_skate(cleaned, backend="numpy"), None, None),
+    ]
+    size = f"{big.n_frames} frames x {big.skeleton.n_bones} joints"
+    for label, fn, peer, peer_fn in cases:
+        wall = best_time(fn, repeat=rep_n)
+        pw = None if peer_fn is None else best_time(peer_fn, repeat=rep_n)
+        rows.append(Row(f"{label}, {size}, wall", wall, "s", peer, pw, False, "well under 1 s"))
+        pc = None if peer_fn is None else _cpu(peer_fn, rep_n)
+        rows.append(Row(f"{label}, {size}, CPU", _cpu(fn, rep_n), "s", peer, pc, False, ""))
     return rows

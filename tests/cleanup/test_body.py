@@ -40,6 +40,16 @@ def test_mixamo_names():
     assert body_height(mix) == pytest.approx((0.95 + 0.3 + 0.4 + 0.05) - (0.95 - 0.43 - 0.42 - 0.06))  # toe to head
 
 
+@pytest.mark.parametrize("left, right", [("L_Ankle", "R_Ankle"), ("Foot.L", "Foot.R"), ("foot_l", "foot_r"),
+                                         ("LeftFoot", "RightFoot")])
+def test_side_and_foot_name_patterns(left, right):
+    base = leg_skeleton()
+    names = [n.replace("LeftFoot", left).replace("RightFoot", right) for n in base.names]
+    sk = Skeleton.from_arrays(names, base.parents, base.offsets, base.extents)
+    feet = find_feet(sk)
+    assert [(f.name, sk.names[f.ankle]) for f in feet] == [("left", left), ("right", right)]
+
+
 def test_feet_joints_override(walk):
     sk = walk.skeleton
     feet = find_feet(sk, "RightFoot, LeftFoot:LeftToeBase")

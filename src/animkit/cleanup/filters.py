@@ -253,7 +253,7 @@ def _pieces(n: int, cuts: Sequence[int] | NDArray[np.int64]) -> list[tuple[int, 
 def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF, *,
                   joints: Sequence[str | int] | None = None, translations: bool = True,
                   cuts: Sequence[int] | str | None = "auto", order: int = 2, polyorder: int = 3,
-                  backend: str | None = None) -> Motion:
+                  backend: str | None = None, quaternions: Array | None = None) -> Motion:
     """Low-pass filter a motion's joint rotations (on the manifold) and translations.
 
     Parameters
@@ -270,6 +270,8 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
         the whole clip as one piece.
     backend : str, optional
         Forward kinematics backend (for ``cuts="auto"``).
+    quaternions : ndarray (F, J, 4), optional
+        ``motion.quaternions()``, when already computed.
 
     Returns
     -------
@@ -310,7 +312,7 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
         tsel = sel
     rot = np.array(motion.rotations, copy=True)
     if sel:
-        full = motion.quaternions()
+        full = motion.quaternions() if quaternions is None else np.array(quaternions, copy=True)
         q = full[:, sel]
         qf = q.copy()
         for a, b in pieces:

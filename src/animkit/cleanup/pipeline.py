@@ -149,8 +149,9 @@ def clean(
         mask = None if fill_gaps is True else fill_gaps
         m, rep = _spikes.fill_gaps(m, mask)
         changes = changes + rep
+    q = None
     if despike:
-        m, rep = _spikes.despike(m, **(spike_options or {}))
+        m, rep, q = _spikes._despike(m, m.quaternions(), **(spike_options or {}))
         changes = changes + rep
     if cuts == "auto":
         pos, _ = motion_points(m, backend)
@@ -160,7 +161,7 @@ def clean(
     else:
         cut_frames = np.asarray(cuts, dtype=np.int64)
     if filter is not None:
-        m = filter_motion(m, filter, fc, order=order, cuts=cut_frames.tolist(), backend=backend)
+        m = filter_motion(m, filter, fc, order=order, cuts=cut_frames.tolist(), backend=backend, quaternions=q)
     skate = None
     if feet:
         m, skate = fix_foot_skate(m, feet=feet_joints, blend=blend, floor=floor, up_axis=up_axis, backend=backend,

@@ -95,14 +95,20 @@ def _robust_threshold(x: Array, k: float, floor: float) -> Array:
 
 
 def _spike_runs(step: Array, thr: float, through: Any, max_len: int) -> list[tuple[int, int]]:
-    """Frame runs [a, b] (inclusive) of one channel: outlier step in at a-1 -> a, out at b -> b+1, and back."""
+    """Frame runs [a, b] (inclusive) of one channel: outlier step in at a-1 -> a, out at b -> b+1, and back.
+
+    ``through(u, v)`` gives the distances between frames ``u`` and ``v`` (arrays), for every candidate pair at once.
+    """
     idx = np.flatnonzero(step > thr)
+    if idx.size < 2:
+        return []
+    i0, i1 = idx[:-1], idx[1:]
+    ok = (i1 - i0 <= max_len) & (through(i0, i1 + 1) < 0.5 * np.minimum(step[i0], step[i1]))
     out = []
     k = 0
-    while k < idx.size - 1:
-        i0, i1 = int(idx[k]), int(idx[k + 1])
-        if i1 - i0 <= max_len and through(i0, i1 + 1) < 0.5 * min(step[i0], step[i1]):
-            out.append((i0 + 1, i1))
+    while k < ok.size:  # pair consecutive outlier steps, each step used once
+        if ok[k]:
+            out.append((int(i0[k]) + 1, int(i1[k])))
             k += 2
         else:
             k += 1
@@ -151,8 +157,8 @@ def find_spikes(motion: Motion, *, threshold: float = 8.0, max_length: float = 0
         if not skel.dof_mask[j].any():
             continue
         qj = q[:, j]
-        for a, b in _spike_runs(ang[:, j], float(thr[j]), lambda u, v, qj=qj: float(quat_angle_between(qj[u],
-                                                                                                     qj[v])), n_max):
+        for a, b in _spike_runs(ang[:, j], float(thr[j]), lambda u, v, qj=qj: quat_angle_between(qj[u], qj[v]),
+                                n_max):
             rot_bad[a:b + 1, j] = True
     tr = motion.translations
     if tr is not None:
@@ -164,7 +170,7 @@ def find_spikes(motion: Motion, *, threshold: float = 8.0, max_length: float = 0
             for k, j in enumerate(moving):
                 tj = tr[:, j]
                 for a, b in _spike_runs(step[:, k], float(tthr[k]),
-                                        lambda u, v, tj=tj: float(np.linalg.norm(tj[u] - tj[v])), n_max):
+                                        lambda u, v, tj=tj: np.linalg.norm(tj[u] - tj[v], axis=-1), n_max):
                     tr_bad[a:b + 1, j] = True
     return rot_bad, tr_bad
 
@@ -261,6 +267,13 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
     -------
     Motion, ChangeReport
     """
+    out, report, _ = _repair(motion, rotation_bad, translation_bad, kind, quaternions)
+    return out, report
+
+
+def _repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike | None, kind: str,
+            quaternions: Array | None) -> tuple[Motion, ChangeReport, Array | None]:
+    """:func:`repair`, also returning the new joint quaternions (None when no rotation changed)."""
     skel = motion.skeleton
     F, J = motion.n_frames, skel.n_bones
 
@@ -283,6 +296,7 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
     changes: list[Change] = []
     rot = np.array(motion.rotations, copy=True)
     cols = np.flatnonzero(rb.any(axis=0))
+    q_new = None if quaternions is None else np.array(quaternions, copy=True)
     if cols.size:
         q = hemisphere_continuous(motion.quaternions() if quaternions is None else quaternions)
         full = q.copy()
@@ -293,6 +307,8 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
         rows = np.flatnonzero(rb.any(axis=1))  # only the frames that change need new Euler angles
         eul = np.zeros(rot.shape)
         eul[rows] = euler_from_quat_per_joint(skel, full[rows], reference=ref[rows])
+        if q_new is not None:
+            q_new[:, cols] = full[:, cols]
         for j in cols.tolist():
             rot[rb[:, j], j] = eul[rb[:, j], j]
             amount = np.rad2deg(quat_angle_between(q[rb[:, j], j], full[rb[:, j], j]))
@@ -309,14 +325,20 @@ def repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike |
                         for f, a in zip(np.flatnonzero(tb[:, j]), amount)]
             tr[:, j] = new
     report = ChangeReport(tuple(sorted(changes, key=lambda c: (c.frame, c.joint, c.channel))))
-    return replace(motion, rotations=rot, translations=tr), report
+    return replace(motion, rotations=rot, translations=tr), report, q_new
 
 
 def despike(motion: Motion, **options: float) -> tuple[Motion, ChangeReport]:
     """Find spikes (:func:`find_spikes`, same options) and repair them (:func:`repair`)."""
-    q = motion.quaternions()
+    out, report, _ = _despike(motion, motion.quaternions(), **options)
+    return out, report
+
+
+def _despike(motion: Motion, q: Array, **options: float) -> tuple[Motion, ChangeReport, Array]:
+    """:func:`despike` from known joint quaternions ``q``; also returns the repaired motion's quaternions."""
     rb, tb = find_spikes(motion, quaternions=q, **options)
-    return repair(motion, rb, tb, kind="spike", quaternions=q)
+    out, report, q_new = _repair(motion, rb, tb, "spike", q)
+    return out, report, q if q_new is None else q_new
 
 
 def fill_gaps(motion: Motion, missing: ArrayLike | None = None, *,

@@ -250,6 +250,21 @@ def _pieces(n: int, cuts: Sequence[int] | NDArray[np.int64]) -> list[tuple[int, 
     return [(a, b) for a, b in itertools.pairwise(edges) if b > a]
 
 
+def resolve_cuts(cuts: Sequence[int] | str | None, n_frames: int, positions: Any, frame_time: float,
+                 body_height: float) -> tuple[NDArray[np.int64], list[tuple[int, int]]]:
+    """Cut frames and the pieces ``(start, end)`` between them, for a ``cuts`` argument: ``"auto"``
+    (:func:`find_cuts` of ``positions``, a callable returning (F, J, 3) joint positions), frames, or None."""
+    if cuts == "auto":
+        cut_frames = find_cuts(positions(), frame_time, body_height)
+    elif cuts is None:
+        cut_frames = np.zeros(0, dtype=np.int64)
+    elif isinstance(cuts, str):
+        raise InvalidInputError(f"cuts must be 'auto', a list of frames or None, got {cuts!r}")
+    else:
+        cut_frames = np.asarray(cuts, dtype=np.int64).reshape(-1)
+    return cut_frames, _pieces(n_frames, cut_frames)
+
+
 def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF, *,
                   joints: Sequence[str | int] | None = None, translations: bool = True,
                   cuts: Sequence[int] | str | None = "auto", order: int = 2, polyorder: int = 3,
@@ -287,19 +302,12 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
     skel = motion.skeleton
     F = motion.n_frames
     need = filter_min_frames(method, fs, fc, order=order, polyorder=polyorder)
-    if cuts == "auto":
-        from ._fk import motion_points
-        from .body import body_height
+    from ._fk import motion_points
+    from .body import body_height
 
-        pos, _ = motion_points(motion, backend)
-        cut_frames = find_cuts(pos, motion.frame_time, body_height(skel))
-    elif cuts is None:
-        cut_frames = np.zeros(0, dtype=np.int64)
-    elif isinstance(cuts, str):
-        raise InvalidInputError(f"cuts must be 'auto', a list of frames or None, got {cuts!r}")
-    else:
-        cut_frames = np.asarray(cuts, dtype=np.int64)
-    pieces = [(a, b) for a, b in _pieces(F, cut_frames) if b - a >= need]
+    cut_frames, pieces = resolve_cuts(cuts, F, lambda: motion_points(motion, backend)[0], motion.frame_time,
+                                      body_height(skel))
+    pieces = [(a, b) for a, b in pieces if b - a >= need]
     if not pieces:
         raise InvalidInputError(f"the clip is too short for the {method} filter at {fc:g} Hz and {fs:g} fps: "
                                 f"{F} frames" + (f" in pieces cut at frames {cut_frames.tolist()}"

@@ -28,7 +28,6 @@ while the toe is on the ground, file units per second) and how far anything move
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -43,6 +42,7 @@ from ._fk import motion_fk
 from ._runs import runs
 from .body import Foot
 from .contacts import FootContacts, foot_contacts, foot_points
+from .filters import resolve_cuts
 
 __all__ = ["FootSkateReport", "fix_foot_skate", "foot_skate"]
 
@@ -272,18 +272,7 @@ def fix_foot_skate(
     heel, toe = foot_points(pos, tips, ft)
     up = np.zeros(3)
     up[up_axis] = 1.0
-    if cuts == "auto":
-        from .filters import find_cuts
-
-        cut_frames = find_cuts(pos, motion.frame_time, contacts.body_height)
-    elif cuts is None:
-        cut_frames = np.zeros(0, dtype=np.int64)
-    elif isinstance(cuts, str):
-        raise InvalidInputError(f"cuts must be 'auto', a list of frames or None, got {cuts!r}")
-    else:
-        cut_frames = np.asarray(cuts, dtype=np.int64)
-    edges = [0, *sorted(int(k) for k in cut_frames if 0 < int(k) < F), F]
-    pieces = [(a, b) for a, b in itertools.pairwise(edges) if b > a]
+    _, pieces = resolve_cuts(cuts, F, lambda: pos, motion.frame_time, contacts.body_height)
     # 1-3: ankle targets
     corr = np.zeros((F, len(ft), 3))
     plants = np.full((F, len(ft), 3), np.nan)

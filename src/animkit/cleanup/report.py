@@ -96,7 +96,6 @@ def _pyplot() -> Any:
 def plot_clean(result: CleanResult, out: str | os.PathLike[str], *, up_axis: int = 1,
                backend: str | None = None) -> Path:
     """Draw the cleanup report figure to ``out`` (PNG); returns the path."""
-    from .._fileio import atomic_write
     from ._fk import motion_points
     from .contacts import foot_points
 
@@ -127,6 +126,12 @@ def plot_clean(result: CleanResult, out: str | os.PathLike[str], *, up_axis: int
         ax.set_title("foot heights after cleanup, contact spans shaded")
         ax.set_xlabel("time (s)")
         ax.legend(ncol=4, fontsize=7)
+    return _save(plt, fig, out)
+
+
+def _save(plt: Any, fig: Any, out: str | os.PathLike[str]) -> Path:
+    from .._fileio import atomic_write
+
     fig.tight_layout()
     path = Path(out)
     with atomic_write(path, "wb") as fh:
@@ -138,7 +143,6 @@ def plot_clean(result: CleanResult, out: str | os.PathLike[str], *, up_axis: int
 def plot_reduce(motion: Motion, clip: Any, report: ReduceReport, out: str | os.PathLike[str], *,
                 backend: str | None = None) -> Path:
     """Draw the reduction figure (worst joint, dense vs reduced, keys marked) to ``out`` (PNG)."""
-    from .._fileio import atomic_write
     from ._fk import motion_points
 
     plt = _pyplot()
@@ -167,9 +171,4 @@ def plot_reduce(motion: Motion, clip: Any, report: ReduceReport, out: str | os.P
                  f"{100 * report.fraction:.2f}% of the dense ones")
     ax.set_xlabel("time (s)")
     ax.legend(ncol=3, fontsize=7)
-    fig.tight_layout()
-    path = Path(out)
-    with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out)

@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidInputError
 from ..rig.motion import Motion
-from ..transforms import quat_normalize, quat_slerp
+from ..transforms import quat_normalize, quat_slerp, transform_points
 from .body import body_height
 from .filters import hemisphere_continuous
 
@@ -306,8 +306,13 @@ class _Fit:
     dirty: BoolArray  # (F,) frames whose values changed since the last forward-kinematics check
 
 
-def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[str]) -> _Fit:
-    """Best kind per channel (fewest keys, ties to the simpler kind) with its keys, residual and values."""
+def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[str], step: int = 4,
+             min_frames: int = 200) -> _Fit:
+    """Best kind per channel (fewest keys, ties to the simpler kind) with its keys, residual and values.
+
+    On long clips the kinds compete on every ``step``-th frame only; the winner is then fitted at the full rate,
+    seeded with its coarse keys.
+    """
     C, F = v.shape[:2]
     m = _tangents(v, dt)
     keys0 = np.zeros((C, F), dtype=bool)
@@ -315,7 +320,13 @@ def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[st
         keys0[:, 0] = True
         keys0[:, -1] = True
     best = _Fit(["linear"] * C, np.ones((C, F), dtype=bool), np.zeros((C, F)), v.copy(), np.ones(F, dtype=bool))
-    best_n = np.full(C, F + 1)
+    coarse = F >= min_frames * step
+    sub = np.arange(0, F, step) if coarse else np.arange(F)
+    vs, ms, ks = v[:, sub], m[:, sub], keys0[:, sub]
+    if coarse:
+        ks[:, -1] = True
+    best_n = np.full(C, F + 2)
+    chosen_keys = np.zeros((C, sub.size), dtype=bool)
     for kind in KINDS:
         if kind not in kinds:
             continue
@@ -323,18 +334,29 @@ def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[st
             k = np.zeros((C, F), dtype=bool)
             if F:
                 k[:, 0] = True
-            val = _evaluate("step", v, m, k, dt, rotation)
-            err = _chord(val, v, rotation)
+            err = _chord(_evaluate("step", v, m, k, dt, rotation), v, rotation)
             n = np.where(np.all(err <= tol[:, None], axis=1), 1, F + 2)
+            kc = np.zeros_like(chosen_keys)
+            kc[:, 0] = True
         else:
-            k, err, val, _ = _split_coarse_to_fine(kind, v, m, keys0, tol, dt, rotation)
-            n = k.sum(axis=1)
+            kc, _, _, _ = (_split_coarse_to_fine(kind, vs, ms, ks, tol, dt * step, rotation, step, min_frames)
+                           if coarse else _split(kind, vs, ms, ks, tol, dt, rotation))
+            n = kc.sum(axis=1)
         better = n < best_n
         best_n = np.where(better, n, best_n)
-        best.keys[better] = k[better]
-        best.err[better] = err[better]
-        best.val[better] = val[better]
+        chosen_keys[better] = kc[better]
         best.kind = [kind if b else bk for b, bk in zip(better, best.kind)]
+    for kind in set(best.kind):
+        sel = np.array([c for c in range(C) if best.kind[c] == kind], dtype=np.int64)
+        seeded = keys0[sel].copy()
+        seeded[:, sub] |= chosen_keys[sel]
+        if kind == "step":
+            k = seeded
+            val = _evaluate("step", v[sel], m[sel], k, dt, rotation)
+            err = _chord(val, v[sel], rotation)
+        else:
+            k, err, val, _ = _split(kind, v[sel], m[sel], seeded, tol[sel], dt, rotation)
+        best.keys[sel], best.err[sel], best.val[sel] = k, err, val
     return best
 
 
@@ -457,8 +479,9 @@ def _fk_points(motion: Motion, quats: Array, translations: Array | None, backend
 
     skel = motion.skeleton
     _, leaves = _points(skel)
-    fk = forward_kinematics(skel, quats, translations, backend=fk_backend(backend))
-    return np.concatenate([np.asarray(fk.positions), np.asarray(fk.tips)[:, leaves]], axis=1)
+    lfb = np.asarray(forward_kinematics(skel, quats, translations, backend=fk_backend(backend)).local_from_bone)
+    tips = transform_points(lfb[:, leaves], np.asarray(skel.extents, dtype=float)[leaves])
+    return np.concatenate([lfb[..., :3, 3], tips], axis=1)
 
 
 def _point_positions(motion: Motion, q_all: Array, ch: _Channels | None, fits: tuple[_Fit, _Fit] | None,

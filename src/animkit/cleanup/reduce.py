@@ -481,11 +481,12 @@ def _fk_points(motion: Motion, quats: Array, translations: Array | None, backend
     _, leaves = _points(skel)
     lfb = np.asarray(forward_kinematics(skel, quats, translations, backend=fk_backend(backend)).local_from_bone)
     tips = transform_points(lfb[:, leaves], np.asarray(skel.extents, dtype=float)[leaves])
-    return np.concatenate([lfb[..., :3, 3], tips], axis=1)
+    return np.concatenate([lfb[..., :3, 3].astype(float), tips], axis=1)
 
 
 def _point_positions(motion: Motion, q_all: Array, ch: _Channels | None, fits: tuple[_Fit, _Fit] | None,
-                     backend: str | None, frames: NDArray[np.int64] | None = None) -> Array:
+                     backend: str | None, frames: NDArray[np.int64] | None = None, dtype: Any = np.float64
+                     ) -> Array:
     """Measured points (F, K, 3) of the dense motion (``fits`` None) or of the fitted channels (``q_all`` the
     motion's joint quaternions), at every frame or at ``frames``."""
     sel: Any = slice(None) if frames is None else frames
@@ -498,7 +499,7 @@ def _point_positions(motion: Motion, q_all: Array, ch: _Channels | None, fits: t
             tr = np.zeros((*q.shape[:-1], 3)) if tr is None else tr
             tr[:, ch.tr_joints] = (fits[1].val[:, sel].transpose(1, 0, 2)
                                    - np.asarray(motion.skeleton.offsets)[ch.tr_joints])
-    return _fk_points(motion, q, tr, backend)
+    return _fk_points(motion, q.astype(dtype), None if tr is None else tr.astype(dtype), backend)
 
 
 def _measure(motion: Motion, clip: Any, backend: str | None, q_all: Array | None = None,
@@ -610,15 +611,16 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
         # forward kinematics again only for the frames whose fitted values changed since the last check
         dirty = np.flatnonzero(fit_r.dirty | fit_t.dirty)
         if dirty.size:
-            pts[dirty] = _point_positions(motion, q_all, ch, (fit_r, fit_t), backend, dirty)
+            # float32 for the rounds (three times faster); the clip is verified in float64 at the end
+            pts[dirty] = _point_positions(motion, q_all, ch, (fit_r, fit_t), backend, dirty, np.float32)
         fit_r.dirty[:] = False
         fit_t.dirty[:] = False
         e = np.linalg.norm(pts - dense, axis=-1)  # (F, K)
-        if e.max(initial=0.0) <= tol * (1 - 1e-9):
+        if e.max(initial=0.0) <= tol * (1 - 1e-4):  # margin for float32 rounding (~1e-6 of the body)
             break
         # every (frame, point) still out of tolerance blames the channel that moves that point most in that
         # frame; each blamed channel gets a key at the worst such frame of each of its segments
-        fv, kv = np.nonzero(e > tol * (1 - 1e-9))
+        fv, kv = np.nonzero(e > tol * (1 - 1e-4))
         err = np.concatenate([fit_r.err, fit_t.err], axis=0)  # (C, F)
         cv = np.argmax(lever[:, kv] * err[:, fv], axis=0)
         keys_all = np.concatenate([fit_r.keys, fit_t.keys], axis=0)

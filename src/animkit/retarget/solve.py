@@ -1,0 +1,634 @@
+"""Rest alignment and motion transfer: a source motion's world-space bone orientations onto another skeleton.
+
+For each mapped pair (target bone ``k`` follows source bone ``j``) the transfer keeps the *world-space* change of
+the source bone since its rest pose, and applies it to the target bone after a per-bone **rest alignment**::
+
+    W_t[k](f) = W_s[j](f) @ Rs0[j]^T @ A_k @ Rt0[k]            (rotations, world space)
+
+``Rs0``/``Rt0`` are the rest-pose world rotations of the bones (bone frames may differ arbitrarily: glTF joints with
+rest rotations, BVH offsets along other axes), ``A_k`` the rotation that turns the target's rest bone directions
+onto the source's (a T-pose source and an A-pose target: the arms' ``A`` is the 20-odd degrees between them).
+``A_k`` comes from the vectors to the first mapped descendants of both bones (CMU's zero-length bones are looked
+through): one vector gives the minimal rotation (swing), left and right children (hips, chest) give a full frame
+(the up or neck direction, then the left-right direction), a leaf uses its bone extents, and a bone without any
+keeps its parent's ``A``.  The mapped bone nearest the root (the hips) is aligned about the up axis only (its
+facing), so that hip joints placed differently by two skeletons do not tilt the pelvis.  With equal rest
+directions ``A = I``, so a target whose proportions equal the source's reproduces the source's joint positions
+exactly, whatever its bone frames and names.
+
+World orientations become target joint values through :func:`animkit.rig.joint_angles_from_local` (each joint's
+kind, Euler order and axes; one continuity rule), level by level from the root, each joint relative to its
+parent's *achieved* orientation: a hinge (the humanoid's knees and elbows) takes the twist about its axis, a joint
+limit clamps the value (counted), and the child then still turns to the source's world orientation.  Unmapped
+target bones keep their rest pose relative to their parent; unmapped source bones fold their rotation into their
+mapped descendants (their world orientation includes it).
+
+The **root motion** goes onto the mapped bone nearest the target's root (its "hips"): its world position is the
+source hips' world position times ``scale`` (by default the ratio of the hip heights above the lowest rest point,
+:func:`hip_height`; a CMU clip in its file units onto a character in metres comes out metre-sized).  Both worlds
+have the floor at height 0 along ``up_axis``.  ``in_place=True`` holds the hips over their rest position (no
+horizontal root motion; height and facing kept).  Translations of other source joints are not transferred.
+
+Everything is batched over frames (chunks of :data:`CHUNK` frames bound the memory); the only Python loops run over
+the target's depth levels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._shapes import as_float_array
+from ..errors import InvalidInputError
+from ..rig import Skeleton, bind_pose, forward_kinematics, joint_angles_from_local
+from ..rig.motion import Motion
+from .mapping import BoneMapping, bone_roles, map_bones
+from .report import RetargetReport, quality_report, segment_vectors
+
+__all__ = ["CHUNK", "RetargetPlan", "RetargetResult", "hip_height", "leg_length", "plan_retarget", "retarget"]
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+CHUNK = 8192  # frames per batch: bounds the temporaries (a few 100 MB at 45k frames otherwise)
+
+
+# ------------------------------------------------------------------------------------------------ small math
+
+
+def _unit(v: Array) -> Array:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.asarray(v / np.where(n > 0, n, 1.0))
+
+
+def _swing(u: Array, v: Array) -> Array:
+    """The smallest rotation (3, 3) turning direction ``u`` onto direction ``v``."""
+    a, b = _unit(u), _unit(v)
+    c = float(np.clip(a @ b, -1.0, 1.0))
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-15:
+        if c > 0:
+            return np.eye(3)
+        # opposite: half a turn about any axis perpendicular to u
+        p = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
+        p = _unit(p)
+        return np.asarray(2.0 * np.outer(p, p) - np.eye(3))
+    k = axis / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.asarray(np.eye(3) + s * K + (1 - c) * K @ K)
+
+
+def _frame(primary: Array, secondary: Array) -> Array | None:
+    """Orthonormal frame (columns) from a primary direction and a secondary one (None when degenerate)."""
+    e1 = _unit(primary)
+    s = secondary - (secondary @ e1) * e1
+    if float(np.linalg.norm(s)) < 1e-6 * max(float(np.linalg.norm(secondary)), 1e-300):
+        return None
+    e2 = _unit(s)
+    return np.stack([e1, e2, np.cross(e1, e2)], axis=-1)
+
+
+def _heading(u: Array, v: Array, up: int) -> Array:
+    """Rotation about the up axis turning the horizontal part of ``u`` onto that of ``v`` (identity if vertical)."""
+    hu, hv = u.copy(), v.copy()
+    hu[up] = 0.0
+    hv[up] = 0.0
+    nu, nv = float(np.linalg.norm(hu)), float(np.linalg.norm(hv))
+    if nu < 1e-9 * max(float(np.linalg.norm(u)), 1e-300) or nv < 1e-9 * max(float(np.linalg.norm(v)), 1e-300):
+        return np.eye(3)
+    return _swing(hu, hv)
+
+
+def _rest(sk: Skeleton) -> tuple[Array, Array, Array]:
+    """Rest world rotations (J, 3, 3), joint positions (J, 3) and bone tips (J, 3)."""
+    b = np.asarray(bind_pose(sk).local_from_bind, dtype=float)
+    rot = b[:, :3, :3]
+    pos = b[:, :3, 3]
+    tips = np.asarray(np.einsum("jik,jk->ji", rot, np.asarray(sk.extents, dtype=float)) + pos, dtype=float)
+    return rot, pos, tips
+
+
+def _descends(sk: Skeleton, a: int, b: int) -> bool:
+    """True when ``b`` is ``a`` or below it."""
+    while b >= 0:
+        if b == a:
+            return True
+        b = int(sk.parents[b])
+    return False
+
+
+def hip_height(skeleton: Skeleton, bone: int | str | None = None, up_axis: int = 1) -> float:
+    """Rest-pose height of ``bone`` (default: the first root) above the skeleton's lowest joint or bone tip.
+
+    For a standing character whose root is the hips this is the hip (leg) height: CMU clips about 17 file units,
+    the built-in humanoid 0.91 m.  When the bone is not above anything (a rig that hangs down or lies flat) the
+    largest distance from it to any joint or tip is returned instead.
+    """
+    if skeleton.n_bones == 0:
+        raise InvalidInputError("skeleton has no joints")
+    if up_axis not in (0, 1, 2):
+        raise InvalidInputError(f"up_axis must be 0, 1 or 2, got {up_axis!r}")
+    j = skeleton.roots[0] if bone is None else (skeleton.index(bone) if isinstance(bone, str) else int(bone))
+    _, pos, tips = _rest(skeleton)
+    pts = np.concatenate([pos, tips])
+    h = float(pos[j, up_axis] - pts[:, up_axis].min())
+    if h > 1e-9 * max(float(np.abs(pts).max()), 1e-300):
+        return h
+    return float(np.linalg.norm(pts - pos[j], axis=-1).max())
+
+
+def leg_length(skeleton: Skeleton, up_axis: int = 1) -> float:
+    """Hip height of the first root (:func:`hip_height`); the name the earlier ``animkit.rig.retarget`` used."""
+    return hip_height(skeleton, None, up_axis)
+
+
+# ------------------------------------------------------------------------------------------------ the plan
+
+
+@dataclass(frozen=True)
+class _Level:
+    joints: IntArray  # target joints of this depth
+    parents: IntArray
+    unmapped: IntArray  # positions (into joints) of unmapped joints
+    mapped: IntArray  # positions of mapped joints
+    mapped_joints: IntArray  # their target indices
+    pair: IntArray  # their pair indices
+    limited: NDArray[np.bool_]  # (m, 3) components with finite limits
+    lo: Array
+    hi: Array
+    exact: NDArray[np.bool_]  # (m,) ball / free joints with every component free: achieved == intended
+    sub: Skeleton | None  # the mapped joints as roots (their achieved local rotation from their values)
+
+
+@dataclass(frozen=True, eq=False)
+class RetargetPlan:
+    """Everything about a source/target pair that does not depend on the motion (build with :func:`plan_retarget`).
+
+    Attributes
+    ----------
+    mapping : BoneMapping
+        The bone pairs.
+    alignment : (n, 3, 3)
+        Rest alignment ``A_k`` per pair (world space; see the module docstring).
+    offset : (n, 3, 3)
+        ``Rs0[j]^T A_k Rt0[k]``: a pair's target world rotation is the source's times this.
+    scale : float
+        Root motion scale (target units per source unit).
+    hips, hips_source : int
+        The target bone that carries the root motion and the source bone it follows.
+    up_axis : int
+    directions : tuple of (int, int, int, int)
+        Per pair ``(target bone, target child, source bone, source child)`` of the segment the quality report
+        measures (-1 children when the pair has no segment: a leaf without extents); a child equal to the bone
+        means its tip.
+    feet : tuple of (str, tuple of int)
+        Target foot names ("l", "r") and the target bones (foot, toe) whose joints and tips make the foot.
+    """
+
+    mapping: BoneMapping
+    alignment: Array
+    offset: Array
+    scale: float
+    hips: int
+    hips_source: int
+    up_axis: int
+    directions: tuple[tuple[int, int, int, int], ...]
+    feet: tuple[tuple[str, tuple[int, ...]], ...]
+    _levels: tuple[_Level, ...] = field(repr=False)
+    _rest_local: Array = field(repr=False)  # (Jt, 3, 3) rest local rotation of each target joint
+    _hips_parent: tuple[Array, Array] = field(repr=False)  # rest world rotation and position of the hips' parent
+
+    @property
+    def source(self) -> Skeleton:
+        return self.mapping.source
+
+    @property
+    def target(self) -> Skeleton:
+        return self.mapping.target
+
+    def apply(
+        self,
+        motion: Motion | None = None,
+        *,
+        world_from_bone: ArrayLike | None = None,
+        frame_time: float | None = None,
+        name: str | None = None,
+        in_place: bool = False,
+        limits: bool = True,
+        report: bool = True,
+        backend: str | None = None,
+    ) -> RetargetResult:
+        """Retarget a motion (or the source's per-frame world transforms) onto the target.
+
+        Parameters
+        ----------
+        motion : Motion, optional
+            A motion of :attr:`source`.
+        world_from_bone : array_like (F, Js, 4, 4), optional
+            Instead of ``motion``: the source bones' world transforms per frame (rigid; e.g. sampled from a glTF
+            animation), with ``frame_time``.
+        frame_time : float, optional
+            Seconds per frame (default: the motion's).
+        name : str, optional
+            Name of the result (default the motion's).
+        in_place : bool
+            Hold the hips over their rest position (no horizontal root motion).
+        limits : bool
+            Clamp to the target's joint limits (counted in the report).
+        report : bool
+            Compute the quality report (needs a forward kinematics pass of the target).
+        backend : {"auto", "numpy", "numba"}, optional
+            Forward kinematics backend (default: the environment's choice).
+
+        Returns
+        -------
+        RetargetResult
+        """
+        src = self.source
+        Js = src.n_bones
+        if (motion is None) == (world_from_bone is None):
+            raise InvalidInputError("give a motion or world_from_bone (not both)")
+        be = "auto" if backend is None else backend
+        if motion is not None:
+            if not isinstance(motion, Motion):
+                raise InvalidInputError(f"motion must be an animkit.rig.motion.Motion, got {type(motion).__name__}")
+            if motion.skeleton is not src and (motion.skeleton.names != src.names
+                                               or not np.array_equal(motion.skeleton.parents, src.parents)):
+                raise InvalidInputError("motion is not on the plan's source skeleton (other bone names)")
+            F = motion.n_frames
+            ft = motion.frame_time if frame_time is None else float(frame_time)
+            nm = motion.name if name is None else name
+            world = None
+        else:
+            assert world_from_bone is not None
+            world = as_float_array("world_from_bone", world_from_bone, trailing=(Js, 4, 4))
+            if world.ndim != 4:
+                raise InvalidInputError(f"world_from_bone must have shape (F, {Js}, 4, 4), got {world.shape}")
+            F = world.shape[0]
+            if frame_time is None:
+                raise InvalidInputError("world_from_bone needs frame_time")
+            ft = float(frame_time)
+            nm = name or "retarget"
+        if not np.isfinite(ft) or ft <= 0:
+            raise InvalidInputError(f"frame_time must be a positive number of seconds, got {frame_time!r}")
+        if F == 0:
+            raise InvalidInputError("the motion has no frames")
+        tgt = self.target
+        Jt = tgt.n_bones
+        rot = np.zeros((F, Jt, 3))
+        trans = np.zeros((F, Jt, 3))
+        clamps = np.zeros((Jt, 3), dtype=np.int64)
+        clamped_frames = np.zeros(F, dtype=bool)
+        src_segs = []
+        ref: Array | None = None
+        sidx = self.mapping.source_index
+        up = self.up_axis
+        sdirs = [(j, jd) for _, _, j, jd in self.directions]
+        ext_s = np.asarray(src.extents, dtype=float)
+        rest_pos = _rest(tgt)[1]
+        for c0 in range(0, F, CHUNK):
+            c1 = min(F, c0 + CHUNK)
+            if motion is not None:
+                tr = None if motion.translations is None else motion.translations[c0:c1]
+                ws = forward_kinematics(src, motion.rotations[c0:c1], tr, backend=be).local_from_bone
+            else:
+                assert world is not None
+                ws = world[c0:c1]
+            r_int = ws[:, sidx, :3, :3] @ self.offset  # (f, n, 3, 3) intended target world rotations
+            a, ach, cl, clf = self._solve_levels(r_int, ref, limits, be)
+            rot[c0:c1] = a
+            clamps += cl
+            clamped_frames[c0:c1] = clf
+            ref = a[-1]
+            # root motion
+            p = self.scale * ws[:, self.hips_source, :3, 3]
+            if in_place:
+                hor = [i for i in range(3) if i != up]
+                p[:, hor] = rest_pos[self.hips, hor]
+            r_pw, p_pw = self._hips_parent
+            trans[c0:c1, self.hips] = (p - p_pw) @ r_pw - np.asarray(tgt.offsets[self.hips])
+            if report:
+                src_segs.append(segment_vectors(ws, ext_s, sdirs))
+            del ws, r_int, ach
+        out = Motion(tgt, rot, trans, ft, nm)
+        rep = None
+        if report:
+            rep = quality_report(self.mapping, out, np.concatenate(src_segs), self.directions, self.feet,
+                                 hip_height=hip_height(tgt, self.hips, up), scale=self.scale, clamps=clamps,
+                                 clamped_frames=clamped_frames, up_axis=up, backend=be)
+        return RetargetResult(out, self, rep, clamps, int(clamped_frames.sum()), in_place)
+
+    def _solve_levels(self, r_int: Array, ref: Array | None, limits: bool, backend: str
+                      ) -> tuple[Array, Array, NDArray[np.int64], NDArray[np.bool_]]:
+        """Joint values (f, Jt, 3) of the target, level by level (see the module docstring)."""
+        tgt = self.target
+        f = r_int.shape[0]
+        Jt = tgt.n_bones
+        angles = np.zeros((f, Jt, 3))
+        ach = np.empty((f, Jt, 3, 3))
+        clamps = np.zeros((Jt, 3), dtype=np.int64)
+        clamped_frames = np.zeros(f, dtype=bool)
+        eye = np.eye(3)
+        for lv in self._levels:
+            roots = lv.parents < 0
+            par = np.where(roots, 0, lv.parents)
+            P = ach[:, par]  # (f, n_level, 3, 3) parents' achieved world rotations
+            if roots.any():
+                P[:, roots] = eye
+            if lv.unmapped.size:
+                u = lv.joints[lv.unmapped]
+                ach[:, u] = P[:, lv.unmapped] @ self._rest_local[u]
+            if not lv.mapped.size:
+                continue
+            mj = lv.mapped_joints
+            Pm = P[:, lv.mapped]
+            want = r_int[:, lv.pair]
+            local = np.swapaxes(Pm, -1, -2) @ want
+            a = joint_angles_from_local(tgt, local, joints=mj.tolist(), reference=None if ref is None else ref[mj])
+            changed = np.zeros(a.shape, dtype=bool)
+            if limits and lv.limited.any():
+                lim = lv.limited
+                mid = 0.5 * (np.where(lim, lv.lo, 0.0) + np.where(lim, lv.hi, 0.0))
+                # values the continuity rule carried past +-pi: the turn nearest the limits' middle first
+                wrapped = np.where(lim, a + 2 * np.pi * np.round((mid - a) / (2 * np.pi)), a)
+                c = np.clip(wrapped, lv.lo, lv.hi)
+                changed = lim & (np.abs(c - wrapped) > 1e-12)
+                a = np.where(lim, c, a)
+                clamps[mj] += changed.sum(axis=0)
+                clamped_frames |= changed.any(axis=(1, 2))
+            angles[:, mj] = a
+            ach[:, mj] = want
+            # where the joint could not take the wanted rotation: its achieved rotation from its values
+            redo = ~lv.exact[None, :] | changed.any(axis=-1)  # (f, m)
+            if redo.any() and lv.sub is not None:
+                cols = np.flatnonzero(redo.any(axis=0))
+                rows = np.flatnonzero(redo[:, cols].any(axis=1))
+                pose = np.zeros((rows.size, lv.sub.n_bones, 3))
+                pose[:, cols] = a[np.ix_(rows, cols)]
+                lr = forward_kinematics(lv.sub, pose, backend=backend).local_from_bone[:, cols, :3, :3]
+                sel = np.ix_(rows, cols)
+                ach[rows[:, None], mj[cols][None, :]] = Pm[sel] @ lr
+        return angles, ach, clamps, clamped_frames
+
+
+@dataclass(frozen=True, eq=False)
+class RetargetResult:
+    """What :meth:`RetargetPlan.apply` returns.
+
+    Attributes
+    ----------
+    motion : Motion
+        The motion on the target skeleton: joint values (F, Jt, 3) and translations (F, Jt, 3) (the hips' only).
+    plan : RetargetPlan
+    report : RetargetReport or None
+        Quality figures (``report=False``: None).
+    clamps : (Jt, 3) int
+        Values clamped to joint limits, per joint and component.
+    clamped_frames : int
+        Frames in which any value was clamped.
+    in_place : bool
+    """
+
+    motion: Motion
+    plan: RetargetPlan
+    report: RetargetReport | None
+    clamps: NDArray[np.int64]
+    clamped_frames: int
+    in_place: bool
+
+    @property
+    def mapping(self) -> BoneMapping:
+        return self.plan.mapping
+
+    @property
+    def n_clamped(self) -> int:
+        """Total number of clamped values."""
+        return int(self.clamps.sum())
+
+
+def _direction_pairs(mapping: BoneMapping, k: int, j: int, pairs: Mapping[int, int], pt: Array, ps: Array,
+                     eps_t: float, eps_s: float) -> list[tuple[int, int]]:
+    """(target descendant, source descendant) of the first mapped descendants of ``k`` whose vectors from the
+    pair are non-zero on both sides (zero-length ones are looked through)."""
+    tgt, src = mapping.target, mapping.source
+    out: list[tuple[int, int]] = []
+    todo = list(tgt.children[k])
+    while todo:
+        d = todo.pop(0)
+        if d in pairs:
+            jd = pairs[d]
+            if _descends(src, j, jd) and jd != j:
+                if np.linalg.norm(pt[d] - pt[k]) > eps_t and np.linalg.norm(ps[jd] - ps[j]) > eps_s:
+                    out.append((d, jd))
+                    continue
+        todo.extend(tgt.children[d])
+    return out
+
+
+def plan_retarget(
+    source: Skeleton,
+    target: Skeleton,
+    bone_map: Mapping[str, str | None] | None = None,
+    *,
+    mapping: BoneMapping | None = None,
+    scale: float | None = None,
+    up_axis: int = 1,
+) -> RetargetPlan:
+    """Map the bones and compute the rest alignment, root and limit data of a source/target pair.
+
+    Parameters
+    ----------
+    source, target : Skeleton
+    bone_map : mapping of str to str or None, optional
+        ``{target bone: source bone}`` overrides (see :func:`animkit.retarget.map_bones`).
+    mapping : BoneMapping, optional
+        A mapping made before (then ``bone_map`` must be None).
+    scale : float, optional
+        Root motion scale (target units per source unit).  Default: the ratio of the hips' heights above the
+        lowest joint or bone tip, the source's in its rest pose, the target's in the source's rest directions (its
+        rest pose turned by the alignment, so that spread legs stand lower); for equal rest directions that is
+        ``hip_height(target, hips) / hip_height(source, hips_source)``.
+    up_axis : int
+        Up axis of both worlds (1 = y, as glTF, BVH and the built-in humanoid).
+
+    Raises
+    ------
+    InvalidInputError
+        See :func:`animkit.retarget.map_bones`; a non-positive ``scale``.
+    """
+    if mapping is None:
+        mapping = map_bones(source, target, bone_map, up_axis=up_axis)
+    elif bone_map is not None:
+        raise InvalidInputError("give bone_map or mapping, not both")
+    if up_axis not in (0, 1, 2):
+        raise InvalidInputError(f"up_axis must be 0, 1 or 2, got {up_axis!r}")
+    src, tgt = mapping.source, mapping.target
+    tix, six = mapping.target_index, mapping.source_index
+    pairs = {int(k): int(j) for k, j in zip(tix, six)}
+    pair_of = {int(k): i for i, k in enumerate(tix)}
+    rs0, ps0, tips_s = _rest(src)
+    rt0, pt0, tips_t = _rest(tgt)
+    span_s = float(np.ptp(np.concatenate([ps0, tips_s]), axis=0).max()) or 1.0
+    span_t = float(np.ptp(np.concatenate([pt0, tips_t]), axis=0).max()) or 1.0
+    eps_s, eps_t = 1e-6 * span_s, 1e-6 * span_t
+    sides = bone_roles(tgt, up_axis).sides
+    # the hips: the mapped target bone nearest the root
+    hips = min(pairs, key=lambda k: (int(tgt.depths[k]), k))
+    hips_source = pairs[hips]
+    A = np.empty((len(tix), 3, 3))
+    directions: list[tuple[int, int, int, int]] = []
+    for i, (k, j) in enumerate(zip(tix.tolist(), six.tolist())):
+        dp = _direction_pairs(mapping, k, j, pairs, pt0, ps0, eps_t, eps_s)
+        vt = [pt0[d] - pt0[k] for d, _ in dp]
+        vs = [ps0[jd] - ps0[j] for _, jd in dp]
+        sd = [sides[d] for d, _ in dp]
+        lat_t = sum((v * (1 if s == "l" else -1) for v, s in zip(vt, sd) if s), np.zeros(3))
+        lat_s = sum((v * (1 if s == "l" else -1) for v, s in zip(vs, sd) if s), np.zeros(3))
+        has_lat = {"l", "r"} <= set(sd)
+        unsided = [n for n, s in enumerate(sd) if not s]
+        ext_t = rt0[k] @ np.asarray(tgt.extents[k], dtype=float)
+        ext_s = rs0[j] @ np.asarray(src.extents[j], dtype=float)
+        if k == hips:
+            if has_lat:
+                a = _heading(lat_t, lat_s, up_axis)
+            elif dp:
+                a = _heading(sum(vt, np.zeros(3)), sum(vs, np.zeros(3)), up_axis)
+            else:
+                a = np.eye(3)
+        elif has_lat:
+            prim_t = sum((_unit(vt[n]) for n in unsided), np.zeros(3)) if unsided else sum(
+                (_unit(v) for v in vt), np.zeros(3))
+            prim_s = sum((_unit(vs[n]) for n in unsided), np.zeros(3)) if unsided else sum(
+                (_unit(v) for v in vs), np.zeros(3))
+            ft_, fs_ = _frame(prim_t, lat_t), _frame(prim_s, lat_s)
+            a = fs_ @ ft_.T if ft_ is not None and fs_ is not None else _swing(lat_t, lat_s)
+        elif dp:
+            a = _swing(sum((_unit(v) for v in vt), np.zeros(3)), sum((_unit(v) for v in vs), np.zeros(3)))
+        elif np.linalg.norm(ext_t) > eps_t and np.linalg.norm(ext_s) > eps_s:
+            a = _swing(ext_t, ext_s)
+        else:
+            p = int(tgt.parents[k])
+            while p >= 0 and p not in pair_of:
+                p = int(tgt.parents[p])
+            a = A[pair_of[p]] if p >= 0 else np.eye(3)
+        A[i] = a
+        # the segment the report measures: the unsided child (spine, neck), else the first; leaves: the tips
+        if dp:
+            n = unsided[0] if unsided else 0
+            directions.append((k, dp[n][0], j, dp[n][1]))
+        elif np.linalg.norm(ext_t) > eps_t and np.linalg.norm(ext_s) > eps_s:
+            directions.append((k, k, j, j))
+        else:
+            directions.append((k, -1, j, -1))
+    offset = np.swapaxes(rs0[six], -1, -2) @ A @ rt0[tix]
+    if scale is not None:
+        scale_v = float(scale)
+        if not np.isfinite(scale_v) or scale_v <= 0:
+            raise InvalidInputError(f"scale must be a positive number, got {scale!r}")
+    # per-level data
+    from ..transforms import matrix_from_quat
+
+    rest_local = matrix_from_quat(np.asarray(tgt.rest_rotations, dtype=float))
+    depths = np.asarray(tgt.depths)
+    levels = []
+    lower, upper = np.asarray(tgt.lower), np.asarray(tgt.upper)
+    mask = np.asarray(tgt.dof_mask)
+    for d in range(int(depths.max()) + 1 if tgt.n_bones else 0):
+        js = np.flatnonzero(depths == d)
+        par = np.asarray(tgt.parents)[js]
+        mpos = np.array([i for i, j in enumerate(js) if int(j) in pair_of], dtype=np.int64)
+        upos = np.array([i for i, j in enumerate(js) if int(j) not in pair_of], dtype=np.int64)
+        mj = js[mpos] if mpos.size else np.zeros(0, dtype=np.int64)
+        lo, hi = lower[mj], upper[mj]
+        limited = np.isfinite(lo) & np.isfinite(hi) & mask[mj]
+        exact = np.array([tgt.joint_kinds[j] in ("ball", "free") and bool(mask[j].all()) for j in mj], dtype=bool)
+        sub = None
+        if mj.size and (not exact.all() or limited.any()):
+            sub = Skeleton.from_arrays(
+                [tgt.names[j] for j in mj], -np.ones(mj.size, dtype=np.int64), axes=np.asarray(tgt.axes)[mj],
+                rest_rotations=np.asarray(tgt.rest_rotations)[mj],
+                joint_kinds=[tgt.joint_kinds[j] if tgt.joint_kinds[j] != "free" else "ball" for j in mj],
+                euler_orders=[tgt.euler_orders[j] for j in mj], joint_axis=np.asarray(tgt.joint_axis)[mj],
+                dof_mask=mask[mj])
+        levels.append(_Level(js, par, upos, mpos, mj, np.array([pair_of[int(j)] for j in mj], dtype=np.int64),
+                             limited, np.where(limited, lo, -np.inf), np.where(limited, hi, np.inf), exact, sub))
+    hp = int(tgt.parents[hips])
+    if hp >= 0:
+        hips_parent = (rt0[hp], pt0[hp])
+    else:
+        hips_parent = (np.eye(3), np.zeros(3))
+    roles_t = bone_roles(tgt, up_axis).roles
+    feet = []
+    for s in ("l", "r"):
+        bones = tuple(j for j, r in enumerate(roles_t) if r in (f"foot.{s}", f"toe.{s}"))
+        if bones:
+            feet.append((s, bones))
+    plan = RetargetPlan(mapping, A, offset, 1.0, hips, hips_source, up_axis, tuple(directions), tuple(feet),
+                        tuple(levels), rest_local, hips_parent)
+    if scale is None:
+        # the hip heights of the source's rest pose and of the target *in the source's rest directions* (the
+        # target's rest turned by the alignment: spread legs stand lower), so that feet that touch the floor in
+        # the source's rest pose touch it on the target too
+        angles = plan._solve_levels(rs0[six][None] @ offset, None, True, "numpy")[0]
+        lfb = forward_kinematics(tgt, angles[0], backend="numpy").local_from_bone
+        pts = np.concatenate([lfb[:, :3, 3], np.einsum("jik,jk->ji", lfb[:, :3, :3],
+                                                       np.asarray(tgt.extents, dtype=float)) + lfb[:, :3, 3]])
+        h_t = float(lfb[hips, up_axis, 3] - pts[:, up_axis].min())
+        h_s = hip_height(src, hips_source, up_axis)
+        if not h_t > 1e-9 * span_t:
+            h_t = hip_height(tgt, hips, up_axis)
+        scale_v = h_t / h_s
+        if not np.isfinite(scale_v) or scale_v <= 0:
+            raise InvalidInputError(f"cannot scale the root motion: hip heights {h_t!r} (target) and {h_s!r} "
+                                    "(source); pass scale=")
+    return replace(plan, scale=scale_v)
+
+
+def retarget(
+    motion: Motion,
+    target: Skeleton,
+    joint_map: Mapping[str, str] | None = None,
+    *,
+    bone_map: Mapping[str, str | None] | None = None,
+    scale: float | None = None,
+    up_axis: int = 1,
+    in_place: bool = False,
+    limits: bool = True,
+    backend: str | None = None,
+) -> Motion:
+    """``motion`` played on ``target``: the one-call form of :func:`plan_retarget` and :meth:`RetargetPlan.apply`.
+
+    Parameters
+    ----------
+    motion : Motion
+        Source motion (e.g. ``animkit.load("walk.bvh").motion``).
+    target : Skeleton
+        Skeleton to drive.
+    joint_map : mapping of str to str, optional
+        ``{source bone: target bone}`` (the earlier ``animkit.rig.retarget`` form; new code passes ``bone_map``).
+    bone_map : mapping of str to str or None, optional
+        ``{target bone: source bone}`` overriding the automatic mapping (see :func:`animkit.retarget.map_bones`).
+    scale, up_axis
+        See :func:`plan_retarget`.
+    in_place, limits, backend
+        See :meth:`RetargetPlan.apply`.
+
+    Returns
+    -------
+    Motion
+        On ``target``, same frame time and name; use :meth:`RetargetPlan.apply` for the mapping and the report.
+    """
+    if joint_map is not None:
+        if bone_map is not None:
+            raise InvalidInputError("give joint_map ({source: target}) or bone_map ({target: source}), not both")
+        bone_map = {str(t): str(s) for s, t in joint_map.items()}
+        if len(bone_map) != len(joint_map):
+            raise InvalidInputError("joint_map sends two source bones to one target bone")
+    if not isinstance(motion, Motion):
+        raise InvalidInputError(f"motion must be an animkit.rig.motion.Motion, got {type(motion).__name__}")
+    plan = plan_retarget(motion.skeleton, target, bone_map, scale=scale, up_axis=up_axis)
+    return plan.apply(motion, in_place=in_place, limits=limits, report=False, backend=backend).motion

@@ -27,6 +27,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "bake": ("animkit.cli.rig_cmd", "bake", "Bake joint world transforms of a BVH or glTF file to .npz."),
     "ik": ("animkit.cli.ik_cmd", "ik", "Solve inverse kinematics for bone-tip handles; write the pose."),
     "edit": ("animkit.cli.edit_cmd", "edit", "Open the interactive animation editor in the browser (viser)."),
+    "retarget": ("animkit.cli.retarget_cmd", "retarget", "Put a motion (BVH, glTF) on another character."),
 }
 
 

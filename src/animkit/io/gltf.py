@@ -50,6 +50,7 @@ __all__ = [
     "GltfSkin",
     "GltfWarning",
     "SkinnedMesh",
+    "add_animation",
     "bake",
     "bake_to_npz",
     "deformed_vertices",
@@ -411,6 +412,25 @@ def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator:
     from ._gltf_write import write_glb
 
     write_glb(path, document, generator=generator)
+
+
+def add_animation(
+    source: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    animation: GltfAnimation,
+) -> dict[str, Any]:
+    """Write the glTF file ``source`` to ``out`` as ``.glb`` with ``animation`` appended, everything else kept.
+
+    Unlike :func:`save_glb` (which writes what :class:`GltfDocument` models), this keeps the file's JSON and
+    buffers as they are: meshes, skins, materials, textures, images, samplers, cameras, extensions, extras and the
+    other animations.  Buffers and images move into the BIN chunk; a skinned mesh node with a parent or a
+    transform moves to the scene root (the spec ignores both; the Khronos validator warns).  The output passes
+    the validator when the input does (apart from that warning).  Channels of ``animation`` target ``source``'s
+    node indices; a taken name gets a ``.001`` suffix.  Returns the JSON written.
+    """
+    from ._gltf_append import add_animation as _add
+
+    return _add(source, out, animation)
 
 
 def export_glb(

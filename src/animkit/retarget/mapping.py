@@ -150,8 +150,9 @@ def name_parts(name: str) -> NameParts:
 
 
 def _name_roles(parts: NameParts) -> tuple[str, ...]:
-    if parts.index and parts.word not in ("hipjoint",):
-        return ()  # "Spine1", "upper_arm.L.001" (a twist segment), "neck_joint_1": no fixed role
+    """Roles a name can mean.  Indexed names ("b_LeftUpperArm_06", "upper_arm.L.001") keep their word's roles
+    (:func:`bone_roles` gives them less confidence, so "upper_arm.L" wins over its twist segment "upper_arm.L.001");
+    spine and neck words never get one (their bones pair as chains)."""
     if parts.side:
         return _SIDED.get(parts.word, ())
     return _UNSIDED.get(parts.word, ())
@@ -367,15 +368,16 @@ def bone_roles(skeleton: Skeleton, up_axis: int = 1) -> BoneRoles:
         s = struct[j]
         sd = sides[j] or (s.split(".")[1] if "." in s else "")
         full = tuple(f"{c}.{sd}" if c in _SIDED_ROLES else c for c in cands)
+        less = 0.1 if parts[j].index else 0.0  # "upper_arm.L.001" after "upper_arm.L"
         if full and s in full:
             roles.append(s)
-            conf[j] = 0.95
+            conf[j] = 0.95 - less
         elif len(full) == 1:
             roles.append(full[0])
-            conf[j] = 0.8 if not s else 0.5
+            conf[j] = (0.8 if not s else 0.5) - less
         elif full and not s:
             roles.append(full[0])
-            conf[j] = 0.6
+            conf[j] = 0.6 - less
         elif s:
             roles.append(s)
             conf[j] = 0.6

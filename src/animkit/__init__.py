@@ -3,8 +3,8 @@
 Subpackages, lowest first (each uses only the ones before it): :mod:`animkit.transforms` (quaternions, Euler
 angles, 4x4), :mod:`animkit.splines` (keyframe interpolation), :mod:`animkit.rig` (skeletons, forward kinematics),
 :mod:`animkit.skinning` (capsule weights, LBS, DQS), :mod:`animkit.ik` (inverse kinematics),
-:mod:`animkit.animation` (channels, clips, retargeting), :mod:`animkit.io` (BVH, glTF, JSON rigs) and
-:mod:`animkit.cli`.
+:mod:`animkit.animation` (channels, clips), :mod:`animkit.retarget` (motion onto another skeleton),
+:mod:`animkit.io` (BVH, glTF, JSON rigs) and :mod:`animkit.cli`.
 
 Conventions: SI-free "file units" for lengths, seconds for time, radians for angles in the API; quaternions are
 ``(x, y, z, w)``; Euler angles are stored ``(x, y, z)`` and default to ``Rz @ Ry @ Rx``; 4x4 matrices act on column

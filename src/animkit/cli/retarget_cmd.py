@@ -1,6 +1,6 @@
 """``animkit retarget SRC --onto TARGET --out OUT``: put a motion (BVH, glTF animation) on another character.
 
-The library does the work (:func:`animkit.io.retarget_file`, :mod:`animkit.retarget`); this module parses the
+The library does the work (:func:`animkit.io.retargeting.retarget_file`, :mod:`animkit.retarget`); this module parses the
 options and prints what was written (and with ``--report`` the bone mapping and the quality figures).
 """
 

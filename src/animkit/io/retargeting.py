@@ -261,7 +261,7 @@ def skin_animation(document: GltfDocument, joint_nodes: ArrayLike, world_from_bo
     sigma = np.linalg.norm(rest_w[nodes, :3, :3], axis=-2)  # (J, 3) world scale of each joint node (columns)
     world = np.array(w, copy=True)
     world[..., :3, :3] = w[..., :3, :3] * sigma[None, :, None, :]
-    times = np.arange(F) * float(frame_time)
+    times = np.asarray(np.arange(F) * float(frame_time), dtype=np.float64)
     span = float(np.ptp(rest_w[nodes, :3, 3], axis=0).max()) or 1.0
     samplers: list[GltfSampler] = []
     channels: list[GltfChannel] = []

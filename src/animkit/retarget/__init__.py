@@ -8,7 +8,7 @@
 * :mod:`animkit.retarget.report` -- the quality report (bone directions, feet, clamps).
 
 Files (BVH, glTF characters, JSON rigs, the built-in humanoid) are read and written by
-:func:`animkit.io.retarget_file`; the command line is ``animkit retarget``.  See ``docs/retarget.md``.
+:func:`animkit.io.retargeting.retarget_file`; the command line is ``animkit retarget``.  See ``docs/retarget.md``.
 """
 
 from .mapping import BoneMapping, BonePair, BoneRoles, bone_roles, load_bone_map, map_bones, name_parts

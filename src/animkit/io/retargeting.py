@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputFileError, InvalidInputError
 from ..rig import Skeleton, forward_kinematics
 from ..rig.motion import Motion
-from ..transforms import quat_from_matrix
+from ..transforms import matrix_from_quat, quat_from_matrix, quat_normalize
 from .gltf import GltfAnimation, GltfChannel, GltfDocument, GltfSampler
 
 __all__ = [
@@ -98,10 +98,12 @@ class RetargetTarget:
 
 
 def _rigid(m: Array) -> tuple[Array, Array]:
-    """Rigid part of transforms (..., 4, 4): rotations (scale columns removed) and translations."""
+    """Rigid part of transforms (..., 4, 4): rotations (scale columns removed, then through a unit quaternion, so
+    that float32 files' not quite orthogonal matrices become rotations) and translations."""
     a = m[..., :3, :3]
     sc = np.linalg.norm(a, axis=-2, keepdims=True)
-    return a / np.where(sc > 0, sc, 1.0), m[..., :3, 3]
+    r = matrix_from_quat(quat_normalize(quat_from_matrix(a / np.where(sc > 0, sc, 1.0))))
+    return np.asarray(r, dtype=float), m[..., :3, 3]
 
 
 def _skin_skeleton(doc: GltfDocument, skin: int, order: IntArray, template: Skeleton) -> tuple[Skeleton, IntArray]:

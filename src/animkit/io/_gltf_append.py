@@ -158,6 +158,11 @@ def add_animation(
     src = Path(os.fspath(source))
     parsed = read_document(src)  # validates everything (and the node graph) before anything is written
     n_nodes = len(parsed.nodes)
+    for c in animation.channels:
+        if not 0 <= c.node < n_nodes:
+            raise InvalidInputError(f"animation channel targets node {c.node}; {src.name} has {n_nodes} nodes")
+        if c.path not in ("translation", "rotation", "scale"):
+            raise InvalidInputError(f"animation channel path must be translation, rotation or scale, got {c.path!r}")
     with open(src, "rb") as fh:
         raw = fh.read()
     if raw[:4] == b"glTF":
@@ -217,11 +222,6 @@ def add_animation(
     used = sorted({c.sampler for c in animation.channels})
     remap = {s: i for i, s in enumerate(used)}
     paths = {c.sampler: c.path for c in animation.channels}
-    for c in animation.channels:
-        if not 0 <= c.node < n_nodes:
-            raise InvalidInputError(f"animation channel targets node {c.node}; {src.name} has {n_nodes} nodes")
-        if c.path not in ("translation", "rotation", "scale"):
-            raise InvalidInputError(f"animation channel path must be translation, rotation or scale, got {c.path!r}")
     for si in used:
         s = animation.samplers[si]
         path = paths[si]

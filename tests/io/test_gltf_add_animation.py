@@ -142,7 +142,7 @@ def test_skinned_mesh_node_moves_to_the_root(tmp_path):
 
 def test_bad_animations(tmp_path):
     out = tmp_path / "x.glb"
-    with pytest.raises(InvalidInputError, match="targets node 999; Fox.glb has 26 nodes"):
+    with pytest.raises(InvalidInputError, match=r"targets node 999; Fox\.glb has 26 nodes"):
         add_animation(FOX, out, turn(999))
     bad = GltfAnimation("w", (GltfChannel(0, 1, "weights"),), (GltfSampler(np.zeros(1), np.zeros((1, 1))),))
     with pytest.raises(InvalidInputError, match="translation, rotation or scale"):

@@ -112,6 +112,13 @@ def _rest(sk: Skeleton) -> tuple[Array, Array, Array]:
     return rot, pos, tips
 
 
+def _times(a: Array, b: Array) -> Array:
+    """``a @ b`` for rotations ``a`` (f, 3, 3) and one constant ``b`` (3, 3): a single (3f, 3) x (3, 3) BLAS
+    product instead of a batch of 3x3 products (several times faster)."""
+    f = a.shape[0]
+    return np.asarray((np.ascontiguousarray(a).reshape(3 * f, 3) @ b).reshape(f, 3, 3))
+
+
 def _descends(sk: Skeleton, a: int, b: int) -> bool:
     """True when ``b`` is ``a`` or below it."""
     while b >= 0:
@@ -162,6 +169,11 @@ class _Level:
     hi: Array
     exact: NDArray[np.bool_]  # (m,) ball / free joints with every component free: achieved == intended
     sub: Skeleton | None  # the mapped joints as roots (their achieved local rotation from their values)
+    source: IntArray  # (m,) source bone of each mapped joint
+    offset: Array  # (m, 3, 3) C: intended world rotation = source world rotation @ C
+    offset_axes: Array  # (m, 3, 3) C @ axes
+    rest_axes: Array  # (m, 3, 3) rest rotation @ axes (the joint rotation is (P rest_axes)^T W C axes)
+    parent_of: NDArray[np.bool_]  # (m,) the joint has children (its achieved world rotation is needed)
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,6 +213,8 @@ class RetargetPlan:
     _levels: tuple[_Level, ...] = field(repr=False)
     _rest_local: Array = field(repr=False)  # (Jt, 3, 3) rest local rotation of each target joint
     _hips_parent: tuple[Array, Array] = field(repr=False)  # rest world rotation and position of the hips' parent
+    _keep: IntArray = field(repr=False)  # source bones forward kinematics needs (mapped ones and their ancestors)
+    _pruned: Skeleton = field(repr=False)  # the source skeleton of those bones only
 
     @property
     def source(self) -> Skeleton:
@@ -285,27 +299,27 @@ class RetargetPlan:
         clamped_frames = np.zeros(F, dtype=bool)
         src_segs = []
         ref: Array | None = None
-        sidx = self.mapping.source_index
         up = self.up_axis
-        sdirs = [(j, jd) for _, _, j, jd in self.directions]
-        ext_s = np.asarray(src.extents, dtype=float)
+        sdirs = [(self._pos(j), self._pos(jd) if jd >= 0 else -1) for _, _, j, jd in self.directions]
+        ext_s = np.asarray(self._pruned.extents, dtype=float)
         rest_pos = _rest(tgt)[1]
         for c0 in range(0, F, CHUNK):
             c1 = min(F, c0 + CHUNK)
-            if motion is not None:
-                tr = None if motion.translations is None else motion.translations[c0:c1]
-                ws = forward_kinematics(src, motion.rotations[c0:c1], tr, backend=be).local_from_bone
+            keep = self._keep
+            if motion is not None:  # forward kinematics of the bones that matter (fingers and toes do not)
+                tr = None if motion.translations is None else motion.translations[c0:c1, keep]
+                ws = forward_kinematics(self._pruned, motion.rotations[c0:c1, keep], tr,
+                                        backend=be).local_from_bone
             else:
                 assert world is not None
-                ws = world[c0:c1]
-            r_int = ws[:, sidx, :3, :3] @ self.offset  # (f, n, 3, 3) intended target world rotations
-            a, ach, cl, clf = self._solve_levels(r_int, ref, limits, be)
+                ws = world[c0:c1, keep]
+            a, cl, clf = self._solve_levels(ws, ref, limits, be)
             rot[c0:c1] = a
             clamps += cl
             clamped_frames[c0:c1] = clf
             ref = a[-1]
             # root motion
-            p = self.scale * ws[:, self.hips_source, :3, 3]
+            p = self.scale * ws[:, self._pos(self.hips_source), :3, 3]
             if in_place:
                 hor = [i for i in range(3) if i != up]
                 p[:, hor] = rest_pos[self.hips, hor]
@@ -313,7 +327,7 @@ class RetargetPlan:
             trans[c0:c1, self.hips] = (p - p_pw) @ r_pw - np.asarray(tgt.offsets[self.hips])
             if report:
                 src_segs.append(segment_vectors(ws, ext_s, sdirs))
-            del ws, r_int, ach
+            del ws
         out = Motion(tgt, rot, trans, ft, nm)
         rep = None
         if report:
@@ -322,33 +336,40 @@ class RetargetPlan:
                                  clamped_frames=clamped_frames, up_axis=up, backend=be)
         return RetargetResult(out, self, rep, clamps, int(clamped_frames.sum()), in_place)
 
-    def _solve_levels(self, r_int: Array, ref: Array | None, limits: bool, backend: str
-                      ) -> tuple[Array, Array, NDArray[np.int64], NDArray[np.bool_]]:
-        """Joint values (f, Jt, 3) of the target, level by level (see the module docstring)."""
+    def _pos(self, source_bone: int) -> int:
+        """Position of a source bone in the pruned source skeleton."""
+        return int(np.searchsorted(self._keep, source_bone))
+
+    def _solve_levels(self, ws: Array, ref: Array | None, limits: bool, backend: str
+                      ) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
+        """Joint values (f, Jt, 3) of the target for source world transforms ``ws`` (f, Js, 4, 4), level by level
+        (see the module docstring); also the clamp counts (Jt, 3) and the frames with clamps (f,)."""
         tgt = self.target
-        f = r_int.shape[0]
+        f = ws.shape[0]
         Jt = tgt.n_bones
         angles = np.zeros((f, Jt, 3))
-        ach = np.empty((f, Jt, 3, 3))
+        ach = np.empty((f, Jt, 3, 3))  # achieved world rotations (filled for joints with children)
         clamps = np.zeros((Jt, 3), dtype=np.int64)
         clamped_frames = np.zeros(f, dtype=bool)
-        eye = np.eye(3)
+        eye = np.broadcast_to(np.eye(3), (f, 3, 3))
         for lv in self._levels:
-            roots = lv.parents < 0
-            par = np.where(roots, 0, lv.parents)
-            P = ach[:, par]  # (f, n_level, 3, 3) parents' achieved world rotations
-            if roots.any():
-                P[:, roots] = eye
-            if lv.unmapped.size:
-                u = lv.joints[lv.unmapped]
-                ach[:, u] = P[:, lv.unmapped] @ self._rest_local[u]
-            if not lv.mapped.size:
+            parent_rot = [eye if p < 0 else ach[:, p] for p in lv.parents.tolist()]
+            for i in lv.unmapped.tolist():
+                j = int(lv.joints[i])
+                ach[:, j] = _times(parent_rot[i], self._rest_local[j])
+            m = lv.mapped.size
+            if not m:
                 continue
             mj = lv.mapped_joints
-            Pm = P[:, lv.mapped]
-            want = r_int[:, lv.pair]
-            local = np.swapaxes(Pm, -1, -2) @ want
-            a = joint_angles_from_local(tgt, local, joints=mj.tolist(), reference=None if ref is None else ref[mj])
+            rj = np.empty((f, m, 3, 3))
+            for i in range(m):  # a loop over the level's joints
+                w_a = _times(ws[:, lv.source[i], :3, :3], lv.offset_axes[i])
+                pr = parent_rot[lv.mapped[i]]
+                x = w_a if pr is eye else np.swapaxes(pr, -1, -2) @ w_a  # P^T W C A
+                # R_joint = (R_rest A)^T x, as (x^T (R_rest A))^T: a BLAS product with the constant
+                rj[:, i] = np.swapaxes(_times(np.swapaxes(x, -1, -2), lv.rest_axes[i]), -1, -2)
+            a = joint_angles_from_local(tgt, rj, frame="joint", joints=mj.tolist(),
+                                        reference=None if ref is None else ref[mj])
             changed = np.zeros(a.shape, dtype=bool)
             if limits and lv.limited.any():
                 lim = lv.limited
@@ -361,18 +382,20 @@ class RetargetPlan:
                 clamps[mj] += changed.sum(axis=0)
                 clamped_frames |= changed.any(axis=(1, 2))
             angles[:, mj] = a
-            ach[:, mj] = want
-            # where the joint could not take the wanted rotation: its achieved rotation from its values
+            # achieved world rotations, for joints with children: the intended one where the joint could take
+            # it, else from its values (hinges, partial joints, clamped frames)
             redo = ~lv.exact[None, :] | changed.any(axis=-1)  # (f, m)
-            if redo.any() and lv.sub is not None:
-                cols = np.flatnonzero(redo.any(axis=0))
+            for i in np.flatnonzero(lv.parent_of & lv.exact).tolist():
+                ach[:, mj[i]] = _times(ws[:, lv.source[i], :3, :3], lv.offset[i])
+            cols = np.flatnonzero(lv.parent_of & redo.any(axis=0))
+            if cols.size and lv.sub is not None:
                 rows = np.flatnonzero(redo[:, cols].any(axis=1))
                 pose = np.zeros((rows.size, lv.sub.n_bones, 3))
-                pose[:, cols] = a[np.ix_(rows, cols)]
-                lr = forward_kinematics(lv.sub, pose, backend=backend).local_from_bone[:, cols, :3, :3]
-                sel = np.ix_(rows, cols)
-                ach[rows[:, None], mj[cols][None, :]] = Pm[sel] @ lr
-        return angles, ach, clamps, clamped_frames
+                pose[:, cols] = a[rows][:, cols]
+                lr = forward_kinematics(lv.sub, pose, backend=backend).local_from_bone[..., :3, :3]
+                for i in cols.tolist():
+                    ach[rows, mj[i]] = parent_rot[lv.mapped[i]][rows] @ lr[:, i]
+        return angles, clamps, clamped_frames
 
 
 @dataclass(frozen=True, eq=False)
@@ -529,6 +552,20 @@ def plan_retarget(
         scale_v = float(scale)
         if not np.isfinite(scale_v) or scale_v <= 0:
             raise InvalidInputError(f"scale must be a positive number, got {scale!r}")
+    # the source bones forward kinematics needs: the mapped ones and their ancestors
+    keep_set: set[int] = set()
+    for j in six.tolist():
+        while j >= 0 and j not in keep_set:
+            keep_set.add(j)
+            j = int(src.parents[j])
+    keep = np.array(sorted(keep_set), dtype=np.int64)
+    pos_of = {int(j): i for i, j in enumerate(keep)}
+    pruned = Skeleton.from_arrays(
+        [src.names[j] for j in keep], [pos_of[int(src.parents[j])] if src.parents[j] >= 0 else -1 for j in keep],
+        np.asarray(src.offsets)[keep], np.asarray(src.extents)[keep], axes=np.asarray(src.axes)[keep],
+        rest_rotations=np.asarray(src.rest_rotations)[keep], joint_kinds=[src.joint_kinds[j] for j in keep],
+        euler_orders=[src.euler_orders[j] for j in keep], joint_axis=np.asarray(src.joint_axis)[keep],
+        dof_mask=np.asarray(src.dof_mask)[keep])
     # per-level data
     from ..transforms import matrix_from_quat
 
@@ -554,8 +591,13 @@ def plan_retarget(
                 joint_kinds=[tgt.joint_kinds[j] if tgt.joint_kinds[j] != "free" else "ball" for j in mj],
                 euler_orders=[tgt.euler_orders[j] for j in mj], joint_axis=np.asarray(tgt.joint_axis)[mj],
                 dof_mask=mask[mj])
-        levels.append(_Level(js, par, upos, mpos, mj, np.array([pair_of[int(j)] for j in mj], dtype=np.int64),
-                             limited, np.where(limited, lo, -np.inf), np.where(limited, hi, np.inf), exact, sub))
+        pidx = np.array([pair_of[int(j)] for j in mj], dtype=np.int64)
+        ax = np.asarray(tgt.axes, dtype=float)[mj]
+        levels.append(_Level(js, par, upos, mpos, mj, pidx, limited, np.where(limited, lo, -np.inf),
+                             np.where(limited, hi, np.inf), exact, sub,
+                             np.array([pos_of[int(j)] for j in six[pidx]], dtype=np.int64), offset[pidx],
+                             offset[pidx] @ ax,
+                             rest_local[mj] @ ax, np.array([bool(tgt.children[j]) for j in mj], dtype=bool)))
     hp = int(tgt.parents[hips])
     if hp >= 0:
         hips_parent = (rt0[hp], pt0[hp])
@@ -568,12 +610,13 @@ def plan_retarget(
         if bones:
             feet.append((s, bones))
     plan = RetargetPlan(mapping, A, offset, 1.0, hips, hips_source, up_axis, tuple(directions), tuple(feet),
-                        tuple(levels), rest_local, hips_parent)
+                        tuple(levels), rest_local, hips_parent, keep, pruned)
     if scale is None:
         # the hip heights of the source's rest pose and of the target *in the source's rest directions* (the
         # target's rest turned by the alignment: spread legs stand lower), so that feet that touch the floor in
         # the source's rest pose touch it on the target too
-        angles = plan._solve_levels(rs0[six][None] @ offset, None, True, "numpy")[0]
+        rest_s = np.asarray(bind_pose(pruned).local_from_bind, dtype=float)[None]
+        angles = plan._solve_levels(rest_s, None, True, "numpy")[0]
         lfb = forward_kinematics(tgt, angles[0], backend="numpy").local_from_bone
         pts = np.concatenate([lfb[:, :3, 3], np.einsum("jik,jk->ji", lfb[:, :3, :3],
                                                        np.asarray(tgt.extents, dtype=float)) + lfb[:, :3, 3]])

@@ -308,8 +308,8 @@ class RetargetPlan:
             keep = self._keep
             if motion is not None:  # forward kinematics of the bones that matter (fingers and toes do not)
                 tr = None if motion.translations is None else motion.translations[c0:c1, keep]
-                ws = forward_kinematics(self._pruned, motion.rotations[c0:c1, keep], tr,
-                                        backend=be).local_from_bone
+                ws = np.asarray(forward_kinematics(self._pruned, motion.rotations[c0:c1, keep], tr,
+                                                   backend=be).local_from_bone, dtype=np.float64)
             else:
                 assert world is not None
                 ws = world[c0:c1, keep]

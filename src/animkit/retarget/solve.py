@@ -312,7 +312,7 @@ class RetargetPlan:
                                                    backend=be).local_from_bone, dtype=np.float64)
             else:
                 assert world is not None
-                ws = world[c0:c1, keep]
+                ws = np.asarray(world[c0:c1, keep], dtype=np.float64)
             a, cl, clf = self._solve_levels(ws, ref, limits, be)
             rot[c0:c1] = a
             clamps += cl

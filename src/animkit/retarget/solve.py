@@ -112,11 +112,19 @@ def _rest(sk: Skeleton) -> tuple[Array, Array, Array]:
     return rot, pos, tips
 
 
-def _times(a: Array, b: Array) -> Array:
-    """``a @ b`` for rotations ``a`` (f, 3, 3) and one constant ``b`` (3, 3): a single (3f, 3) x (3, 3) BLAS
-    product instead of a batch of 3x3 products (several times faster)."""
-    f = a.shape[0]
-    return np.asarray((np.ascontiguousarray(a).reshape(3 * f, 3) @ b).reshape(f, 3, 3))
+def _mul(a: Array, b: Array) -> Array:
+    """Products of component-major rotation arrays (3, 3, f) @ (3, 3, f)."""
+    return np.asarray((a[:, :, None, :] * b[None, :, :, :]).sum(axis=1))
+
+
+def _mul_const(a: Array, c: Array) -> Array:
+    """``a @ c`` for a component-major array (3, 3, f) and a constant (3, 3)."""
+    return np.asarray((a[:, :, None, :] * c[None, :, :, None]).sum(axis=1))
+
+
+def _const_mul(c: Array, a: Array) -> Array:
+    """``c @ a`` for a constant (3, 3) and a component-major array (3, 3, f)."""
+    return np.asarray((c[:, :, None, None] * a[None, :, :, :]).sum(axis=1))
 
 
 def _descends(sk: Skeleton, a: int, b: int) -> bool:
@@ -343,32 +351,37 @@ class RetargetPlan:
     def _solve_levels(self, ws: Array, ref: Array | None, limits: bool, backend: str
                       ) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
         """Joint values (f, Jt, 3) of the target for source world transforms ``ws`` (f, Js, 4, 4), level by level
-        (see the module docstring); also the clamp counts (Jt, 3) and the frames with clamps (f,)."""
+        (see the module docstring); also the clamp counts (Jt, 3) and the frames with clamps (f,).
+
+        The rotation algebra runs on component-major arrays (3, 3, f): every 3x3 product is then 27 multiply-adds
+        over contiguous frame vectors, four times faster than numpy's batched 3x3 ``matmul``.
+        """
         tgt = self.target
         f = ws.shape[0]
         Jt = tgt.n_bones
         angles = np.zeros((f, Jt, 3))
-        ach = np.empty((f, Jt, 3, 3))  # achieved world rotations (filled for joints with children)
+        rs = np.ascontiguousarray(np.moveaxis(ws[:, :, :3, :3], 0, -1))  # (Js, 3, 3, f) source world rotations
+        ach = np.empty((Jt, 3, 3, f))  # achieved world rotations (filled for joints with children)
         clamps = np.zeros((Jt, 3), dtype=np.int64)
         clamped_frames = np.zeros(f, dtype=bool)
-        eye = np.broadcast_to(np.eye(3), (f, 3, 3))
         for lv in self._levels:
-            parent_rot = [eye if p < 0 else ach[:, p] for p in lv.parents.tolist()]
+            parent_rot = [None if p < 0 else ach[p] for p in lv.parents.tolist()]
             for i in lv.unmapped.tolist():
                 j = int(lv.joints[i])
-                ach[:, j] = _times(parent_rot[i], self._rest_local[j])
+                pr = parent_rot[i]
+                rl = self._rest_local[j]
+                ach[j] = np.broadcast_to(rl[..., None], (3, 3, f)) if pr is None else _mul_const(pr, rl)
             m = lv.mapped.size
             if not m:
                 continue
             mj = lv.mapped_joints
-            rj = np.empty((f, m, 3, 3))
+            rj = np.empty((m, 3, 3, f))
             for i in range(m):  # a loop over the level's joints
-                w_a = _times(ws[:, lv.source[i], :3, :3], lv.offset_axes[i])
+                w_a = _mul_const(rs[lv.source[i]], lv.offset_axes[i])  # W C A
                 pr = parent_rot[lv.mapped[i]]
-                x = w_a if pr is eye else np.swapaxes(pr, -1, -2) @ w_a  # P^T W C A
-                # R_joint = (R_rest A)^T x, as (x^T (R_rest A))^T: a BLAS product with the constant
-                rj[:, i] = np.swapaxes(_times(np.swapaxes(x, -1, -2), lv.rest_axes[i]), -1, -2)
-            a = joint_angles_from_local(tgt, rj, frame="joint", joints=mj.tolist(),
+                x = w_a if pr is None else _mul(np.swapaxes(pr, 0, 1), w_a)  # P^T W C A
+                rj[i] = _const_mul(lv.rest_axes[i].T, x)  # R_joint = (R_rest A)^T P^T W C A
+            a = joint_angles_from_local(tgt, np.moveaxis(rj, -1, 0), frame="joint", joints=mj.tolist(),
                                         reference=None if ref is None else ref[mj])
             changed = np.zeros(a.shape, dtype=bool)
             if limits and lv.limited.any():
@@ -386,15 +399,21 @@ class RetargetPlan:
             # it, else from its values (hinges, partial joints, clamped frames)
             redo = ~lv.exact[None, :] | changed.any(axis=-1)  # (f, m)
             for i in np.flatnonzero(lv.parent_of & lv.exact).tolist():
-                ach[:, mj[i]] = _times(ws[:, lv.source[i], :3, :3], lv.offset[i])
+                ach[mj[i]] = _mul_const(rs[lv.source[i]], lv.offset[i])
             cols = np.flatnonzero(lv.parent_of & redo.any(axis=0))
             if cols.size and lv.sub is not None:
                 rows = np.flatnonzero(redo[:, cols].any(axis=1))
                 pose = np.zeros((rows.size, lv.sub.n_bones, 3))
                 pose[:, cols] = a[rows][:, cols]
                 lr = forward_kinematics(lv.sub, pose, backend=backend).local_from_bone[..., :3, :3]
+                lr_s = np.moveaxis(lr, 0, -1)  # (m, 3, 3, rows)
+                every = rows.size == f
                 for i in cols.tolist():
-                    ach[rows, mj[i]] = parent_rot[lv.mapped[i]][rows] @ lr[:, i]
+                    pr = parent_rot[lv.mapped[i]]
+                    if every:
+                        ach[mj[i]] = lr_s[i] if pr is None else _mul(pr, lr_s[i])
+                    else:
+                        ach[mj[i]][..., rows] = lr_s[i] if pr is None else _mul(pr[..., rows], lr_s[i])
         return angles, clamps, clamped_frames
 
 
@@ -583,6 +602,12 @@ def plan_retarget(
         lo, hi = lower[mj], upper[mj]
         limited = np.isfinite(lo) & np.isfinite(hi) & mask[mj]
         exact = np.array([tgt.joint_kinds[j] in ("ball", "free") and bool(mask[j].all()) for j in mj], dtype=bool)
+        # fixed joints (and pistons, which do not turn) keep their rest rotation: treated as unmapped
+        still = np.array([tgt.joint_kinds[j] in ("fixed", "piston") for j in mj], dtype=bool)
+        if still.any():
+            upos = np.sort(np.concatenate([upos, mpos[still]]))
+            mpos, mj, lo, hi, limited, exact = (mpos[~still], mj[~still], lo[~still], hi[~still], limited[~still],
+                                                exact[~still])
         sub = None
         if mj.size and (not exact.all() or limited.any()):
             sub = Skeleton.from_arrays(

@@ -33,13 +33,27 @@ def _parse_size(text: str) -> tuple[int, int]:
 @click.option("--backend", type=click.Choice(["auto", "moderngl", "numpy"]), default="auto", show_default=True,
               help="Renderer: moderngl (headless EGL) or the pure-numpy fallback.")
 @click.option("--no-progress", "no_progress", is_flag=True, help="No progress bar.")
-def demo(out: Path, spline: str, frames: int, fps: float, size_text: str, model: Path | None, backend: str,
-         no_progress: bool) -> None:
+@click.option("--mocap", "mocap", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              metavar="FILE.bvh", help="Play a motion capture clip on the built-in humanoid (retargeted).")
+@click.pass_context
+def demo(ctx: click.Context, out: Path, spline: str, frames: int, fps: float, size_text: str, model: Path | None,
+         backend: str, no_progress: bool, mocap: Path | None) -> None:
     """Animate the built-in humanoid end to end (keys, IK reach, skinning) and write glb, GIF, plots, report.
 
     Outputs in --out: demo.glb, demo.gif (demo.mp4 with the video extra), curves.png, weights_<bone>.png,
-    spline_report.txt, demo_keys.clip.json and summary.txt.
+    spline_report.txt, demo_keys.clip.json and summary.txt.  With --mocap FILE.bvh: the clip retargeted onto
+    the humanoid as mocap.gif (mocap.mp4), mocap.glb and summary.txt (the whole clip unless --frames is given).
     """
+    if mocap is not None:
+        from .mocap import run_mocap_demo
+
+        if model is not None:
+            raise InvalidInputError("--mocap and --model are exclusive")
+        given = ctx.get_parameter_source("frames") != click.core.ParameterSource.DEFAULT
+        res = run_mocap_demo(mocap, out, fps=fps, frames=frames if given else None, size=_parse_size(size_text),
+                             progress=not no_progress, backend=backend)
+        click.echo(res.summary.split("\n\nbone mapping")[0].rstrip())
+        return
     from .pipeline import run_demo
 
     result = run_demo(out, spline=spline, frames=frames, fps=fps, size=_parse_size(size_text), model=model,

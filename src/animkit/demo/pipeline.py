@@ -398,11 +398,12 @@ def plot_curves(clip: Any, path: str | Path, *, channels: Any = None, title: str
     return out
 
 
-def _write_animation(files: dict[str, Path], out: Path, frames: Any, fps: float, notes: list[str]) -> None:
+def _write_animation(files: dict[str, Path], out: Path, frames: Any, fps: float, notes: list[str],
+                     stem: str = "demo") -> None:
     from ..render import save_animation
 
     if _has("PIL"):
-        files["gif"] = save_animation(out / "demo.gif", frames, fps)[0]
+        files["gif"] = save_animation(out / f"{stem}.gif", frames, fps)[0]
     else:
         seq = out / "frames"
         seq.mkdir(exist_ok=True)
@@ -410,7 +411,7 @@ def _write_animation(files: dict[str, Path], out: Path, frames: Any, fps: float,
         files["frames"] = paths[0]
         notes.append("GIF skipped (Pillow missing: pip install pillow); wrote a PNG sequence in frames/")
     if _has("imageio_ffmpeg"):
-        files["mp4"] = save_animation(out / "demo.mp4", frames, fps)[0]
+        files["mp4"] = save_animation(out / f"{stem}.mp4", frames, fps)[0]
     else:
         notes.append("MP4 skipped (imageio-ffmpeg missing: pip install 'animkit[video]')")
 

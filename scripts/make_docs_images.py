@@ -6,8 +6,8 @@ Usage::
 
 Writes ``demo.gif`` (the demo preview, small), ``demo_strip.png`` (the five key frames side by side),
 ``demo_curves.png`` (keyed channels with keys and derivatives), ``demo_weights.png`` (capsule weights of the
-left forearm as a heat map) and ``splines_compare.png`` (linear vs natural vs Catmull-Rom vs B-spline on the same
-keys).  Needs the ``viz`` extra (matplotlib, Pillow).  Keep the total small (< 1 MB): the sizes below are chosen
+left forearm as a heat map), ``splines_compare.png`` (linear vs natural vs Catmull-Rom vs B-spline on the same
+keys) and ``mocap_walk.png`` (the CMU walk cmu_02_01 retargeted onto the humanoid, ``animkit demo --mocap``).  Needs the ``viz`` extra (matplotlib, Pillow).  Keep the total small (< 1 MB): the sizes below are chosen
 for that.
 """
 
@@ -51,6 +51,20 @@ def main(argv: list[str] | None = None) -> int:
             strip.paste(tile, (240 * i, 0))
         strip.save(out / "demo_strip.png", optimize=True)
         print(res.summary)
+    from animkit.demo.mocap import run_mocap_demo
+
+    with tempfile.TemporaryDirectory() as tmp:
+        walk = ROOT / "tests" / "data" / "bvh" / "cmu_02_01.bvh"
+        res = run_mocap_demo(walk, tmp, fps=24, size=(240, 240), progress=False)
+        with Image.open(res.files["gif"]) as im:
+            tiles = []
+            for k in (8, 17, 26, 35, 44, 53):  # past the clip's first frame (the calibration T-pose)
+                im.seek(k)
+                tiles.append(im.convert("RGB").crop((50, 0, 190, 240)))
+        strip = Image.new("RGB", (140 * len(tiles), 240))
+        for i, tile in enumerate(tiles):
+            strip.paste(tile, (140 * i, 0))
+        strip.save(out / "mocap_walk.png", optimize=True)
     t = np.array([0.0, 0.6, 1.1, 2.0, 2.4, 3.3, 4.0])
     v = np.array([0.0, 1.0, 0.3, 0.8, -0.6, 0.2, 0.0])
     plot_splines(["linear", "natural", "catmull-rom", "bspline"], t, v, out=out / "splines_compare.png")

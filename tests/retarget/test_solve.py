@@ -87,6 +87,7 @@ def test_earlier_call_form_and_leg_length(walk):
     mx = read_bvh(DATA / "bvh" / "cmu_131_01_max.bvh").skeleton
     out2 = retarget(walk, mx, {"Hips": "Hips", "LeftUpLeg": "LeftHip", "LeftLeg": "LeftKnee"})
     assert out2.skeleton is mx and out2.rotations.shape == (344, 31, 3)
+    assert np.all(out2.rotations[:, mx.index("RightKnee")] == 0)  # only the map's pairs: the rest keep their rest
     ds = walk.fk().positions
     dm = out2.fk().positions
     # the knee-to-ankle direction follows the source's (ball joints, same rest directions up to proportions)

@@ -403,11 +403,11 @@ class RetargetPlan:
             cols = np.flatnonzero(lv.parent_of & redo.any(axis=0))
             if cols.size and lv.sub is not None:
                 rows = np.flatnonzero(redo[:, cols].any(axis=1))
-                pose = np.zeros((rows.size, lv.sub.n_bones, 3))
-                pose[:, cols] = a[rows][:, cols]
+                every = rows.size > f // 4  # then every frame: slices are cheaper than gathers and scatters
+                pose = np.zeros((f if every else rows.size, lv.sub.n_bones, 3))
+                pose[:, cols] = a[:, cols] if every else a[rows][:, cols]
                 lr = forward_kinematics(lv.sub, pose, backend=backend).local_from_bone[..., :3, :3]
-                lr_s = np.moveaxis(lr, 0, -1)  # (m, 3, 3, rows)
-                every = rows.size == f
+                lr_s = np.ascontiguousarray(np.moveaxis(lr, 0, -1))  # (m, 3, 3, frames)
                 for i in cols.tolist():
                     pr = parent_rot[lv.mapped[i]]
                     if every:
@@ -477,6 +477,7 @@ def plan_retarget(
     bone_map: Mapping[str, str | None] | None = None,
     *,
     mapping: BoneMapping | None = None,
+    auto: bool = True,
     scale: float | None = None,
     up_axis: int = 1,
 ) -> RetargetPlan:
@@ -489,6 +490,8 @@ def plan_retarget(
         ``{target bone: source bone}`` overrides (see :func:`animkit.retarget.map_bones`).
     mapping : BoneMapping, optional
         A mapping made before (then ``bone_map`` must be None).
+    auto : bool
+        Pair the bones ``bone_map`` does not name automatically (default True).
     scale : float, optional
         Root motion scale (target units per source unit).  Default: the ratio of the hips' heights above the
         lowest joint or bone tip, the source's in its rest pose, the target's in the source's rest directions (its
@@ -503,7 +506,7 @@ def plan_retarget(
         See :func:`animkit.retarget.map_bones`; a non-positive ``scale``.
     """
     if mapping is None:
-        mapping = map_bones(source, target, bone_map, up_axis=up_axis)
+        mapping = map_bones(source, target, bone_map, auto=auto, up_axis=up_axis)
     elif bone_map is not None:
         raise InvalidInputError("give bone_map or mapping, not both")
     if up_axis not in (0, 1, 2):
@@ -677,7 +680,8 @@ def retarget(
     target : Skeleton
         Skeleton to drive.
     joint_map : mapping of str to str, optional
-        ``{source bone: target bone}`` (the earlier ``animkit.rig.retarget`` form; new code passes ``bone_map``).
+        ``{source bone: target bone}``, the earlier ``animkit.rig.retarget`` form: only these pairs (no automatic
+        mapping of the other bones, which keep their rest pose).  New code passes ``bone_map``.
     bone_map : mapping of str to str or None, optional
         ``{target bone: source bone}`` overriding the automatic mapping (see :func:`animkit.retarget.map_bones`).
     scale, up_axis
@@ -698,5 +702,5 @@ def retarget(
             raise InvalidInputError("joint_map sends two source bones to one target bone")
     if not isinstance(motion, Motion):
         raise InvalidInputError(f"motion must be an animkit.rig.motion.Motion, got {type(motion).__name__}")
-    plan = plan_retarget(motion.skeleton, target, bone_map, scale=scale, up_axis=up_axis)
+    plan = plan_retarget(motion.skeleton, target, bone_map, auto=joint_map is None, scale=scale, up_axis=up_axis)
     return plan.apply(motion, in_place=in_place, limits=limits, report=False, backend=backend).motion

@@ -98,11 +98,11 @@ def run(quick: bool = False) -> list[Row]:
     rows.append(Row(f"retarget {n} frames onto the humanoid, numpy (wall)", n / t_np, "frames/s",
                     "per-frame Python loop + scipy as_euler", 1.0 / t_loop, higher_is_better=True, target=target))
     rows.append(Row("same, per CPU-second", n / c_np, "frames/s", None, None, higher_is_better=True, target=target))
-    t_fk = best_time(lambda: forward_kinematics(walk.skeleton, motion.rotations, motion.translations,
-                                                backend="numpy").local_from_bone, repeat=3)
-    rows.append(Row(f"one numpy FK pass of the source ({walk.skeleton.n_bones} joints), the floor", n / t_fk,
-                    "frames/s", "the retarget above", n / t_np, higher_is_better=True,
-                    target=f"retarget = {t_np / t_fk:.2f} FK passes"))
+    c_fk = _cpu_time(lambda: forward_kinematics(walk.skeleton, motion.rotations, motion.translations,
+                                                backend="numpy").local_from_bone)
+    rows.append(Row(f"one numpy FK pass of the source ({walk.skeleton.n_bones} joints), per CPU-second", n / c_fk,
+                    "frames/s", "the retarget, per CPU-second", n / c_np, higher_is_better=True,
+                    target=f"retarget = {c_np / c_fk:.2f} FK passes"))
     t_auto = best_time(auto_run, repeat=3)
     rows.append(Row("retarget, backend auto (numba FK when it pays)", n / t_auto, "frames/s", "numpy run above",
                     n / t_np, higher_is_better=True))

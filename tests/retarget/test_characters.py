@@ -38,8 +38,8 @@ FIGURE = DATA / "gltf" / "RiggedFigure" / "glTF-Binary" / "RiggedFigure.glb"
 LIMBS = {
     "humanoid": {"thigh_l": 0.5, "thigh_r": 0.5, "shin_l": 0.5, "shin_r": 0.5,  # 0.0 (ball hip, hinge knee)
                  "foot_l": 1.0, "foot_r": 1.0,  # 0.2
-                 "upper_arm_l": 7.0, "upper_arm_r": 2.0,  # 5.6, 0.0 (the left one hits its limits)
-                 "forearm_l": 13.0, "forearm_r": 13.0},  # 9.4, 11.4: a hinge elbow takes no swing
+                 "upper_arm_l": 1.5, "upper_arm_r": 0.5,  # 1.0 (it hits its limits), 0.0
+                 "forearm_l": 1.5, "forearm_r": 0.5},  # 0.7, 0.0: hinge elbows with calibrated axes
     "cesium": {"leg_joint_L_1": 0.1, "leg_joint_R_1": 0.1, "leg_joint_L_2": 0.1, "leg_joint_R_2": 0.1,
                "leg_joint_L_3": 0.1, "Skeleton_arm_joint_L__4_": 0.1, "Skeleton_arm_joint_R": 0.1,
                "Skeleton_arm_joint_L__3_": 0.1, "Skeleton_arm_joint_R__2_": 0.1},  # all 0.0: ball joints

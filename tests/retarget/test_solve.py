@@ -72,6 +72,44 @@ def test_t_pose_source_onto_a_pose_target_follows_the_directions(rng):
     assert_allclose(d / np.linalg.norm(d), [1, 0, 0], atol=1e-12)
 
 
+def test_hinge_axis_calibrated_to_the_sources_elbow(rng):
+    """A source elbow bending about an axis 30 degrees off the target hinge's: with the calibration the target's
+    upper arm rolls about its length so that the hinge takes the whole bend (directions exact); without it the
+    hinge takes only the bend's part about its own axis."""
+    src = arm_rig([1, 0, 0])  # T-pose arm, ball joints
+    F = 40
+    omega = np.array([0.0, -np.cos(np.radians(30)), np.sin(np.radians(30))])  # perpendicular to the arm (+x)
+    theta = np.linspace(0.0, 1.4, F)
+    pose = np.zeros((F, 3, 3))
+    pose[:, 1] = rng.uniform(-0.4, 0.4, (F, 3))
+    pose[:, 2] = Rotation.from_rotvec(theta[:, None] * omega).as_euler("ZYX")[:, ::-1]  # (x, y, z) of Rz Ry Rx
+    m = Motion.from_arrays(src, pose, frame_time=0.1)
+    d = np.array([np.sin(np.radians(18)), -np.cos(np.radians(18)), 0.0])
+    tgt = Skeleton.from_lecture([dict(name="root", extent=(0.2, 0, 0)),
+                                 dict(name="upper", parent="root", extent=list(0.3 * d)),
+                                 dict(name="fore", parent="upper", extent=list(0.25 * d), joint="hinge", axis="x")],
+                                base=(0, 1.5, 0))
+    plan = plan_retarget(src, tgt, {"root": "root", "upper": "upper_arm.L", "fore": "forearm.L"})
+    ds = bone_dirs(src, pose)[:, 2]
+
+    def fore_angle(res):
+        dt = bone_dirs(tgt, res.motion.rotations, res.motion.translations)[:, 2]
+        c = np.sum(ds * dt, -1) / np.linalg.norm(ds, axis=-1) / np.linalg.norm(dt, axis=-1)
+        return np.degrees(np.arccos(np.clip(c, -1, 1)))
+
+    plain = plan.apply(m, calibrate=False)
+    cal = plan.apply(m)
+    assert fore_angle(plain).max() > 5.0
+    assert fore_angle(cal).max() < 1e-5  # degrees (arccos round-off)
+    # the upper arm keeps its direction; only its roll changed (by the 30 degrees between the axes)
+    assert_allclose(bone_dirs(tgt, cal.motion.rotations, cal.motion.translations)[:, 1],
+                    bone_dirs(tgt, plain.motion.rotations, plain.motion.translations)[:, 1], atol=1e-12)
+    roll = Rotation.from_matrix(cal.plan.alignment[1] @ plain.plan.alignment[1].T).magnitude()
+    assert_allclose(np.degrees(roll), 30.0, atol=1e-6)
+    no_hinge = plan_retarget(src, src)
+    assert plan.calibrated(m) is not plan and no_hinge.calibrated(m) is no_hinge
+
+
 def test_earlier_call_form_and_leg_length(walk):
     src = walk.skeleton
     # same names, bones 1.5 times longer: the same motion 1.5 times larger
@@ -107,7 +145,7 @@ def test_hinge_takes_the_twist_about_its_axis():
     tgt = Skeleton.from_lecture([dict(name="hip", extent=(0, -1, 0)),
                                  dict(name="knee", parent="hip", extent=(0, -1, 0), joint="hinge", axis="x")],
                                 base=(0, 1, 0))
-    out = retarget(m, tgt)
+    out = plan_retarget(src, tgt).apply(m, calibrate=False).motion  # the hinge axis as the rig has it
     q = Rotation.from_euler("ZYX", rot[:, 1, ::-1]).as_quat()  # scipy: Rz Ry Rx
     twist = 2 * np.arctan2(q[:, 0], q[:, 3])  # swing-twist about x (the lecture knee's x axis is world x)
     assert_allclose(out.rotations[:, 1, 0], twist, atol=1e-12)

@@ -19,7 +19,9 @@ exactly, whatever its bone frames and names.
 World orientations become target joint values through :func:`animkit.rig.joint_angles_from_local` (each joint's
 kind, Euler order and axes; one continuity rule), level by level from the root, each joint relative to its
 parent's *achieved* orientation: a hinge (the humanoid's knees and elbows) takes the twist about its axis, a joint
-limit clamps the value (counted), and the child then still turns to the source's world orientation.  Unmapped
+limit clamps the value (counted), and the child then still turns to the source's world orientation.  Before that,
+:meth:`RetargetPlan.calibrated` rolls each hinge's parent about its length so that the hinge axis is the axis the
+source's joint bends about in the clip (CMU's elbows bend 30 degrees off the humanoid's elbow axis).  Unmapped
 target bones keep their rest pose relative to their parent; unmapped source bones fold their rotation into their
 mapped descendants (their world orientation includes it).
 
@@ -223,6 +225,7 @@ class RetargetPlan:
     _hips_parent: tuple[Array, Array] = field(repr=False)  # rest world rotation and position of the hips' parent
     _keep: IntArray = field(repr=False)  # source bones forward kinematics needs (mapped ones and their ancestors)
     _pruned: Skeleton = field(repr=False)  # the source skeleton of those bones only
+    _hinges: tuple[tuple[int, int], ...] = field(repr=False, default=())  # (hinge pair, its ball parent's pair)
 
     @property
     def source(self) -> Skeleton:
@@ -242,6 +245,7 @@ class RetargetPlan:
         in_place: bool = False,
         limits: bool = True,
         report: bool = True,
+        calibrate: bool = True,
         backend: str | None = None,
     ) -> RetargetResult:
         """Retarget a motion (or the source's per-frame world transforms) onto the target.
@@ -263,6 +267,9 @@ class RetargetPlan:
             Clamp to the target's joint limits (counted in the report).
         report : bool
             Compute the quality report (needs a forward kinematics pass of the target).
+        calibrate : bool
+            Turn the hinges' axes to the axis the source's joint bends about in this motion
+            (:meth:`calibrated`; default True).
         backend : {"auto", "numpy", "numba"}, optional
             Forward kinematics backend (default: the environment's choice).
 
@@ -299,6 +306,11 @@ class RetargetPlan:
             raise InvalidInputError(f"frame_time must be a positive number of seconds, got {frame_time!r}")
         if F == 0:
             raise InvalidInputError("the motion has no frames")
+        if calibrate and self._hinges:
+            cal = self.calibrated(motion, world_from_bone=world, backend=backend)
+            if cal is not self:
+                return cal.apply(motion, world_from_bone=world, frame_time=ft, name=nm, in_place=in_place,
+                                 limits=limits, report=report, calibrate=False, backend=backend)
         tgt = self.target
         Jt = tgt.n_bones
         rot = np.zeros((F, Jt, 3))
@@ -343,6 +355,73 @@ class RetargetPlan:
                                  hip_height=hip_height(tgt, self.hips, up), scale=self.scale, clamps=clamps,
                                  clamped_frames=clamped_frames, up_axis=up, backend=be)
         return RetargetResult(out, self, rep, clamps, int(clamped_frames.sum()), in_place)
+
+    def calibrated(self, motion: Motion | None = None, *, world_from_bone: ArrayLike | None = None,
+                   max_frames: int = 1024, backend: str | None = None) -> RetargetPlan:
+        """This plan with each target hinge's axis turned to the axis its source joint bends about in ``motion``.
+
+        A hinge (the humanoid's elbows and knees) only takes the twist about its own axis.  Where the source's
+        joint bends about another axis (CMU's elbows bend 30 degrees off the humanoid's elbow axis in the T-pose),
+        the hinge's parent bone (a ball joint: the upper arm) is rolled about its own length, and the hinge with
+        it, so that the hinge axis matches the principal axis of the source joint's rotations over the motion
+        (up to ``max_frames`` frames, evenly spaced).  Bone directions are unchanged.  Returns ``self`` when no
+        hinge needs it (a turn below 1 degree, or a source joint that hardly bends).
+        """
+        if not self._hinges:
+            return self
+        keep = self._keep
+        if motion is not None:
+            F = motion.n_frames
+            idx = np.unique(np.linspace(0, F - 1, min(F, max_frames)).astype(np.int64))
+            tr = None if motion.translations is None else motion.translations[idx][:, keep]
+            ws = forward_kinematics(self._pruned, motion.rotations[idx][:, keep], tr,
+                                    backend="auto" if backend is None else backend).local_from_bone
+        elif world_from_bone is not None:
+            w = np.asarray(world_from_bone, dtype=float)
+            idx = np.unique(np.linspace(0, w.shape[0] - 1, min(w.shape[0], max_frames)).astype(np.int64))
+            ws = w[idx][:, keep]
+        else:
+            raise InvalidInputError("calibrated needs a motion or world_from_bone")
+        from ..transforms import matrix_from_quat, quat_from_axis_angle, quat_from_matrix, quat_log
+
+        b0 = np.asarray(bind_pose(self._pruned).local_from_bind, dtype=float)
+        rs0, ps0 = b0[:, :3, :3], b0[:, :3, 3]
+        tgt = self.target
+        offset, align = self.offset.copy(), self.alignment.copy()
+        tix, six = self.mapping.target_index, self.mapping.source_index
+        changed = False
+        for ih, ip in self._hinges:
+            h = int(tix[ih])
+            jh, jp = self._pos(int(six[ih])), self._pos(int(six[ip]))
+            s0 = rs0[jp].T @ rs0[jh]
+            e = np.swapaxes(ws[:, jp, :3, :3], -1, -2) @ ws[:, jh, :3, :3] @ s0.T  # deviation, parent frame
+            rv = quat_log(quat_from_matrix(e))
+            if np.linalg.norm(rv, axis=-1).max(initial=0.0) < np.radians(10.0):
+                continue
+            omega = np.linalg.svd(rv, full_matrices=False)[2][0]
+            u_p = self._rest_local[h] @ np.asarray(tgt.axes[h]) @ np.asarray(tgt.joint_axis[h])
+            u = offset[ip] @ u_p  # the hinge axis in the source parent's frame
+            t = _unit(rs0[jp].T @ (ps0[jh] - ps0[jp]))  # the parent bone's length
+            v = omega * (1.0 if u @ omega >= 0 else -1.0)
+            uu, vv = u - (u @ t) * t, v - (v @ t) * t
+            if np.linalg.norm(uu) < 1e-3 or np.linalg.norm(vv) < 1e-3:
+                continue
+            phi = float(np.arctan2(t @ np.cross(uu, vv), uu @ vv))
+            if abs(phi) < np.radians(1.0):
+                continue
+            turn = matrix_from_quat(quat_from_axis_angle(t, phi))
+            offset[ip] = turn @ offset[ip]
+            offset[ih] = s0.T @ turn @ s0 @ offset[ih]
+            world_turn = rs0[jp] @ turn @ rs0[jp].T
+            align[ip] = world_turn @ align[ip]
+            align[ih] = world_turn @ align[ih]
+            changed = True
+        if not changed:
+            return self
+        axes = np.asarray(tgt.axes, dtype=float)
+        levels = tuple(replace(lv, offset=offset[lv.pair], offset_axes=offset[lv.pair] @ axes[lv.mapped_joints])
+                       for lv in self._levels)
+        return replace(self, alignment=align, offset=offset, _levels=levels)
 
     def _pos(self, source_bone: int) -> int:
         """Position of a source bone in the pruned source skeleton."""
@@ -637,8 +716,14 @@ def plan_retarget(
         bones = tuple(j for j, r in enumerate(roles_t) if r in (f"foot.{s}", f"toe.{s}"))
         if bones:
             feet.append((s, bones))
+    hinges = []
+    for i, k in enumerate(tix.tolist()):  # hinges whose parent is a mapped ball joint (it can roll)
+        p = int(tgt.parents[k])
+        if tgt.joint_kinds[k] == "hinge" and p in pair_of and tgt.joint_kinds[p] in ("ball", "free") and \
+                bool(np.asarray(tgt.dof_mask)[p].all()):
+            hinges.append((i, pair_of[p]))
     plan = RetargetPlan(mapping, A, offset, 1.0, hips, hips_source, up_axis, tuple(directions), tuple(feet),
-                        tuple(levels), rest_local, hips_parent, keep, pruned)
+                        tuple(levels), rest_local, hips_parent, keep, pruned, tuple(hinges))
     if scale is None:
         # the hip heights of the source's rest pose and of the target *in the source's rest directions* (the
         # target's rest turned by the alignment: spread legs stand lower), so that feet that touch the floor in

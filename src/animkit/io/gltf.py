@@ -68,6 +68,7 @@ __all__ = [
     "GltfSkin",
     "GltfWarning",
     "SkinnedMesh",
+    "add_animation",
     "bake",
     "bake_bytes",
     "bake_to_npz",
@@ -79,6 +80,7 @@ __all__ = [
     "frame_times",
     "load_scene",
     "read_gltf",
+    "replace_skin_animation",
     "sample_pose",
     "sample_sampler",
     "save_glb",
@@ -564,6 +566,25 @@ def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator:
     write_glb(path, document, generator=generator, extensions=extensions)
 
 
+def add_animation(
+    source: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    animation: GltfAnimation,
+) -> dict[str, Any]:
+    """Write the glTF file ``source`` to ``out`` as ``.glb`` with ``animation`` appended, everything else kept.
+
+    Unlike :func:`save_glb` (which writes what :class:`GltfDocument` models), this keeps the file's JSON and
+    buffers as they are: meshes, skins, materials, textures, images, samplers, cameras, extensions, extras and the
+    other animations.  Buffers and images move into the BIN chunk; a skinned mesh node with a parent or a
+    transform moves to the scene root (the spec ignores both; the Khronos validator warns).  The output passes
+    the validator when the input does (apart from that warning).  Channels of ``animation`` target ``source``'s
+    node indices; a taken name gets a ``.001`` suffix.  Returns the JSON written.
+    """
+    from ._gltf_append import add_animation as _add
+
+    return _add(source, out, animation)
+
+
 def export_glb(
     path: str | os.PathLike[str],
     skeleton: Any = None,
@@ -652,3 +673,19 @@ def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> Gl
         return doc
     skel = scene.skeletons[0] if scene.skeletons else None
     return export_glb(path, skel, list(scene.meshes), list(scene.clips), **options)
+
+
+def replace_skin_animation(document: GltfDocument, clip: Any, *, skin: int = 0, animation: int | str | None = None,
+                           name: str | None = None) -> GltfDocument:
+    """``document`` with one animation's joint rotations and translations of skin ``skin`` taken from ``clip``.
+
+    ``clip`` has ``bones/<joint>/rotation`` (quaternions, x y z w: slerp, step or 4-float Hermite) and
+    ``bones/<joint>/translation`` channels named and valued as :func:`animkit.io.gltf` conversion to BVH names
+    the skin's joints (full local rotation relative to the parent joint; offset + translation), e.g. a cleaned
+    motion's clip or a reduced clip.  The animation's other channels, the other animations, meshes and skins are
+    kept; the clip's curves become STEP, LINEAR or CUBICSPLINE samplers that reproduce them.  See
+    :func:`animkit.io._gltf_convert.document_with_clip` for the exact rules and errors.
+    """
+    from ._gltf_convert import document_with_clip
+
+    return document_with_clip(document, clip, skin=skin, animation=animation, name=name)

@@ -322,3 +322,67 @@ def test_ancestor_products_equal_the_inverse_where_it_exists() -> None:
     for k, (n, a) in enumerate(zip(nodes, anc)):
         want = world[:, n] if a < 0 else np.linalg.solve(world[:, a], world[:, n])
         assert_allclose(got[:, k], want, atol=1e-9)
+
+
+FOX = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
+WALK = DATA / "bvh" / "cmu_02_01.bvh"
+
+
+def fox_with_zero_scale(tmp: Path, node_name: str) -> Path:
+    """Fox.glb with one joint node scaled to 0 (its JSON chunk rewritten; the BIN chunk as it was)."""
+    import struct
+
+    raw = FOX.read_bytes()
+    n = struct.unpack("<I", raw[12:16])[0]
+    d = json.loads(raw[20:20 + n])
+    names = [nd.get("name") for nd in d["nodes"]]
+    d["nodes"][names.index(node_name)]["scale"] = [0, 0, 0]
+    js = json.dumps(d).encode()
+    js += b" " * (-len(js) % 4)
+    rest = raw[20 + n:]
+    p = tmp / f"fox_{node_name}.glb"
+    p.write_bytes(b"glTF" + struct.pack("<II", 2, 20 + len(js) + len(rest)) + struct.pack("<I", len(js)) + b"JSON"
+                  + js + rest)
+    return p
+
+
+@pytest.mark.parametrize("hidden", ["b_Neck_04", "b_Tail02_013"])
+def test_fox_with_a_hidden_joint_through_every_command(hidden: str, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """``info``, ``convert`` (glb, BVH), ``bake``, ``clean``, ``reduce`` and ``retarget --onto`` on Fox with a
+    joint scaled to 0 (each raised LinAlgError).  The retargeted clip of every bone outside the hidden subtree is
+    the one the unchanged Fox gets; the hidden ones get no translation track (they keep their rest offsets)."""
+    from animkit.io.gltf import read_gltf
+
+    src = fox_with_zero_scale(tmp_path, hidden)
+    for cmd in (["info", str(src)], ["convert", str(src), str(tmp_path / "o.glb")],
+                ["convert", str(src), str(tmp_path / "o.bvh")], ["bake", str(src), "--out", str(tmp_path / "o.npz")],
+                ["clean", str(src), "--out", str(tmp_path / "c.glb")],
+                ["reduce", str(src), "--out", str(tmp_path / "r.glb"), "--tolerance", "0.01"],
+                ["retarget", str(WALK), "--onto", str(src), "--out", str(tmp_path / "hidden.glb")],
+                ["retarget", str(WALK), "--onto", str(FOX), "--out", str(tmp_path / "plain.glb")]):
+        code, _, err = run(capsys, *cmd)
+        assert code == 0 and "Traceback" not in err, (cmd, err)
+    a, b = read_gltf(tmp_path / "plain.glb"), read_gltf(tmp_path / "hidden.glb")
+    below = set()  # the hidden node and its descendants
+    for i, nd in enumerate(b.nodes):
+        p = i
+        while p >= 0 and b.nodes[p].name != hidden:
+            p = int(b.parents[p])
+        if p >= 0:
+            below.add(nd.name)
+
+    def tracks(doc: Any) -> dict[tuple[str, str], np.ndarray]:
+        an = doc.animations[-1]
+        return {(doc.nodes[c.node].name, c.path): an.samplers[c.sampler].output for c in an.channels}
+
+    ta, tb = tracks(a), tracks(b)
+    assert {k for k in tb if k[0] in below and k[1] == "translation"} == set()
+    for key, va in ta.items():
+        if key[0] in below:
+            continue
+        vb = tb[key]
+        if key[1] == "rotation":
+            assert_allclose(np.abs(np.sum(va * vb, axis=-1)), 1.0, atol=1e-6)
+        else:
+            assert_allclose(vb, va, atol=1e-6)

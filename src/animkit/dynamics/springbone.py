@@ -55,6 +55,7 @@ from ..errors import InvalidInputError
 from ..rig import Skeleton, forward_kinematics
 from ..rig.motion import Motion, euler_from_quat_per_joint
 from ..transforms import (
+    invert_affine,
     matrix_from_quat,
     polar_rotation,
     quat_conjugate,
@@ -377,18 +378,6 @@ class SpringBones:
 
 
 # ------------------------------------------------------------------------------------------------ sources
-def _source_inverse(m: Array) -> Array:
-    """Inverses (..., 4, 4) of a source's world transforms; a singular one (a zero scale: a valid pose, e.g. a
-    hidden part) gets its pseudo-inverse, so relative transforms stay finite (they collapse, as the pose does)."""
-    a = m[..., :3, :3]
-    size = np.abs(a).max(axis=(-2, -1), initial=0.0)
-    singular = ~(np.abs(np.linalg.det(a)) > 1e-12 * size**3)
-    out = np.linalg.inv(np.where(singular[..., None, None], np.eye(4), m))
-    if singular.any():
-        out[singular] = np.linalg.pinv(m[singular])
-    return np.asarray(out)
-
-
 def _rigid_parts(world: Array) -> tuple[Array, Array]:
     """Positions (..., 3) and sign-continuous (along axis -3, the time axis) quaternions (..., 4); a source that
     scales gives its rotations (polar), one scaled to zero the identity."""
@@ -693,7 +682,7 @@ def _run(springs: SpringBones, src: Any, step_times: Array, t_first: float, coef
         col = w[:, :, where["collider"]]
         center = np.where(has_center[None, None, :, None, None], w[:, :, where["center"]], np.eye(4))
         if rest == "animated":
-            local = _source_inverse(w[:, :, where["prev"]]) @ w[:, :, where["joint"]]
+            local = invert_affine(w[:, :, where["prev"]]) @ w[:, :, where["joint"]]
         else:
             local = np.broadcast_to(springs.rest_local, (1, 1, K, 4, 4))
         work = tt.size * (len(springs._levels) * _LEVEL_US + nb * K * _JOINT_US)
@@ -845,7 +834,7 @@ def _joint_rotations(springs: SpringBones, src: Any, ts: Array, swing: Array, re
     if rest == "animated":
         bones, where = _needed_bones(springs, rest)
         w = src(ts, bones)
-        loc = _source_inverse(w[..., where["parent"], :, :]) @ w[..., where["joint"], :, :]
+        loc = invert_affine(w[..., where["parent"], :, :]) @ w[..., where["joint"], :, :]
         q_rest = quat_normalize(np.asarray(sk.rest_rotations)[j])
         r = quat_multiply(quat_conjugate(q_rest), quat_multiply(quat_from_matrix(polar_rotation(loc[..., :3, :3])[0]),
                                                                   swing))

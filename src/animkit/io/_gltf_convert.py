@@ -296,8 +296,8 @@ def document_with_clip(doc: GltfDocument, clip: Any, *, skin: int = 0, animation
 
     from ..animation import Channel
     from ..animation.paths import parse_path
-    from ..transforms import quat_multiply
-    from ._gltf_anim import world_from_local
+    from ..transforms import invert_rigid, quat_multiply
+    from ._gltf_anim import ancestor_from_node
     from ._gltf_rig import _sampler_for
 
     if not 0 <= skin < len(doc.skins):
@@ -306,7 +306,7 @@ def document_with_clip(doc: GltfDocument, clip: Any, *, skin: int = 0, animation
     ai = doc.animation_index(animation)
     old = doc.animations[ai] if ai is not None else GltfAnimation(name or clip.name, (), ())
     animated = {c.node for c in old.channels if c.path in ("translation", "rotation", "scale")}
-    rest_world = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    rest_local = doc.rest_local_matrices()
     joints = {nm: (node, pn) for nm, node, pn in zip(names, joint_nodes, parent_nodes)}
     samplers: list[GltfSampler] = []
     channels: list[GltfChannel] = []
@@ -328,15 +328,17 @@ def document_with_clip(doc: GltfDocument, clip: Any, *, skin: int = 0, animation
         if any(b in animated for b in between):
             raise InvalidInputError(f"joint {parts[1]!r} hangs below animated non-joint nodes; its clip values "
                                     "cannot be written back into the document (write a .bvh instead)")
-        parent_world = rest_world[doc.parents[node]] if doc.parents[node] >= 0 else np.eye(4)
-        joint_world = rest_world[pnode] if pnode >= 0 else np.eye(4)
-        corr = np.linalg.solve(parent_world, joint_world)  # node local = corr @ joint local
-        sc = np.linalg.norm(corr[:3, :3], axis=0)
+        # products of rest local matrices below the parent joint, never an inverse of a world matrix (a zero
+        # scale on a joint is a valid pose): joint_from_parent over the in-between nodes, joint_from_node
+        parent = int(doc.parents[node])
+        joint_from_parent = np.eye(4) if parent == pnode else ancestor_from_node(doc, rest_local, [parent], [pnode])[0]
+        sc = np.linalg.norm(joint_from_parent[:3, :3], axis=0)
         if np.abs(sc - 1).max() > 1e-6:
             raise InvalidInputError(f"joint {parts[1]!r} hangs below scaled non-joint nodes; its clip values "
                                     "cannot be written back into the document (write a .bvh instead)")
+        corr = invert_rigid(joint_from_parent)  # node local = corr @ joint local
         if parts[2] == "translation":  # the grammar's translation row is added to the joint's rest offset
-            offset = np.linalg.solve(joint_world, rest_world[node])[:3, 3]
+            offset = ancestor_from_node(doc, rest_local, [node], [pnode])[0, :3, 3]
             ch = Channel(ch.path, ch.times, np.asarray(ch.values, dtype=float) + offset, ch.kind,
                          value_type=ch.value_type, extrapolate=ch.extrapolate,
                          **{k: v for k, v in ch.options.items() if k in ("tangents", "in_tangents")})

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputFileError, InvalidInputError
 from ..rig import Skeleton, forward_kinematics
 from ..rig.motion import Motion
-from ..transforms import matrix_from_quat, quat_from_matrix, quat_normalize
+from ..transforms import invert_affine, polar_rotation, quat_from_matrix
 from .gltf import GltfAnimation, GltfChannel, GltfDocument, GltfSampler
 
 __all__ = [
@@ -98,11 +98,9 @@ class RetargetTarget:
 
 
 def _rigid(m: Array) -> tuple[Array, Array]:
-    """Rigid part of transforms (..., 4, 4): rotations (scale columns removed, then through a unit quaternion, so
-    that float32 files' not quite orthogonal matrices become rotations) and translations."""
-    a = m[..., :3, :3]
-    sc = np.linalg.norm(a, axis=-2, keepdims=True)
-    r = matrix_from_quat(quat_normalize(quat_from_matrix(a / np.where(sc > 0, sc, 1.0))))
+    """Rigid part of transforms (..., 4, 4): rotations (the polar rotation: scale removed, float32 files' not
+    quite orthogonal matrices made rotations; the identity where a zero scale leaves none) and translations."""
+    r = polar_rotation(m[..., :3, :3])[0]
     return np.asarray(r, dtype=float), m[..., :3, 3]
 
 
@@ -282,16 +280,27 @@ def skin_animation(document: GltfDocument, joint_nodes: ArrayLike, world_from_bo
                 if jq < 0:
                     wq = np.broadcast_to(rest_w[q], (F, 4, 4))
                 else:
-                    wq = world[:, bone_of[jq]] @ (np.linalg.inv(rest_w[jq]) @ rest_w[q])
-            local = np.linalg.solve(wq, world[:, b])
-        r, t = _rigid(local)
+                    wq = world[:, bone_of[jq]] @ (invert_affine(rest_w[jq]) @ rest_w[q])
+            local = invert_affine(wq) @ world[:, b]  # pseudo-inverse under a zero-scaled (hidden) parent
+        r, undetermined = polar_rotation(local[..., :3, :3])
+        t = local[..., :3, 3]
+        rest_t = doc.nodes[node].local_matrix()[:3, 3]
+        if undetermined.any():
+            # a zero scale on the node or above it (a hidden part, a valid pose): the local matrix holds no
+            # rotation; take it from the rigid retargeted transforms, and keep the rest translation where the
+            # parent itself is collapsed
+            rp = polar_rotation(w[:, bone_of[q], :3, :3])[0] if q in bone_of else np.eye(3)
+            r[undetermined] = (np.swapaxes(rp, -1, -2) @ w[:, b, :3, :3])[undetermined]
+            if q >= 0:
+                a = np.asarray(wq)[..., :3, :3]
+                collapsed = ~(np.abs(np.linalg.det(a)) > 1e-12 * np.abs(a).max(axis=(-2, -1), initial=0.0) ** 3)
+                t[collapsed] = rest_t
         quat = quat_from_matrix(r)
         flips = np.sum(quat[1:] * quat[:-1], axis=-1) < 0  # sign-continuous: slerp takes the short way
         sign = np.concatenate([[1.0], np.cumprod(np.where(flips, -1.0, 1.0))])
         quat = quat * sign[:, None]
         samplers.append(GltfSampler(times, quat, interp))
         channels.append(GltfChannel(len(samplers) - 1, node, "rotation"))
-        rest_t = doc.nodes[node].local_matrix()[:3, 3]
         if np.abs(t - rest_t).max() > 1e-7 * span:
             samplers.append(GltfSampler(times, t, interp))
             channels.append(GltfChannel(len(samplers) - 1, node, "translation"))

@@ -27,6 +27,7 @@ from .quaternion import (
 )
 from .rigid import (
     compose_trs,
+    invert_affine,
     invert_rigid,
     make_transform,
     polar_rotation,
@@ -41,6 +42,7 @@ __all__ = [
     "axis_angle_from_quat",
     "compose_trs",
     "euler_from_matrix",
+    "invert_affine",
     "invert_rigid",
     "make_transform",
     "matrix_from_euler",

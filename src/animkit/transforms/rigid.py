@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "compose_trs",
+    "invert_affine",
     "invert_rigid",
     "make_transform",
     "polar_rotation",
@@ -56,6 +57,21 @@ def invert_rigid(m: ArrayLike) -> Array:
     out[..., :3, 3] = -np.einsum("...ij,...j->...i", r_t, m[..., :3, 3])
     out[..., 3, 3] = 1.0
     return out
+
+
+def invert_affine(m: ArrayLike) -> Array:
+    """Inverses of affine transforms (..., 4, 4) that may scale; where one is singular (a zero scale: a valid
+    pose, e.g. a hidden part) its Moore-Penrose pseudo-inverse, so relative transforms ``inv(a) @ b`` stay
+    finite (collapsing along the zero axes, as the pose does).  Singular: ``|det A| <= 1e-12 max|A|^3`` for the
+    3x3 part ``A``."""
+    m = np.asarray(m, dtype=float)
+    a = m[..., :3, :3]
+    size = np.abs(a).max(axis=(-2, -1), initial=0.0)
+    singular = ~(np.abs(np.linalg.det(a)) > 1e-12 * size**3)
+    out = np.linalg.inv(np.where(singular[..., None, None], np.eye(4), m))
+    if singular.any():
+        out[singular] = np.linalg.pinv(m[singular])
+    return np.asarray(out)
 
 
 def polar_rotation(a: ArrayLike, *, rtol: float = 1e-9) -> tuple[Array, NDArray[np.bool_]]:

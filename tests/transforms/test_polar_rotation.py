@@ -58,3 +58,21 @@ def test_bad_input() -> None:
         polar_rotation(np.eye(4))
     with pytest.raises(InvalidInputError, match="finite"):
         polar_rotation(np.full((3, 3), np.nan))
+
+
+def test_invert_affine_is_the_inverse_or_the_pseudo_inverse() -> None:
+    """Invertible transforms: numpy's inverse; a zero scale (whole or on one axis): the Moore-Penrose
+    pseudo-inverse (so inv(a) @ a projects onto what a keeps), batched, finite."""
+    from animkit.transforms import invert_affine
+
+    rng = np.random.default_rng(4)
+    m = np.tile(np.eye(4), (3, 4, 1, 1))
+    m[..., :3, :3] = rng.normal(size=(3, 4, 3, 3))
+    m[..., :3, 3] = rng.normal(size=(3, 4, 3))
+    m[1, 2, :3, :3] = 0.0  # hidden
+    m[2, 0, :3, 0] = 0.0  # one axis scaled to 0
+    got = invert_affine(m)
+    for idx in np.ndindex(3, 4):
+        want = np.linalg.pinv(m[idx]) if idx in ((1, 2), (2, 0)) else np.linalg.inv(m[idx])
+        assert_allclose(got[idx], want, atol=1e-9)
+    assert np.isfinite(got).all()

@@ -240,20 +240,31 @@ def test_fk_rejects_bad_input():
         forward_kinematics(sk, np.zeros((2, 3)), backend="gpu")
 
 
-def test_numpy_fallback_when_numba_disabled(monkeypatch, rng):
-    monkeypatch.setenv("ANIMKIT_NO_NUMBA", "1")
-    assert not numba_available()
+def test_numpy_when_the_environment_says_so(monkeypatch, rng):
+    """ANIMKIT_BACKEND=numpy: FK never asks for the compiled kernel (and still gives the reference numbers)."""
+    from animkit import backend
+    from animkit.rig.fk import FK_KERNEL
+
+    monkeypatch.setenv("ANIMKIT_BACKEND", "numpy")
+    calls = []
+    real = backend.choose
+    monkeypatch.setattr(backend, "choose", lambda k, w, b=None: calls.append(real(k, w, b)) or calls[-1])
     sk = mixed_skeleton(rng)
     pose = rng.normal(size=(20, 9, 3))
     assert_allclose(forward_kinematics(sk, pose).local_from_bone, reference_fk(sk, pose), atol=1e-10)
+    assert calls == ["numpy"]
+    assert backend.choose(FK_KERNEL, 1e12) == "numpy"
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_chunk_boundaries(backend, rng, monkeypatch):
+    import animkit.rig._fk_numpy as fkn
     import animkit.rig.fk as fkm
 
-    monkeypatch.setattr(fkm, "_CHUNK", 7)
+    monkeypatch.setattr(fkn, "CHUNK", 7)
+    monkeypatch.setattr(fkn, "SMALL", 3)
     monkeypatch.setattr(fkm, "_NUMBA_CHUNK", 5)
+    monkeypatch.setattr(fkm, "_NUMBA_SMALL", 3)
     sk = mixed_skeleton(rng)
     pose = rng.uniform(-np.pi, np.pi, (53, 9, 3))
     tr = rng.normal(size=(53, 9, 3))

@@ -1,22 +1,27 @@
 """Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`.
 
-See :mod:`animkit.rig.skeleton` for the model and :mod:`animkit.rig.fk` for the transform formula.
+See :mod:`animkit.rig.skeleton` for the model, :mod:`animkit.rig.dofs` for its degree-of-freedom view and
+:mod:`animkit.rig.fk` for the transform formula.  ``numba_available`` is :func:`animkit.backend.numba_available`
+(kept here because it has been public); :mod:`animkit.rig.kernels` holds the compiled building blocks.
 """
 
+from ..backend import numba_available
+from .dofs import DofModel
 from .fk import (
     BindPose,
     FKResult,
     bind_pose,
     chain_transforms,
     forward_kinematics,
-    numba_available,
     parent_from_bone_transforms,
+    point_jacobian,
 )
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
 
 __all__ = [
     "JOINT_KINDS",
     "BindPose",
+    "DofModel",
     "FKResult",
     "Skeleton",
     "bind_pose",
@@ -25,4 +30,5 @@ __all__ = [
     "lecture_axes",
     "numba_available",
     "parent_from_bone_transforms",
+    "point_jacobian",
 ]

@@ -10,20 +10,20 @@ extra translation ``pose[..., j, 0] * R_rest A joint_axis``.  ``local_from_bone`
 (roots: their own ``parent_from_bone``).  The lecture rig gets ``T(parent extent) Rz Ry Rx`` about the bone's axes
 and roots ``T(base + base_offset)``, with ``base_offset`` passed as the root's ``translations``.
 
+FK walks the skeleton's degree-of-freedom view (:attr:`Skeleton.dofs`, :mod:`animkit.rig.dofs`): with
+``dofs=True`` it also returns every DoF's axis and pivot as they stand when the DoF acts, which is what the IK
+gradient and Jacobian need (:func:`point_jacobian`).
+
 A pose may also be given as quaternions (..., J, 4) (x, y, z, w): then every joint rotates by its quaternion
 (in the joint's axes frame), joint kinds and limits are not applied, and pistons do not slide.
 
-Three code paths give the same numbers (tests compare them):
-
-* ``"numba"``: a compiled loop over batch and joints (used by ``backend="auto"`` when numba is installed);
-* ``"numpy"``: structure-of-arrays broadcast multiply-adds, one Python loop over joints in parent order;
-* a small-batch numpy path (batch size <= 16) that vectorizes over joints and chains by depth level.
+Kernels: :mod:`animkit.rig._fk_numpy` (the walk generated per skeleton as straight-line numpy code) and its
+compiled twin :mod:`animkit.rig.kernels` (numba), chosen per call by :mod:`animkit.backend` (``backend=``).
 """
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -31,27 +31,38 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import backend as _backend
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
-from ..transforms.euler import rotation_about_axis
 from ..transforms.quaternion import matrix_from_quat
 from ..transforms.rigid import invert_rigid
-from .skeleton import Skeleton, euler_angle_index
+from . import _fk_numpy
+from .dofs import ROTATION
+from .skeleton import Skeleton
 
 __all__ = [
+    "FK_KERNEL",
     "BindPose",
     "FKResult",
     "bind_pose",
     "chain_transforms",
     "forward_kinematics",
-    "numba_available",
     "parent_from_bone_transforms",
+    "point_jacobian",
 ]
 
 Array = NDArray[np.floating[Any]]
-_AX = {"X": 0, "Y": 1, "Z": 2}
-_KIND_CODE = {"ball": 0, "free": 0, "hinge": 1, "piston": 2, "fixed": 3}
-_SMALL = 16
+
+#: The compiled FK family (:mod:`animkit.rig.kernels`); a unit of work is one joint transform (pose x joint).
+#: Costs measured on the 2-core benchmark machine (numba 0.68, ``benchmarks/bench_fk.py`` sizes, float64, the
+#: 31-joint CMU skeleton): numpy ~0.16 us and numba ~0.06 us per joint transform in large batches, ~4 s to
+#: compile cold, ~0.25 s to load from numba's disk cache.
+FK_KERNEL = _backend.Kernel(
+    name="rig.fk", module="animkit.rig.kernels", numpy_seconds=1.6e-7, numba_seconds=6e-8, compile_seconds=4.0,
+    load_seconds=0.25, min_work=0.0)
+
+_NUMBA_CHUNK = 4096  # poses per chunk when numpy computes the trigonometry for the compiled loop
+_NUMBA_SMALL = 64  # up to this many poses the compiled kernel computes its own trigonometry (one dispatch)
 
 
 # --------------------------------------------------------------------------------------------- results
@@ -67,6 +78,9 @@ class FKResult:
         Object transform, when given.
     pose, translations : ndarray
         The inputs (as arrays), kept for the lazily computed fields.
+    dof_axes, dof_pivots : ndarray (..., D, 3) or None
+        With ``dofs=True``: every DoF's unit axis and pivot (a point on the axis) in local space, as they stand
+        when the DoF acts (:mod:`animkit.rig.dofs`); DoF order of ``skeleton.dofs``.
 
     Lazily computed: ``parent_from_bone`` (..., J, 4, 4), ``tips`` (..., J, 3) (bone tips in local space),
     ``positions`` (..., J, 3) (joint origins), ``world_from_bone``, ``pose_from_bind`` (``P_j B_j^-1``, the
@@ -78,12 +92,16 @@ class FKResult:
     pose: Array
     translations: Array | None
     world_from_local: Array | None
+    dof_axes: Array | None
+    dof_pivots: Array | None
 
     def __init__(self, skeleton: Skeleton, local_from_bone: Array, pose: Array, translations: Array | None = None,
-                 world_from_local: Array | None = None) -> None:
+                 world_from_local: Array | None = None, dof_axes: Array | None = None,
+                 dof_pivots: Array | None = None) -> None:
         # a plain __dict__ update: a frozen dataclass' __init__ cost more than the whole compiled FK of one pose
         self.__dict__.update(skeleton=skeleton, local_from_bone=local_from_bone, pose=pose,
-                             translations=translations, world_from_local=world_from_local)
+                             translations=translations, world_from_local=world_from_local, dof_axes=dof_axes,
+                             dof_pivots=dof_pivots)
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"FKResult is read-only (cannot set {name!r})")
@@ -153,10 +171,10 @@ def bind_pose(skeleton: Skeleton) -> BindPose:
     Lecture and BVH rigs (identity ``rest_rotations``) give pure translations, the lecture's T(u0) T(u1) ...;
     glTF-built skeletons include their rest rotations.
     """
-    # the zero pose, built without the A I A^T round-off: chain of T(offset) R_rest
+    # the zero pose, built without the A I A^T round-off: the chain of T(offset) R_rest
     J = skeleton.n_bones
     local = np.zeros((J, 4, 4))
-    local[:, :3, :3] = _rest_matrices(skeleton) if J else np.zeros((0, 3, 3))
+    local[:, :3, :3] = matrix_from_quat(np.asarray(skeleton.rest_rotations)) if J else np.zeros((0, 3, 3))
     local[:, :3, 3] = skeleton.offsets
     local[:, 3, 3] = 1.0
     m = chain_transforms(skeleton.parents, local)
@@ -186,63 +204,19 @@ def chain_transforms(parents: ArrayLike, parent_from_bone: ArrayLike) -> Array:
     J = par.shape[0]
     if m.shape[-3:] != (J, 4, 4):
         raise InvalidInputError(f"parent_from_bone must have shape (..., {J}, 4, 4), got {m.shape}")
-    for j, p in enumerate(par):
-        if p < -1 or p >= j:
-            raise InvalidInputError(f"parents[{j}]={int(p)}: a parent must come before its child (-1 <= p < {j})")
-    out = np.array(m, copy=True)
-    for idx, pidx in _levels(par)[1:]:
-        out[..., idx, :, :] = out[..., pidx, :, :] @ m[..., idx, :, :]
-    return out
-
-
-def _levels(par: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    depth = np.zeros(len(par), dtype=np.int64)
-    for j, p in enumerate(par):
-        if p >= 0:
-            depth[j] = depth[p] + 1
-    out = []
-    for d in range(int(depth.max()) + 1 if len(par) else 0):
-        idx = np.flatnonzero(depth == d)
-        out.append((idx, par[idx]))
-    return out
+    bad = np.flatnonzero((par < -1) | (par >= np.arange(J)))
+    if bad.size:
+        j = int(bad[0])
+        raise InvalidInputError(f"parents[{j}]={int(par[j])}: a parent must come before its child (-1 <= p < {j})")
+    return _fk_numpy.chain(par, m)
 
 
 # --------------------------------------------------------------------------------------------- entry point
-def forward_kinematics(
-    skeleton: Skeleton,
-    pose: ArrayLike,
-    translations: ArrayLike | None = None,
-    *,
-    world_from_local: ArrayLike | None = None,
-    backend: str = "auto",
-) -> FKResult:
-    """Bone-to-local transforms of every joint for poses with any leading batch shape.
-
-    Parameters
-    ----------
-    skeleton : Skeleton
-    pose : array_like (..., J, 3) or (..., J, 4)
-        Joint values in radians (pistons: length): ball / free: Euler ``(x, y, z)`` in the joint's order about its
-        axes; hinge / piston: ``[value, *, *]`` (only component 0 is read); fixed: ignored.  Or quaternions
-        (x, y, z, w) per joint (trailing 4).  float32 input computes in float32; anything else in float64.
-    translations : array_like (..., J, 3), optional
-        Added to each joint's offset (BVH position channels, the lecture's animatable ``base_offset`` on roots).
-        Broadcasts against the pose's batch shape.
-    world_from_local : array_like (4, 4) or (..., 4, 4), optional
-        Object transform kept in the result (``world_from_bone``).
-    backend : {"auto", "numpy", "numba"}
-        ``"auto"`` uses the compiled loop when numba is installed (and ``ANIMKIT_NO_NUMBA`` is unset), else numpy.
-
-    Returns
-    -------
-    FKResult
-        ``local_from_bone`` (..., J, 4, 4) and lazily ``parent_from_bone``, ``tips``, ``pose_from_bind``, ...
-
-    Raises
-    ------
-    InvalidInputError
-        Wrong shapes, non-finite values or an unknown backend.
-    """
+def _prepare(skeleton: Skeleton, pose: ArrayLike, translations: ArrayLike | None,
+             ) -> tuple[np.ndarray, np.ndarray | None, tuple[int, ...], Any, np.ndarray, np.ndarray | None]:
+    """Validate ``pose`` / ``translations``; returns them as arrays, the batch shape, the dtype and flat views."""
+    if not isinstance(skeleton, Skeleton):
+        raise InvalidInputError(f"skeleton must be an animkit.rig.Skeleton, got {type(skeleton).__name__}")
     J = skeleton.n_bones
     p = np.asarray(pose)
     dtype: Any = np.float32 if p.dtype == np.float32 else np.float64
@@ -266,445 +240,152 @@ def forward_kinematics(
                 raise InvalidInputError(
                     f"pose batch shape {p.shape[:-2]} and translations batch shape {t.shape[:-2]} do not broadcast"
                 ) from err
-    wfl = None
-    if world_from_local is not None:
-        wfl = as_float_array("world_from_local", world_from_local, trailing=(4, 4), dtype=dtype)
-
     n = math.prod(batch)
     pf = (p if p.shape[:-2] == batch else np.broadcast_to(p, (*batch, *p.shape[-2:]))).reshape(n, J, p.shape[-1])
     tf = None
     if t is not None:
         tf = (t if t.shape[:-2] == batch else np.broadcast_to(t, (*batch, J, 3))).reshape(n, J, 3)
-    be = _choose_backend(backend)
-    if be == "numba" and J:
-        out = _fk_numba(skeleton, pf, tf, dtype)
-    elif n <= _SMALL or pf.shape[-1] == 4:
-        out = _fk_small(skeleton, pf, tf, dtype)
+    return p, t, batch, dtype, pf, tf
+
+
+def forward_kinematics(
+    skeleton: Skeleton,
+    pose: ArrayLike,
+    translations: ArrayLike | None = None,
+    *,
+    world_from_local: ArrayLike | None = None,
+    dofs: bool = False,
+    backend: str | None = None,
+) -> FKResult:
+    """Bone-to-local transforms of every joint for poses with any leading batch shape.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    pose : array_like (..., J, 3) or (..., J, 4)
+        Joint values in radians (pistons: length): ball / free: Euler ``(x, y, z)`` in the joint's order about its
+        axes; hinge / piston: ``[value, *, *]`` (only component 0 is read); fixed: ignored.  Or quaternions
+        (x, y, z, w) per joint (trailing 4).  float32 input computes in float32; anything else in float64.
+    translations : array_like (..., J, 3), optional
+        Added to each joint's offset (BVH position channels, the lecture's animatable ``base_offset`` on roots;
+        a free joint's translation DoFs).  Broadcasts against the pose's batch shape.
+    world_from_local : array_like (4, 4) or (..., 4, 4), optional
+        Object transform kept in the result (``world_from_bone``).
+    dofs : bool
+        Also return every DoF's axis and pivot (``FKResult.dof_axes`` / ``dof_pivots``, (..., D, 3), local
+        space), computed in the same pass.  Not for quaternion poses.
+    backend : {"auto", "numpy", "numba"} or None
+        Kernel choice (:mod:`animkit.backend`; None reads ``ANIMKIT_BACKEND``, default ``"auto"``: numba only
+        once it pays for its import and compilation).  Quaternion poses always run numpy.
+
+    Returns
+    -------
+    FKResult
+        ``local_from_bone`` (..., J, 4, 4) and lazily ``parent_from_bone``, ``tips``, ``pose_from_bind``, ...
+
+    Raises
+    ------
+    InvalidInputError
+        Wrong shapes, non-finite values or an unknown backend.
+    """
+    p, t, batch, dtype, pf, tf = _prepare(skeleton, pose, translations)
+    J = skeleton.n_bones
+    wfl = None
+    if world_from_local is not None:
+        wfl = as_float_array("world_from_local", world_from_local, trailing=(4, 4), dtype=dtype)
+    model = skeleton.dofs
+    n = pf.shape[0]
+    ax = pv = None
+    if pf.shape[-1] == 4:
+        if dofs:
+            raise InvalidInputError("dofs=True needs Euler poses (..., J, 3), not quaternions")
+        _backend.requested(backend)  # validated even though quaternion poses always run numpy
+        out = _fk_numpy.chain(np.asarray(skeleton.parents), _quaternion_locals(skeleton, pf, tf, dtype))
+    elif _backend.choose(FK_KERNEL, n * J, backend) == "numba" and J:
+        out, ax, pv = _walk_compiled(model, pf, tf, dtype, dofs)
     else:
-        out = _fk_soa(skeleton, pf, tf, dtype)
-    out = out.reshape(*batch, J, 4, 4)
-    return FKResult(skeleton, out, p, t, wfl)
+        out, ax, pv = _fk_numpy.walk(model, pf, tf, dtype, dofs=dofs)
+    D = model.n_dofs
+    return FKResult(skeleton, out.reshape(*batch, J, 4, 4), p, t, wfl,
+                    None if ax is None else ax.reshape(*batch, D, 3), None if pv is None else pv.reshape(*batch, D, 3))
 
 
 def parent_from_bone_transforms(skeleton: Skeleton, pose: ArrayLike, translations: ArrayLike | None = None) -> Array:
     """Bone-to-parent transforms (..., J, 4, 4) of ``pose`` (see the module docstring for the formula)."""
-    p = np.asarray(pose)
-    dtype: Any = np.float32 if p.dtype == np.float32 else np.float64
-    p = as_float_array("pose", p, dtype=dtype)
+    _, _, batch, dtype, pf, tf = _prepare(skeleton, pose, translations)
     J = skeleton.n_bones
-    if p.ndim < 2 or p.shape[-2] != J or p.shape[-1] not in (3, 4):
-        raise InvalidInputError(f"pose must have shape (..., {J}, 3) or (..., {J}, 4), got {p.shape}")
-    batch = p.shape[:-2]
-    t = None
-    if translations is not None:
-        t = as_float_array("translations", translations, trailing=(J, 3), dtype=dtype)
-        batch = np.broadcast_shapes(batch, t.shape[:-2])
-    n = int(np.prod(batch)) if batch else 1
-    pf = np.broadcast_to(p, (*batch, *p.shape[-2:])).reshape(n, J, p.shape[-1])
-    tf = None if t is None else np.broadcast_to(t, (*batch, J, 3)).reshape(n, J, 3)
-    rot, trans = _local_rt(skeleton, pf, tf, dtype)
-    out = np.zeros((n, J, 4, 4), dtype=dtype)
-    out[..., :3, :3] = rot
-    out[..., :3, 3] = trans
-    out[..., 3, 3] = 1
+    if pf.shape[-1] == 4:
+        out = _quaternion_locals(skeleton, pf, tf, dtype)
+    else:
+        out = _fk_numpy.walk(skeleton.dofs, pf, tf, dtype, chain=False)[0]
     return out.reshape(*batch, J, 4, 4)
 
 
-# --------------------------------------------------------------------------------------------- helpers
-def numba_available() -> bool:
-    """True when the compiled FK path can be used (numba importable and ``ANIMKIT_NO_NUMBA`` unset)."""
-    global _NUMBA_IMPORTABLE
-    if os.environ.get("ANIMKIT_NO_NUMBA"):
-        return False
-    if _NUMBA_IMPORTABLE is None:
-        try:
-            import numba  # noqa: F401
-        except ImportError:
-            _NUMBA_IMPORTABLE = False
-        else:
-            _NUMBA_IMPORTABLE = True
-    return _NUMBA_IMPORTABLE
+def point_jacobian(fk: FKResult, bones: ArrayLike, points: ArrayLike | None = None) -> Array:
+    """Jacobian (..., P, 3, D) of points fixed to ``bones`` with respect to the DoF vector of ``fk.skeleton.dofs``.
+
+    Column ``d`` is the lecture's ``axis_d x (p - pivot_d)`` for a rotation and ``axis_d`` for a slide or a
+    translation, and zero where DoF ``d`` does not move the bone.  So the gradient of ``sum 1/2 |p - h|^2`` is
+    ``J^T (p - h)``: per DoF ``(axis x (p - r)) . (p - h)``.
+
+    Parameters
+    ----------
+    fk : FKResult
+        From ``forward_kinematics(..., dofs=True)``.
+    bones : array_like of int (P,)
+        The bone each point moves with.
+    points : array_like (..., P, 3), optional
+        Points in local space (default: the tips of ``bones``).
+    """
+    if fk.dof_axes is None or fk.dof_pivots is None:
+        raise InvalidInputError("point_jacobian needs forward_kinematics(..., dofs=True)")
+    model = fk.skeleton.dofs
+    b = np.asarray(bones, dtype=np.int64).reshape(-1)
+    p = fk.tips[..., b, :] if points is None else as_float_array("points", points, trailing=(b.shape[0], 3))
+    ax = fk.dof_axes
+    diff = p[..., :, None, :] - fk.dof_pivots[..., None, :, :]            # (..., P, D, 3)
+    axb = np.broadcast_to(ax[..., None, :, :], diff.shape)
+    col = np.where((model.kind == ROTATION)[:, None], np.cross(axb, diff), axb)
+    col = col * model.affects[b][..., None]
+    return np.swapaxes(col, -1, -2)
 
 
-_NUMBA_IMPORTABLE: bool | None = None
+# --------------------------------------------------------------------------------------------- kernels
+def _quaternion_locals(skeleton: Skeleton, qf: np.ndarray, tf: np.ndarray | None, dtype: Any) -> np.ndarray:
+    J = skeleton.n_bones
+    axes = np.asarray(skeleton.axes)
+    rest = matrix_from_quat(np.asarray(skeleton.rest_rotations)) if J else np.zeros((0, 3, 3))
+    return _fk_numpy.quaternion_locals(rest @ axes, axes, np.asarray(skeleton.offsets), qf, tf, dtype)
 
 
-def _choose_backend(backend: str) -> str:
-    if backend == "auto":
-        return "numba" if numba_available() else "numpy"
-    if backend == "numpy":
-        return "numpy"
-    if backend == "numba":
-        if not numba_available():
-            from ..errors import MissingDependencyError
+def _walk_compiled(model: Any, pf: np.ndarray, tf: np.ndarray | None, dtype: Any,
+                   dofs: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """The compiled twin of :func:`animkit.rig._fk_numpy.walk` (same arguments and results)."""
+    from . import kernels
 
-            raise MissingDependencyError("backend='numba' needs numba: pip install 'animkit[fast]'")
-        return "numba"
-    raise InvalidInputError(f"backend must be 'auto', 'numpy' or 'numba', got {backend!r}")
-
-
-def _rest_matrices(skel: Skeleton) -> np.ndarray:
-    return matrix_from_quat(np.asarray(skel.rest_rotations))
-
-
-def _is_eye(m: np.ndarray) -> bool:
-    return bool(np.array_equal(m, np.eye(3)))
-
-
-# ------------------------------------------------------------------ small-batch path (vectorized over joints)
-def _small_plan(skel: Skeleton) -> dict[str, Any]:
-    cached = _SMALL_CACHE.get(id(skel))
-    if cached is not None and cached[0] is skel:
-        return cached[1]
-    J = skel.n_bones
-    axes = np.asarray(skel.axes)
-    rest = _rest_matrices(skel)
-    jax = np.asarray(skel.joint_axis)
-    groups: dict[tuple[str, str], list[int]] = {}
-    for j in range(J):
-        code = _KIND_CODE[skel.joint_kinds[j]]
-        key = ("ball", skel.euler_orders[j]) if code == 0 else (skel.joint_kinds[j], "")
-        groups.setdefault(key, []).append(j)
-    items = []
-    for (kind, order), idx_l in groups.items():
-        idx = np.asarray(idx_l)
-        extra: Any = None
-        if kind == "hinge":
-            ax = jax[idx]
-            K = np.zeros((len(idx), 3, 3))
-            K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -ax[:, 2], ax[:, 1], -ax[:, 0]
-            K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = ax[:, 2], -ax[:, 1], ax[:, 0]
-            extra = (K, ax[:, :, None] * ax[:, None, :])
-        elif kind == "piston":
-            extra = (rest[idx] @ axes[idx] @ jax[idx][..., None])[..., 0]
-        items.append((kind, order, idx, extra))
-    plan = {
-        "items": items,
-        "axes": None if all(_is_eye(axes[j]) for j in range(J)) else axes,
-        "rest": None if np.array_equal(np.asarray(skel.rest_rotations)[:, 3], np.ones(J)) else rest,
-        "offsets": np.asarray(skel.offsets, dtype=float),
-        "levels": _levels(np.asarray(skel.parents))[1:],
-    }
-    if len(_SMALL_CACHE) > 64:
-        _SMALL_CACHE.clear()
-    _SMALL_CACHE[id(skel)] = (skel, plan)
-    return plan
-
-
-_SMALL_CACHE: dict[int, tuple[Skeleton, dict[str, Any]]] = {}
-
-
-def _local_rt(skel: Skeleton, pf: np.ndarray, tf: np.ndarray | None, dtype: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Local rotations (n, J, 3, 3) and translations (n, J, 3) of bone-to-parent transforms."""
-    n, J = pf.shape[:2]
-    plan = _small_plan(skel)
-    rot = np.empty((n, J, 3, 3))
-    trans = plan["offsets"] + (0.0 if tf is None else tf)
-    trans = np.broadcast_to(trans, (n, J, 3)).copy() if trans.shape != (n, J, 3) else trans
-    if pf.shape[-1] == 4:
-        rot[:] = matrix_from_quat(pf)
-    else:
-        for kind, order, idx, extra in plan["items"]:
-            if kind == "ball":
-                a = pf[:, idx, :] if len(idx) != J else pf
-                ai = euler_angle_index(order)
-                r = rotation_about_axis(_AX[order[0]], a[..., ai[0]])
-                r = r @ rotation_about_axis(_AX[order[1]], a[..., ai[1]])
-                r = r @ rotation_about_axis(_AX[order[2]], a[..., ai[2]])
-                if len(idx) == J:
-                    rot = r
-                else:
-                    rot[:, idx] = r
-            elif kind == "hinge":
-                K, aa = extra
-                th = pf[:, idx, 0].astype(float)
-                c, s = np.cos(th)[..., None, None], np.sin(th)[..., None, None]
-                rot[:, idx] = c * np.eye(3) + s * K + (1 - c) * aa
-            else:  # piston, fixed
-                rot[:, idx] = np.eye(3)
-                if kind == "piston":
-                    trans[:, idx] += pf[:, idx, :1] * extra
-    if plan["axes"] is not None:
-        axes = plan["axes"]
-        rot = axes @ rot @ np.swapaxes(axes, -1, -2)
-    if plan["rest"] is not None:
-        rot = plan["rest"] @ rot
-    return rot.astype(dtype, copy=False), trans.astype(dtype, copy=False)
-
-
-def _fk_small(skel: Skeleton, pf: np.ndarray, tf: np.ndarray | None, dtype: Any) -> np.ndarray:
-    n, J = pf.shape[:2]
-    rot, trans = _local_rt(skel, pf, tf, dtype)
-    out = np.zeros((n, J, 4, 4), dtype=dtype)
-    out[..., :3, :3] = rot
-    out[..., :3, 3] = trans
-    out[..., 3, 3] = 1
-    for idx, pidx in _small_plan(skel)["levels"]:
-        out[:, idx] = out[:, pidx] @ out[:, idx]
-    return out
-
-
-# ------------------------------------------------------------------ structure-of-arrays path
-# A 3x3 matrix is a list of 9 entries (row-major), each an (n,) array or a Python float constant; products skip
-# zeros and ones, so elementary rotations and identity axes cost nothing extra.
-_Entry = Any
-
-
-def _mul(a: _Entry, b: _Entry) -> _Entry:
-    if isinstance(a, float):
-        if a == 0.0:
-            return 0.0
-        if a == 1.0:
-            return b
-        if isinstance(b, float):
-            return a * b
-        return b * a
-    if isinstance(b, float):
-        if b == 0.0:
-            return 0.0
-        if b == 1.0:
-            return a
-    return a * b
-
-
-def _add(a: _Entry, b: _Entry) -> _Entry:
-    if isinstance(a, float) and a == 0.0:
-        return b
-    if isinstance(b, float) and b == 0.0:
-        return a
-    return a + b
-
-
-def _mm(a: list[_Entry], b: list[_Entry]) -> list[_Entry]:
-    out: list[_Entry] = []
-    for i in range(3):
-        for k in range(3):
-            acc: _Entry = 0.0
-            for m in range(3):
-                acc = _add(acc, _mul(a[3 * i + m], b[3 * m + k]))
-            out.append(acc)
-    return out
-
-
-def _mv(a: list[_Entry], v: list[_Entry]) -> list[_Entry]:
-    return [_add(_add(_mul(a[3 * i], v[0]), _mul(a[3 * i + 1], v[1])), _mul(a[3 * i + 2], v[2])) for i in range(3)]
-
-
-def _const(m: np.ndarray) -> list[_Entry]:
-    return [float(x) for x in np.asarray(m, dtype=float).reshape(9)]
-
-
-def _elem(axis: int, c: np.ndarray, s: np.ndarray, ns: np.ndarray) -> list[_Entry]:
-    m: list[_Entry] = [0.0] * 9
-    m[4 * axis] = 1.0
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m[3 * i + i] = c
-    m[3 * j + j] = c
-    m[3 * i + j] = ns
-    m[3 * j + i] = s
-    return m
-
-
-def _sub(a: _Entry, b: _Entry) -> _Entry:
-    if isinstance(b, float) and b == 0.0:
-        return a
-    if isinstance(a, float) and a == 0.0:
-        return -b
-    return a - b
-
-
-def _rotate_columns(w: list[_Entry], axis: int, c: _Entry, s: _Entry) -> list[_Entry]:
-    """``w @ R_axis(angle)`` given cos/sin: only the two columns other than ``axis`` change."""
-    i1, i2 = (axis + 1) % 3, (axis + 2) % 3
-    out = list(w)
-    for i in range(3):
-        a, b = w[3 * i + i1], w[3 * i + i2]
-        out[3 * i + i1] = _add(_mul(a, c), _mul(b, s))
-        out[3 * i + i2] = _sub(_mul(b, c), _mul(a, s))
-    return out
-
-
-_EYE: list[_Entry] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-_CHUNK = 16384
-
-
-def _fk_soa(skel: Skeleton, pf: np.ndarray, tf: np.ndarray | None, dtype: Any) -> np.ndarray:
-    n, J = pf.shape[:2]
-    out = np.empty((n, J, 4, 4), dtype=dtype)
-    plan = _soa_plan(skel)
-    # Chunks of frames keep the temporaries in cache.  The chunk's results go to a batch-last buffer
-    # (J, 4, 4, m) whose rows are padded off a power-of-two stride (cache aliasing made the transposing copy
-    # 5x slower without the pad); one transposing copy per chunk then writes whole 64-byte rows of ``out``.
-    m = min(n, _CHUNK)
-    soa = np.zeros((J, 4, 4, m + 24), dtype=dtype)
-    soa[:, 3, 3] = 1
-    # translations: only joints that move within the chunk get array rows (BVH: usually the root alone); the
-    # rest stay Python constants, which the entry arithmetic folds away
-    for a in range(0, n, _CHUNK):
-        b = min(n, a + _CHUNK)
-        pt = np.ascontiguousarray(pf[a:b].reshape(b - a, J * 3).T)
-        tt = None
-        row_of = None
-        if tf is not None:
-            flat = tf[a:b].reshape(b - a, J * 3)
-            moving = np.flatnonzero(flat.any(axis=0).reshape(J, 3).any(axis=1))
-            if len(moving):
-                row_of = {int(j): k for k, j in enumerate(moving)}
-                tt = np.ascontiguousarray(tf[a:b, moving].reshape(b - a, 3 * len(moving)).T)
-        view = soa[..., : b - a]
-        _soa_chunk(skel, plan, pt, tt, view, row_of)
-        out[a:b] = np.moveaxis(view, -1, 0)
-    return out
-
-
-def _soa_plan(skel: Skeleton) -> list[tuple[Any, ...]]:
-    axes = np.asarray(skel.axes)
-    rest = _rest_matrices(skel)
-    jax = np.asarray(skel.joint_axis)
-    plan = []
-    for j in range(skel.n_bones):
-        kind = _KIND_CODE[skel.joint_kinds[j]]
-        pre_m = rest[j] @ axes[j]
-        plain = _is_eye(pre_m) and _is_eye(axes[j])
-        piston = [float(x) for x in pre_m @ jax[j]]
-        plan.append((kind, plain, _const(pre_m), _const(axes[j].T), _const(rest[j]), [float(x) for x in jax[j]],
-                     piston, [float(x) for x in skel.offsets[j]],
-                     list(zip([_AX[ch] for ch in skel.euler_orders[j]], euler_angle_index(skel.euler_orders[j])))))
-    return plan
-
-
-def _soa_chunk(skel: Skeleton, plan: list[tuple[Any, ...]], pt: np.ndarray, tt: np.ndarray | None,
-               soa: np.ndarray, row_of: dict[int, int] | None = None) -> None:
-    J = skel.n_bones
-    world_r: list[list[_Entry]] = []
-    world_t: list[list[_Entry]] = []
-    for j in range(J):
-        kind, plain, pre, post, rest, ax, piston, off, order = plan[j]
-        trow = None if (tt is None or row_of is None) else row_of.get(j)
-        trans: list[_Entry] = off
-        if tt is not None and trow is not None:
-            trans = [_add(tt[3 * trow + k], off[k]) for k in range(3)]
-        p = int(skel.parents[j])
-        parent_r = world_r[p] if p >= 0 else _EYE
-        if kind == 0:
-            cs = np.cos(pt[3 * j:3 * j + 3])
-            sn = np.sin(pt[3 * j:3 * j + 3])
-            if plain:
-                # rotate the parent's frame column by column: W_p @ R_o0 @ R_o1 @ R_o2
-                wr = parent_r
-                for a, ai in order:
-                    wr = _rotate_columns(wr, a, cs[ai], sn[ai])
-            else:
-                r = _EYE
-                for a, ai in order:
-                    r = _rotate_columns(r, a, cs[ai], sn[ai])
-                wr = _mm(parent_r, _mm(_mm(pre, r), post))
-        elif kind == 1:
-            th = pt[3 * j]
-            c, s = np.cos(th), np.sin(th)
-            omc = 1.0 - c
-            K = [0.0, -ax[2], ax[1], ax[2], 0.0, -ax[0], -ax[1], ax[0], 0.0]
-            rr: list[_Entry] = []
-            for i in range(3):
-                for k in range(3):
-                    e = _add(_mul(K[3 * i + k], s), _mul(ax[i] * ax[k], omc))
-                    rr.append(_add(e, c) if i == k else e)
-            wr = _mm(parent_r, _mm(_mm(pre, rr), post))
-        else:
-            wr = _mm(parent_r, rest)
-            if kind == 2:
-                val = pt[3 * j]
-                trans = [_add(trans[k], _mul(piston[k], val)) for k in range(3)]
-        if p >= 0:
-            wt_rot = _mv(world_r[p], trans)
-            wt = [_add(wt_rot[k], world_t[p][k]) for k in range(3)]
-        else:
-            wt = trans
-        world_r.append(wr)
-        world_t.append(wt)
-        for i in range(3):
-            for k in range(3):
-                soa[j, i, k] = wr[3 * i + k]
-            soa[j, i, 3] = wt[i]
-
-
-# ------------------------------------------------------------------ compiled path
-_NUMBA_KERNEL: Any = None
-_NUMBA_KERNEL_SMALL: Any = None
-
-
-def _get_numba_kernel() -> Any:
-    global _NUMBA_KERNEL, _NUMBA_KERNEL_SMALL
-    if _NUMBA_KERNEL is None:
-        from ._fk_numba import fk_kernel, fk_kernel_small
-
-        _NUMBA_KERNEL = fk_kernel
-        _NUMBA_KERNEL_SMALL = fk_kernel_small
-    return _NUMBA_KERNEL
-
-
-def _numba_params(skel: Skeleton, dtype: Any) -> tuple[np.ndarray, ...]:
-    key = (id(skel), dtype is np.float32)
-    cache = _PARAM_CACHE.get(key)
-    if cache is not None and cache[0] is skel:
-        return cache[1]
-    J = skel.n_bones
-    axes = np.asarray(skel.axes)
-    rest = _rest_matrices(skel)
-    pre = rest @ axes
-    post = np.swapaxes(axes, -1, -2)
-    plain = np.array([_is_eye(pre[j]) and _is_eye(axes[j]) for j in range(J)], dtype=np.bool_)
-    kinds = np.array([_KIND_CODE[k] for k in skel.joint_kinds], dtype=np.int64)
-    orders = np.array([[_AX[c] for c in o] for o in skel.euler_orders], dtype=np.int64).reshape(J, 3)
-    angle_idx = np.array([euler_angle_index(o) for o in skel.euler_orders], dtype=np.int64).reshape(J, 3)
-    piston = (pre @ np.asarray(skel.joint_axis)[..., None])[..., 0]
-
-    ip = np.column_stack([np.asarray(skel.parents, dtype=np.int64), kinds, orders, plain.astype(np.int64),
-                          angle_idx])
-    fp = np.concatenate([pre.reshape(J, 9), post.reshape(J, 9), rest.reshape(J, 9), np.asarray(skel.joint_axis),
-                         piston, np.asarray(skel.offsets)], axis=1)
-    params = (np.ascontiguousarray(ip), np.ascontiguousarray(fp, dtype=dtype))
-    if len(_PARAM_CACHE) > 64:
-        _PARAM_CACHE.clear()
-    _PARAM_CACHE[key] = (skel, params)
-    return params
-
-
-_PARAM_CACHE: dict[tuple[int, bool], tuple[Skeleton, tuple[np.ndarray, ...]]] = {}
-
-
-def _fk_numba(skel: Skeleton, pf: np.ndarray, tf: np.ndarray | None, dtype: Any) -> np.ndarray:
-    n, J, w = pf.shape
-    if w == 4:
-        return _fk_small(skel, pf, tf, dtype)
-    kernel = _get_numba_kernel()
-    params = _numba_params(skel, dtype)
+    n, J, _ = pf.shape
+    D = model.n_dofs
+    ip, fp, dp, js = kernels.params(model, dtype)
     p = pf if pf.flags.c_contiguous else np.ascontiguousarray(pf)
     has_t = tf is not None
-    t: np.ndarray
-    if tf is None:
-        t = _NO_T[dtype is np.float32]
-    else:
-        t = tf if tf.flags.c_contiguous else np.ascontiguousarray(tf)
+    t = np.ascontiguousarray(tf) if tf is not None else np.zeros((1, 1, 3), dtype=dtype)
     out = np.empty((n, J, 4, 4), dtype=dtype)
-    if n <= 64:  # one dispatch, trig in the compiled code: the single-pose call stays cheap
-        _NUMBA_KERNEL_SMALL(p, t, has_t, *params, out)
-        return out
-    if n <= _NUMBA_CHUNK:
-        kernel(np.cos(p), np.sin(p), p, t, has_t, *params, out)
-        return out
-    # trig by numpy (SIMD) on cache-sized chunks, products in the compiled loop
-    m = _NUMBA_CHUNK
-    cs = np.empty((m, J, 3), dtype=dtype)
-    sn = np.empty((m, J, 3), dtype=dtype)
-    for a in range(0, n, m):
-        b = min(n, a + m)
-        c_v, s_v = cs[: b - a], sn[: b - a]
-        np.cos(p[a:b], out=c_v)
-        np.sin(p[a:b], out=s_v)
-        kernel(c_v, s_v, p[a:b], t[a:b] if has_t else t, has_t, *params, out[a:b])
-    return out
-
-
-_NO_T: dict[bool, np.ndarray] = {False: np.zeros((1, 1, 3)), True: np.zeros((1, 1, 3), dtype=np.float32)}
-_NUMBA_CHUNK = 4096
+    ax = np.empty((n if dofs else 1, max(D, 1), 3), dtype=dtype)
+    pv = np.empty_like(ax)
+    if n <= _NUMBA_SMALL:  # one dispatch, trig in the compiled code: the single-pose call stays cheap
+        kernels.fk_batch_trig(p, t, has_t, ip, fp, dp, js, out, ax, pv, dofs)
+    else:
+        # trig by numpy (SIMD: float32 ~20x faster than libm calls from the loop) on cache-sized chunks
+        m = _NUMBA_CHUNK
+        cs = np.empty((min(n, m), J, 3), dtype=dtype)
+        sn = np.empty_like(cs)
+        for a in range(0, n, m):
+            b = min(n, a + m)
+            c_v, s_v = cs[: b - a], sn[: b - a]
+            np.cos(p[a:b], out=c_v)
+            np.sin(p[a:b], out=s_v)
+            kernels.fk_batch(c_v, s_v, p[a:b], t[a:b] if has_t else t, has_t, ip, fp, dp, js, out[a:b],
+                             ax[a:b] if dofs else ax, pv[a:b] if dofs else pv, dofs)
+    if not dofs:
+        return out, None, None
+    return out, ax[:, :D], pv[:, :D]

@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
 from ..transforms.euler import EULER_ORDERS
+from .dofs import DofModel
 
 __all__ = ["ALL_EULER_ORDERS", "JOINT_KINDS", "PROPER_EULER_ORDERS", "Skeleton", "euler_angle_index", "lecture_axes"]
 
@@ -487,6 +488,15 @@ class Skeleton:
         if p.shape[-2:] != (self.n_bones, 3):
             raise InvalidInputError(f"pose must have shape (..., {self.n_bones}, 3), got {p.shape}")
         return np.where(self.dof_mask, np.clip(p, self.lower, self.upper), 0.0)
+
+    @cached_property
+    def dofs(self) -> DofModel:
+        """The degree-of-freedom view (:class:`animkit.rig.dofs.DofModel`) that FK walks and IK solves for."""
+        return DofModel.from_skeleton_arrays(
+            names=self.names, parents=self.parents, offsets=self.offsets, extents=self.extents, axes=self.axes,
+            rest_rotations=self.rest_rotations, joint_kinds=self.joint_kinds, euler_orders=self.euler_orders,
+            angle_index=tuple(euler_angle_index(o) for o in self.euler_orders), joint_axis=self.joint_axis,
+            lower=self.lower, upper=self.upper, dof_mask=self.dof_mask)
 
     def dof_names(self) -> list[str]:
         """Readable names of the flat DoFs, e.g. ``"elbow.x"``."""

@@ -1,0 +1,312 @@
+"""Numpy kernels of forward kinematics: the DoF walk of :mod:`animkit.rig.dofs`, and hierarchy chaining.
+
+The walk
+--------
+One formula (the module docstring of :mod:`animkit.rig.dofs`), written once: :func:`_generate` emits it for one
+skeleton as straight-line Python, with the skeleton's constants folded in (zero and unit entries of the frames
+vanish, identity ``pre``/``post`` rotations cost nothing, a rotation about a coordinate axis only mixes two
+columns).  Every 3x3 entry is a local variable, so the same code runs on
+
+* Python floats, one pose at a time (small batches: no numpy call per operation, ~0.1 ms for 31 joints), or
+* numpy rows ``(n,)`` of a batch-last chunk of poses (large batches: one broadcast multiply-add per entry, the
+  structure-of-arrays speed of a compiled loop up to a constant).
+
+Generated functions are cached on the skeleton's :class:`~animkit.rig.dofs.DofModel` (``_plans``), keyed by what
+changes the folding: which joints carry translations, whether DoF axes/pivots are wanted, and whether joints are
+chained (``chain=False`` gives every joint's parent-from-bone transform).  Like ``dataclasses`` and
+``namedtuple``, this is code generation with ``exec`` of text built here from numbers only.
+
+The compiled twin is :mod:`animkit.rig.kernels` (numba); the tests hold the two equal.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..transforms.quaternion import matrix_from_quat
+from .dofs import ROTATION, SLIDE, TRANSLATION, DofModel
+
+__all__ = ["chain", "chain_levels", "quaternion_locals", "walk"]
+
+Array = NDArray[Any]
+Entry = float | str  # a constant folded at generation time, or the name of a local variable
+Walk = Callable[..., None]
+
+SMALL = 16  # up to this many poses the walk runs on Python floats, one pose at a time
+CHUNK = 16384  # poses per batch-last chunk (temporaries stay in cache)
+
+
+# --------------------------------------------------------------------------------------------- generator
+class _Code:
+    """Straight-line code being emitted: every computed entry becomes a fresh local variable."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.n = 0
+
+    def let(self, expr: str) -> str:
+        name = f"v{self.n}"
+        self.n += 1
+        self.lines.append(f"    {name} = {expr}")
+        return name
+
+    def lin(self, terms: Sequence[tuple[float, Entry, Entry]]) -> Entry:
+        """``sum coef * a * b`` with constants folded; returns a constant, an existing variable or a new one."""
+        const = 0.0
+        parts: list[tuple[float, str]] = []
+        for coef, a, b in terms:
+            if isinstance(a, float):
+                coef, a = coef * a, b
+            elif isinstance(b, float):
+                coef = coef * b
+            else:
+                if coef != 0.0:
+                    parts.append((coef, f"{a}*{b}"))
+                continue
+            if coef == 0.0:
+                continue
+            if isinstance(a, float):
+                const += coef * a
+            else:
+                parts.append((coef, a))
+        if not parts:
+            return const
+        if len(parts) == 1 and parts[0][0] == 1.0 and const == 0.0 and "*" not in parts[0][1]:
+            return parts[0][1]  # an existing variable (or input row): no new line
+        expr = ""
+        for coef, x in parts:
+            sign = "-" if coef < 0 else "+"
+            mag = abs(coef)
+            term = x if mag == 1.0 else f"{mag!r}*{x}"
+            expr += f" {sign} {term}" if expr else (f"-{term}" if sign == "-" else term)
+        if const != 0.0:
+            expr += f" + {const!r}" if const > 0 else f" - {-const!r}"
+        return self.let(expr)
+
+
+def _matmul(code: _Code, a: list[Entry], b: list[Entry]) -> list[Entry]:
+    return [code.lin([(1.0, a[3 * i + m], b[3 * m + k]) for m in range(3)]) for i in range(3) for k in range(3)]
+
+
+def _const3x3(m: Array) -> list[Entry]:
+    return [float(x) for x in np.asarray(m, dtype=float).reshape(9)]
+
+
+def _generate(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool, arrays: bool) -> Walk:
+    """The walk of ``model`` as a Python function ``walk(P, T, C, S, O)`` (see the module docstring).
+
+    ``P[3j + k]`` is pose component k of joint j, ``T[3i + k]`` the translation of joint ``moving[i]`` (the
+    other joints have none), ``C[d]``/``S[d]`` the cosine and sine of rotation DoF ``d``.  The walk writes
+    ``O[16 j + 4 i + k]`` = entry (i, k < 4, i < 3) of joint j's ``local_from_bone`` (``parent_from_bone`` when
+    ``chain`` is False; the last rows are the caller's), and with ``dofs`` ``O[16 J + 6 d + c]`` = DoF d's axis
+    (c < 3) and pivot (c >= 3).  ``O`` is a list of floats or the rows of a 2-D array.  Each entry is written as
+    soon as it is final; for ``arrays`` (rows of a batch-last chunk) every temporary is deleted after its last
+    use, so the working set stays small and numpy reuses the freed buffers (3x faster than keeping them).
+    """
+    code = _Code()
+    eye: list[Entry] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    zero3: list[Entry] = [0.0, 0.0, 0.0]
+    trow = {j: 3 * i for i, j in enumerate(moving)}  # T holds the translation rows of the moving joints only
+    nj = model.n_joints
+    world_r: list[list[Entry]] = []
+    world_t: list[list[Entry]] = []
+
+    def put(slot: int, e: Entry) -> None:
+        code.lines.append(f"    O[{slot}] = {e!r}" if isinstance(e, float) else f"    O[{slot}] = {e}")
+
+    for j in range(nj):
+        p = int(model.parents[j])
+        wp, tp = (world_r[p], world_t[p]) if (chain and p >= 0) else (eye, zero3)
+        off: list[Entry] = [float(x) for x in model.offsets[j]]
+        if j in trow:
+            off = [code.lin([(1.0, off[k], 1.0), (1.0, f"T[{trow[j] + k}]", 1.0)]) for k in range(3)]
+        t = [code.lin([(1.0, wp[3 * i + k], off[k]) for k in range(3)] + [(1.0, tp[i], 1.0)]) for i in range(3)]
+        plain = bool(model.plain[j])
+        r = wp if plain else _matmul(code, wp, _const3x3(model.pre_rotation[j]))
+        for d in range(int(model.joint_start[j]), int(model.joint_start[j + 1])):
+            kind, k = int(model.kind[d]), int(model.axis[d])
+            frame, origin = (wp, tp) if kind == TRANSLATION else (r, t)
+            axis = [frame[3 * i + k] for i in range(3)]
+            if dofs:  # recorded before the DoF acts (the lecture's convention)
+                for c in range(3):
+                    put(16 * nj + 6 * d + c, axis[c])
+                    put(16 * nj + 6 * d + 3 + c, origin[c])
+            if kind == ROTATION:
+                cs, sn = f"C[{d}]", f"S[{d}]"
+                i1, i2 = (k + 1) % 3, (k + 2) % 3
+                r = list(r)
+                for i in range(3):
+                    a, b = r[3 * i + i1], r[3 * i + i2]
+                    r[3 * i + i1] = code.lin([(1.0, a, cs), (1.0, b, sn)])
+                    r[3 * i + i2] = code.lin([(1.0, b, cs), (-1.0, a, sn)])
+            elif kind == SLIDE:
+                x = f"P[{int(model.source[d])}]"
+                t = [code.lin([(1.0, t[i], 1.0), (1.0, axis[i], x)]) for i in range(3)]
+        if not plain:
+            r = _matmul(code, r, _const3x3(model.post_rotation[j]))
+        for i in range(3):  # rows of [R | t]
+            for k in range(3):
+                put(16 * j + 4 * i + k, r[3 * i + k])
+            put(16 * j + 4 * i + 3, t[i])
+        world_r.append(r)
+        world_t.append(t)
+    lines = _free_after_last_use(code.lines) if arrays else code.lines
+    src = "def walk(P, T, C, S, O):\n" + ("\n".join(lines) or "    pass") + "\n"
+    namespace: dict[str, Any] = {}
+    exec(compile(src, f"<animkit.rig walk of {nj} joints>", "exec"), namespace)
+    fn: Walk = namespace["walk"]
+    fn.__doc__ = src  # the generated source, for whoever debugs it
+    return fn
+
+
+_VAR = re.compile(r"\bv\d+\b")
+
+
+def _free_after_last_use(lines: list[str]) -> list[str]:
+    """Insert ``del`` statements after the last use of every temporary (``v<n>``) in straight-line code."""
+    last: dict[str, int] = {}
+    for i, ln in enumerate(lines):
+        for v in _VAR.findall(ln):
+            last[v] = i
+    dead: dict[int, list[str]] = {}
+    for v, i in last.items():
+        dead.setdefault(i, []).append(v)
+    out = []
+    for i, ln in enumerate(lines):
+        out.append(ln)
+        if i in dead:
+            out.append(f"    del {', '.join(dead[i])}")
+    return out
+
+
+def _walk_fn(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool, arrays: bool) -> Walk:
+    key = ("walk", moving, dofs, chain, arrays)
+    fn = model._plans.get(key)
+    if fn is None:
+        if len(model._plans) > 64:  # a few variants per skeleton in practice; never unbounded
+            model._plans.clear()
+        fn = model._plans[key] = _generate(model, moving, dofs, chain, arrays)
+    return fn  # type: ignore[no-any-return]
+
+
+# --------------------------------------------------------------------------------------------- driver
+def _angle_rows(model: DofModel) -> NDArray[np.int64]:
+    """Pose row of every DoF's angle (rotations; 0 for the others, whose cosines are never read)."""
+    hit = model._plans.get("angle_rows")
+    if hit is None:
+        hit = model._plans["angle_rows"] = np.where(model.kind == ROTATION, model.source, 0)
+    return hit  # type: ignore[no-any-return]
+
+
+def _moving(tf: Array | None) -> tuple[int, ...]:
+    """Joints whose translation is non-zero somewhere in the batch (the others fold away)."""
+    if tf is None:
+        return ()
+    n, nj = tf.shape[:2]
+    return tuple(int(j) for j in np.flatnonzero(tf.reshape(n, 3 * nj).any(axis=0).reshape(nj, 3).any(axis=1)))
+
+
+def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool = False,
+         chain: bool = True) -> tuple[Array, Array | None, Array | None]:
+    """Frames (n, J, 4, 4) and, with ``dofs``, DoF axes and pivots (n, D, 3) of poses ``pf`` (n, J, 3).
+
+    ``tf`` (n, J, 3) or None are the translations.  Computed in ``dtype`` (float32 or float64); small batches
+    compute in float64 and round once.  With ``chain`` False the frames are every joint's ``parent_from_bone``.
+    """
+    n, nj = pf.shape[:2]
+    nd = model.n_dofs
+    n_rows = 16 * nj + (6 * nd if dofs else 0)
+    if n == 0 or nj == 0:
+        fr = np.zeros((n, nj, 4, 4), dtype=dtype)
+        fr[..., 3, 3] = 1
+        empty = np.zeros((n, nd, 3), dtype=dtype) if dofs else None
+        return fr, empty, None if empty is None else empty.copy()
+    moving = _moving(tf)
+    fn = _walk_fn(model, moving, dofs, chain, n > SMALL)
+    cidx = _angle_rows(model)
+    if n <= SMALL:
+        flat = pf.reshape(n, 3 * nj).astype(float)
+        ang = flat[:, cidx]
+        cs = np.cos(ang).tolist()
+        sn = np.sin(ang).tolist()
+        rows = flat.tolist()
+        trows = tf[:, moving].reshape(n, 3 * len(moving)).astype(float).tolist() if (tf is not None and moving) \
+            else None
+        template = [0.0] * n_rows
+        template[15:16 * nj:16] = [1.0] * nj
+        res = []
+        for b in range(n):
+            o = template.copy()
+            fn(rows[b], trows[b] if trows is not None else (), cs[b], sn[b], o)
+            res.append(o)
+        arr = np.array(res, dtype=dtype)
+        frames = arr[:, :16 * nj].reshape(n, nj, 4, 4)
+        if not dofs:
+            return frames, None, None
+        dp = arr[:, 16 * nj:].reshape(n, nd, 2, 3)
+        return frames, dp[:, :, 0], dp[:, :, 1]
+    # batch-last chunks: every output entry is a row of a buffer padded off a power-of-two stride (cache aliasing
+    # made the transposing copy 5x slower without the pad); one transposing copy per chunk writes the results
+    frames = np.empty((n, nj, 4, 4), dtype=dtype)
+    ax = np.empty((n, nd, 3), dtype=dtype) if dofs else None
+    pv = np.empty((n, nd, 3), dtype=dtype) if dofs else None
+    m = min(n, CHUNK)
+    buf = np.zeros((n_rows, m + 24), dtype=dtype)
+    buf[15:16 * nj:16] = 1
+    fbuf = buf[:16 * nj].reshape(nj, 4, 4, m + 24)
+    dbuf = buf[16 * nj:].reshape(nd, 2, 3, m + 24) if dofs else buf[:0]
+    for a in range(0, n, CHUNK):
+        b = min(n, a + CHUNK)
+        w = b - a
+        pt = np.ascontiguousarray(pf[a:b].reshape(w, 3 * nj).T)
+        tt = np.ascontiguousarray(tf[a:b, moving].reshape(w, 3 * len(moving)).T) if (tf is not None and moving) \
+            else ()
+        ang = pt[cidx]
+        fn(pt, tt, np.cos(ang), np.sin(ang), buf[:, :w] if w < m + 24 else buf)
+        frames[a:b] = np.moveaxis(fbuf[..., :w], -1, 0)
+        if ax is not None and pv is not None:
+            ax[a:b] = np.moveaxis(dbuf[:, 0, :, :w], -1, 0)
+            pv[a:b] = np.moveaxis(dbuf[:, 1, :, :w], -1, 0)
+    return frames, ax, pv
+
+
+# --------------------------------------------------------------------------------------------- chaining
+def chain_levels(par: NDArray[np.int64]) -> list[tuple[NDArray[np.intp], NDArray[np.int64]]]:
+    """(joints, their parents) for every hierarchy depth >= 1, shallowest first (``par[j] < j``)."""
+    depth = np.zeros(len(par), dtype=np.int64)
+    for j, p in enumerate(par.tolist()):
+        if p >= 0:
+            depth[j] = depth[p] + 1
+    out = []
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        idx = np.flatnonzero(depth == d)
+        out.append((idx, par[idx]))
+    return out
+
+
+def chain(par: NDArray[np.int64], m: Array) -> Array:
+    """``local_from_bone`` (..., J, 4, 4) from ``parent_from_bone`` ``m``: one batched product per depth."""
+    out = np.array(m, copy=True)
+    for idx, pidx in chain_levels(par):
+        out[..., idx, :, :] = out[..., pidx, :, :] @ m[..., idx, :, :]
+    return out
+
+
+def quaternion_locals(rest_axes: Array, axes: Array, offsets: Array, qf: Array, tf: Array | None,
+                      dtype: Any) -> Array:
+    """``parent_from_bone`` (n, J, 4, 4) of quaternion poses ``qf`` (n, J, 4): ``T(offset + t) R_rest A R(q) A^T``.
+
+    ``rest_axes`` is ``R_rest A`` (J, 3, 3) and ``axes`` is ``A``; joint kinds are not applied (the documented
+    meaning of a quaternion pose).
+    """
+    n, nj = qf.shape[:2]
+    out = np.zeros((n, nj, 4, 4), dtype=dtype)
+    out[..., :3, :3] = rest_axes @ matrix_from_quat(qf.astype(float)) @ np.swapaxes(axes, -1, -2)
+    out[..., :3, 3] = offsets if tf is None else offsets + tf
+    out[..., 3, 3] = 1
+    return out

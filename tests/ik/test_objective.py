@@ -10,8 +10,6 @@ from numpy.testing import assert_allclose
 import animkit.ik as ik
 from _helpers import central_difference
 from animkit.errors import InvalidInputError
-from animkit.ik._model import IKModel
-from animkit.ik.objective import fk_dofs
 from animkit.rig.fk import forward_kinematics
 
 
@@ -43,19 +41,6 @@ def test_loss_value():
     assert_allclose(ik.loss(two_bone(), {"child": {"target": [0, 0, 1], "weight": 3.0}}), 3.0)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_ik_fk_matches_rig_fk(seed):
-    skel = random_rig(seed)
-    rng = np.random.default_rng(seed)
-    pose = rng.uniform(-2, 2, (4, skel.n_bones, 3))
-    model = IKModel.from_skeleton(skel)
-    wr, wt, _, _, tips = fk_dofs(model, model.q_from_pose(pose))
-    fk = forward_kinematics(skel, pose)
-    assert_allclose(tips, fk.tips, atol=1e-12)
-    assert_allclose(wr, fk.local_from_bone[..., :3, :3], atol=1e-12)
-    assert_allclose(wt, fk.local_from_bone[..., :3, 3], atol=1e-12)
-
-
 @pytest.mark.parametrize("seed", [3, 4, 5, 6])
 def test_gradient_and_jacobian_match_central_differences(seed):
     skel = random_rig(seed, n=8)
@@ -68,10 +53,8 @@ def test_gradient_and_jacobian_match_central_differences(seed):
     mask = np.asarray(skel.dof_mask)
     assert_allclose(g[mask], num[mask], rtol=1e-6, atol=1e-8)
     assert_allclose(g[~mask], 0.0)
-    model = IKModel.from_skeleton(skel)
-
     def tips(p):
-        return fk_dofs(model, model.q_from_pose(p))[4][..., bones, :]
+        return forward_kinematics(skel, p, backend="numpy").tips[..., bones, :]
 
     jn = central_difference(tips, pose)
     ja = ik.jacobian(skel, handles, pose)

@@ -8,7 +8,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import animkit.ik as ik
-from animkit.ik._model import IKModel
 
 problems = st.fixed_dictionaries({
     "seed": st.integers(0, 10_000),
@@ -42,8 +41,8 @@ def _check(skel, res, start_loss):
     assert np.isfinite(res.pose).all() and np.isfinite(res.loss).all() and np.isfinite(res.tips).all()
     m = np.asarray(skel.dof_mask)
     assert np.all((res.pose >= skel.lower - 1e-12)[..., m]) and np.all((res.pose <= skel.upper + 1e-12)[..., m])
-    model = IKModel.from_skeleton(skel)
-    full = (model.dof_type == 0) & (model.lower <= -np.pi) & (model.upper >= np.pi)
+    model = skel.dofs
+    full = (model.kind == 0) & (model.lower <= -np.pi) & (model.upper >= np.pi)
     q = model.q_from_pose(res.pose)
     assert np.all(q[..., full] >= -np.pi) and np.all(q[..., full] < np.pi)
     assert np.all(res.loss <= start_loss * (1 + 1e-12) + 1e-300)
@@ -58,7 +57,8 @@ def test_dls_robust(p):
     start_loss = ik.loss(skel, handles, np.clip(start, skel.lower, skel.upper))
     res = ik.solve(skel, handles, start, record_history=True)
     _check(skel, res, start_loss)
-    assert res.status in (ik.IKStatus.CONVERGED, ik.IKStatus.UNREACHABLE, ik.IKStatus.MAX_STEPS)
+    assert res.status in (ik.IKStatus.CONVERGED, ik.IKStatus.UNREACHABLE, ik.IKStatus.MAX_STEPS,
+                          ik.IKStatus.STALLED)
 
 
 @settings(max_examples=15)

@@ -25,7 +25,8 @@ def test_restarts_rescue_stalled_solves():
     handles = {sk.names[-1]: tips}
     plain = ik.solve(sk, handles, restarts=0)
     assert not plain.converged.all()
-    assert set(np.asarray(plain.status_code)[~plain.converged].tolist()) <= {int(IKStatus.UNREACHABLE)}
+    # reachable targets (FK of random poses): a solve that gives up is STALLED, never UNREACHABLE
+    assert set(np.asarray(plain.status_code)[~plain.converged].tolist()) <= {int(IKStatus.STALLED)}
     res = ik.solve(sk, handles)
     assert res.converged.all()
     assert (res.pose[..., 0] >= sk.lower[:, 0] - 1e-12).all() and (res.pose[..., 0] <= sk.upper[:, 0] + 1e-12).all()

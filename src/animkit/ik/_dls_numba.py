@@ -1,7 +1,13 @@
 """Compiled (numba) Levenberg-Marquardt kernel: one problem per loop iteration, scalar code, no allocation in the
-inner loops.  The algorithm is exactly the one of :func:`animkit.ik.solvers.dls._dls_numpy` (one trial step per
+inner loops.  The algorithm is exactly the one of :func:`animkit.ik.solvers.dls._run_numpy` (one trial step per
 iteration, the same damping schedule, active-set limits, stall detection and restarts); the tests check the two
-agree.  Imported only when numba is installed.
+agree.  Forward kinematics is the rig's compiled walk (:func:`animkit.rig.kernels.walk`), called once per trial
+step.  Imported only when the backend policy chose numba.
+
+Rig arguments (see :func:`animkit.ik.solvers.dls._kernel_args`): ``ip, fp, dp, js`` from
+:func:`animkit.rig.kernels.params`; ``ext`` (J, 3) bone extents; ``aff`` (J, D) DoF d moves bone i; ``act``,
+``lo``, ``hi`` (D,); ``tb`` (B or 1, J, 3) held translations (``per_t``: one row per problem); ``has_t``: FK reads
+translations (held ones or a free joint's).
 """
 
 from __future__ import annotations
@@ -9,81 +15,32 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-CONVERGED, MAX_STEPS, UNREACHABLE = 0, 1, 2
+from ..rig.kernels import walk
 
-
-@njit(cache=True, fastmath=False)
-def _fk(q, parents, pre_R, pre_t, ext, dof_type, dof_axis, js, WR, Wt, AX, PV, tips, scr):  # pragma: no cover
-    """FK into WR, Wt (frames), AX, PV (per-DoF axes and centres) and tips; ``scr`` (4, 3, 3) is scratch."""
-    nj = parents.shape[0]
-    R = scr[0]
-    Rn = scr[1]
-    M = scr[2]
-    off = scr[3, 0]
-    t = scr[3, 1]
-    for j in range(nj):
-        p = parents[j]
-        for a in range(3):
-            off[a] = pre_t[j, a]
-        for d in range(js[j], js[j + 1]):
-            if dof_type[d] == 2:
-                for a in range(3):
-                    if p >= 0:
-                        AX[d, a] = WR[p, a, 0] * dof_axis[d, 0] + WR[p, a, 1] * dof_axis[d, 1] + WR[p, a, 2] * dof_axis[d, 2]
-                        PV[d, a] = Wt[p, a]
-                    else:
-                        AX[d, a] = dof_axis[d, a]
-                        PV[d, a] = 0.0
-                for a in range(3):
-                    off[a] += q[d] * dof_axis[d, a]
-        for a in range(3):
-            if p >= 0:
-                t[a] = Wt[p, a] + WR[p, a, 0] * off[0] + WR[p, a, 1] * off[1] + WR[p, a, 2] * off[2]
-                for b in range(3):
-                    R[a, b] = WR[p, a, 0] * pre_R[j, 0, b] + WR[p, a, 1] * pre_R[j, 1, b] + WR[p, a, 2] * pre_R[j, 2, b]
-            else:
-                t[a] = off[a]
-                for b in range(3):
-                    R[a, b] = pre_R[j, a, b]
-        for d in range(js[j], js[j + 1]):
-            typ = dof_type[d]
-            if typ == 2:
-                continue
-            ux, uy, uz = dof_axis[d, 0], dof_axis[d, 1], dof_axis[d, 2]
-            for a in range(3):
-                AX[d, a] = R[a, 0] * ux + R[a, 1] * uy + R[a, 2] * uz
-                PV[d, a] = t[a]
-            if typ == 0:
-                s = np.sin(q[d])
-                c = np.cos(q[d])
-                C = 1.0 - c
-                M[0, 0] = c + ux * ux * C
-                M[0, 1] = ux * uy * C - uz * s
-                M[0, 2] = ux * uz * C + uy * s
-                M[1, 0] = uy * ux * C + uz * s
-                M[1, 1] = c + uy * uy * C
-                M[1, 2] = uy * uz * C - ux * s
-                M[2, 0] = uz * ux * C - uy * s
-                M[2, 1] = uz * uy * C + ux * s
-                M[2, 2] = c + uz * uz * C
-                for a in range(3):
-                    for b in range(3):
-                        Rn[a, b] = R[a, 0] * M[0, b] + R[a, 1] * M[1, b] + R[a, 2] * M[2, b]
-                for a in range(3):
-                    for b in range(3):
-                        R[a, b] = Rn[a, b]
-            else:
-                for a in range(3):
-                    t[a] += AX[d, a] * q[d]
-        for a in range(3):
-            Wt[j, a] = t[a]
-            for b in range(3):
-                WR[j, a, b] = R[a, b]
-            tips[j, a] = t[a] + R[a, 0] * ext[j, 0] + R[a, 1] * ext[j, 1] + R[a, 2] * ext[j, 2]
+CONVERGED, MAX_STEPS, UNREACHABLE, STALLED = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def _resid(hb, tg, sw, rt, swr, any_rot, WR, tips, r):  # pragma: no cover
+def _fk(q, dp, ip, fp, js, ext, pose, trans, cs, sn, has_t, F, AX, PV, tips):  # pragma: no cover
+    """Scatter the DoF vector ``q`` into the pose / translation scratch, run the rig's walk into ``F`` (J, 4, 4),
+    ``AX``/``PV`` (D, 3), and the bone tips into ``tips`` (J, 3)."""
+    for d in range(q.shape[0]):
+        j = dp[d, 3]
+        if dp[d, 0] == 2:
+            trans[j, dp[d, 1]] = q[d]
+        else:
+            pose[j, dp[d, 2]] = q[d]
+            if dp[d, 0] == 0:
+                cs[j, dp[d, 2]] = np.cos(q[d])
+                sn[j, dp[d, 2]] = np.sin(q[d])
+    walk(cs, sn, pose, trans, has_t, ip, fp, dp, js, F, AX, PV, True)
+    for j in range(ip.shape[0]):
+        for a in range(3):
+            tips[j, a] = F[j, a, 3] + F[j, a, 0] * ext[j, 0] + F[j, a, 1] * ext[j, 1] + F[j, a, 2] * ext[j, 2]
+
+
+@njit(cache=True)
+def _resid(hb, tg, sw, rt, swr, any_rot, F, tips, r):  # pragma: no cover
     nh = hb.shape[0]
     for h in range(nh):
         i = hb[h]
@@ -95,7 +52,7 @@ def _resid(hb, tg, sw, rt, swr, any_rot, WR, tips, r):  # pragma: no cover
             i = hb[h]
             for a in range(3):
                 for k in range(3):
-                    r[base + 9 * h + 3 * a + k] = swr[h] * (WR[i, a, k] - rt[h, a, k])
+                    r[base + 9 * h + 3 * a + k] = swr[h] * (F[i, a, k] - rt[h, a, k])
     f = 0.0
     for m in range(r.shape[0]):
         f += r[m] * r[m]
@@ -103,18 +60,18 @@ def _resid(hb, tg, sw, rt, swr, any_rot, WR, tips, r):  # pragma: no cover
 
 
 @njit(cache=True)
-def _jac(hb, sw, swr, any_rot, anc, dof_joint, dof_type, WR, tips, AX, PV, Jm):  # pragma: no cover
+def _jac(hb, sw, swr, any_rot, aff, dp, F, tips, AX, PV, Jm):  # pragma: no cover
     nh = hb.shape[0]
-    nd = dof_joint.shape[0]
+    nd = dp.shape[0]
     for h in range(nh):
         i = hb[h]
         for d in range(nd):
-            if not anc[i, dof_joint[d]]:
+            if not aff[i, d]:
                 for a in range(3):
                     Jm[3 * h + a, d] = 0.0
                 continue
             ax, ay, az = AX[d, 0], AX[d, 1], AX[d, 2]
-            if dof_type[d] == 0:
+            if dp[d, 0] == 0:
                 dx = tips[i, 0] - PV[d, 0]
                 dy = tips[i, 1] - PV[d, 1]
                 dz = tips[i, 2] - PV[d, 2]
@@ -130,10 +87,10 @@ def _jac(hb, sw, swr, any_rot, anc, dof_joint, dof_type, WR, tips, AX, PV, Jm): 
         for h in range(nh):
             i = hb[h]
             for d in range(nd):
-                use = anc[i, dof_joint[d]] and dof_type[d] == 0
+                use = aff[i, d] and dp[d, 0] == 0
                 ax, ay, az = AX[d, 0], AX[d, 1], AX[d, 2]
                 for k in range(3):
-                    cx, cy, cz = WR[i, 0, k], WR[i, 1, k], WR[i, 2, k]
+                    cx, cy, cz = F[i, 0, k], F[i, 1, k], F[i, 2, k]
                     if use:
                         Jm[base + 9 * h + 0 + k, d] = swr[h] * (ay * cz - az * cy)
                         Jm[base + 9 * h + 3 + k, d] = swr[h] * (az * cx - ax * cz)
@@ -178,20 +135,7 @@ def _chol_solve(L, n, x):  # pragma: no cover
 
 
 @njit(cache=True)
-def fk_tips_batch(q, parents, pre_R, pre_t, ext, dof_type, dof_axis, js, out_tips):  # pragma: no cover
-    nj = parents.shape[0]
-    nd = max(q.shape[1], 1)
-    WR = np.empty((nj, 3, 3))
-    Wt = np.empty((nj, 3))
-    AX = np.empty((nd, 3))
-    PV = np.empty((nd, 3))
-    scr = np.empty((4, 3, 3))
-    for b in range(q.shape[0]):
-        _fk(q[b], parents, pre_R, pre_t, ext, dof_type, dof_axis, js, WR, Wt, AX, PV, out_tips[b], scr)
-
-
-@njit(cache=True)
-def _errors(hb, tg, sw, rt, swr, any_rot, WR, tips):  # pragma: no cover
+def _errors(hb, tg, sw, rt, swr, any_rot, F, tips):  # pragma: no cover
     """Largest position error and largest orientation error (Frobenius) over enabled handles."""
     ep = 0.0
     eo = 0.0
@@ -206,31 +150,35 @@ def _errors(hb, tg, sw, rt, swr, any_rot, WR, tips):  # pragma: no cover
             e = 0.0
             for a in range(3):
                 for k in range(3):
-                    e += (WR[i, a, k] - rt[h, a, k]) ** 2
+                    e += (F[i, a, k] - rt[h, a, k]) ** 2
             eo = max(eo, np.sqrt(e))
     return ep, eo
 
 
 @njit(cache=True)
-def _lm_one(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joint, dof_type, dof_axis, js, anc,
-            act, lo, hi, max_steps, tol, rot_tol, n_restarts, seed, provably_out, size, hist):  # pragma: no cover
-    nj = parents.shape[0]
+def _lm_one(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, t0, has_t, max_steps, tol,
+            rot_tol, n_restarts, seed, provably_out, size, hist):  # pragma: no cover
+    nj = ip.shape[0]
     nd = q.shape[0]
     nh = hb.shape[0]
     m = 3 * nh + (9 * nh if any_rot else 0)
-    WR = np.empty((nj, 3, 3))
-    Wt = np.empty((nj, 3))
+    pose = np.zeros((nj, 3))
+    trans = np.empty((nj, 3))
+    for j in range(nj):
+        for a in range(3):
+            trans[j, a] = t0[j, a]
+    cs = np.ones((nj, 3))
+    sn = np.zeros((nj, 3))
+    WR = np.empty((nj, 4, 4))
     tips = np.empty((nj, 3))
     AX = np.empty((max(nd, 1), 3))
     PV = np.empty((max(nd, 1), 3))
     r = np.empty(m)
-    WR2 = np.empty((nj, 3, 3))
-    Wt2 = np.empty((nj, 3))
+    WR2 = np.empty((nj, 4, 4))
     tips2 = np.empty((nj, 3))
     AX2 = np.empty((max(nd, 1), 3))
     PV2 = np.empty((max(nd, 1), 3))
     r2 = np.empty(m)
-    scr = np.empty((4, 3, 3))
     Jm = np.zeros((m, max(nd, 1)))
     A = np.empty((nd, nd))
     L = np.empty((max(nd, m), max(nd, m)))
@@ -244,7 +192,7 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joi
     for d in range(nd):
         if act[d]:
             q[d] = min(max(q[d], lo[d]), hi[d])
-    _fk(q, parents, pre_R, pre_t, ext, dof_type, dof_axis, js, WR, Wt, AX, PV, tips, scr)
+    _fk(q, dp, ip, fp, js, ext, pose, trans, cs, sn, has_t, WR, AX, PV, tips)
     f = _resid(hb, tg, sw, rt, swr, any_rot, WR, tips, r)
     best_f = f
     for d in range(nd):
@@ -272,7 +220,7 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joi
             break
         if steps >= max_steps:
             break
-        _jac(hb, sw, swr, any_rot, anc, dof_joint, dof_type, WR, tips, AX, PV, Jm)
+        _jac(hb, sw, swr, any_rot, aff, dp, WR, tips, AX, PV, Jm)
         gmax = 0.0
         tr = 0.0
         for d in range(nd):
@@ -340,11 +288,10 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joi
                 qn[d] = min(max(q[d] + dq[d], lo[d]), hi[d]) if (free[d] and ok) else q[d]
                 dn = max(dn, abs(qn[d] - q[d]))
             # trial state in the second set of buffers; swapped in when accepted
-            _fk(qn, parents, pre_R, pre_t, ext, dof_type, dof_axis, js, WR2, Wt2, AX2, PV2, tips2, scr)
+            _fk(qn, dp, ip, fp, js, ext, pose, trans, cs, sn, has_t, WR2, AX2, PV2, tips2)
             fn = _resid(hb, tg, sw, rt, swr, any_rot, WR2, tips2, r2)
             if ok and fn < f:
                 WR, WR2 = WR2, WR
-                Wt, Wt2 = Wt2, Wt
                 AX, AX2 = AX2, AX
                 PV, PV2 = PV2, PV
                 tips, tips2 = tips2, tips
@@ -386,8 +333,8 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joi
                     lod = lo[d]
                     hid = hi[d]
                     if restarts == 1:
-                        v = q[d] + 0.1 * (2.0 * np.random.random() - 1.0) * (1.0 if dof_type[d] == 0 else size)  # noqa: NPY002
-                    elif dof_type[d] == 0:
+                        v = q[d] + 0.1 * (2.0 * np.random.random() - 1.0) * (1.0 if dp[d, 0] == 0 else size)  # noqa: NPY002
+                    elif dp[d, 0] == 0:
                         a0 = max(lod, -np.pi)
                         b0 = min(hid, np.pi)
                         if a0 > b0:
@@ -403,11 +350,11 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joi
                 for d in range(nd):
                     q[d] = best_q[d]
             elif stalled:
-                status = UNREACHABLE
+                status = STALLED
                 break
             else:
                 continue
-            _fk(q, parents, pre_R, pre_t, ext, dof_type, dof_axis, js, WR, Wt, AX, PV, tips, scr)
+            _fk(q, dp, ip, fp, js, ext, pose, trans, cs, sn, has_t, WR, AX, PV, tips)
             f = _resid(hb, tg, sw, rt, swr, any_rot, WR, tips, r)
             lam = 1e-2
             stall = 0
@@ -422,12 +369,11 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joi
 
 
 @njit(cache=True)
-def lm_batch(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joint, dof_type, dof_axis, js, anc,
-             act, lo, hi, max_steps, tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps,
-             out_status):  # pragma: no cover
+def lm_batch(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, tb, per_t, has_t, max_steps,
+             tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps, out_status):  # pragma: no cover
     for b in range(q.shape[0]):
-        f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joint,
-                           dof_type, dof_axis, js, anc, act, lo, hi, max_steps, tol, rot_tol, n_restarts, seed + b,
+        f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi,
+                           tb[b] if per_t else tb[0], has_t, max_steps, tol, rot_tol, n_restarts, seed + b,
                            provably_out[b], size, hist[b])
         out_f[b] = f
         out_steps[b] = s
@@ -435,12 +381,12 @@ def lm_batch(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_jo
 
 
 @njit(cache=True, parallel=True)
-def lm_batch_parallel(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joint, dof_type, dof_axis,
-                      js, anc, act, lo, hi, max_steps, tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f,
-                      out_steps, out_status):  # pragma: no cover
+def lm_batch_parallel(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, tb, per_t, has_t,
+                      max_steps, tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps,
+                      out_status):  # pragma: no cover
     for b in prange(q.shape[0]):
-        f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joint,
-                           dof_type, dof_axis, js, anc, act, lo, hi, max_steps, tol, rot_tol, n_restarts, seed + b,
+        f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi,
+                           tb[b] if per_t else tb[0], has_t, max_steps, tol, rot_tol, n_restarts, seed + b,
                            provably_out[b], size, hist[b])
         out_f[b] = f
         out_steps[b] = s
@@ -448,16 +394,16 @@ def lm_batch_parallel(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ex
 
 
 @njit(cache=True)
-def lm_sequence(q, tg, rt, hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joint, dof_type, dof_axis, js,
-                anc, act, lo, hi, max_steps, tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f,
-                out_steps, out_status):  # pragma: no cover
+def lm_sequence(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, tb, per_t, has_t, max_steps,
+                tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps,
+                out_status):  # pragma: no cover
     """Frames in order, each warm-started from the previous frame's solution (IK-driven animation)."""
     for b in range(q.shape[0]):
         if b > 0:
             for d in range(q.shape[1]):
                 q[b, d] = q[b - 1, d]
-        f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, parents, pre_R, pre_t, ext, dof_joint,
-                           dof_type, dof_axis, js, anc, act, lo, hi, max_steps, tol, rot_tol, n_restarts, seed + b,
+        f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi,
+                           tb[b] if per_t else tb[0], has_t, max_steps, tol, rot_tol, n_restarts, seed + b,
                            provably_out[b], size, hist[b])
         out_f[b] = f
         out_steps[b] = s

@@ -19,7 +19,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
-from ._model import Handles
 from .solve import IKResult, finish, prepare
 
 __all__ = ["IKAnimation", "animate"]
@@ -194,47 +193,14 @@ def animate(
     rot_tol = opts.pop("rot_tol", None)
     steps = int(opts.pop("steps", opts.pop("max_steps", 500)))
     seed = int(opts.pop("seed", 0))
-    backend = str(opts.pop("backend", "auto"))
+    backend = opts.pop("backend", None)
     if opts:
         raise InvalidInputError(f"unknown options for animate: {sorted(opts)}")
-    prob = prepare(skeleton, handles, pose, translations, tol, rot_tol)
-    m = prob.model
-    q_first = prob.q0[:1]
+    prob = prepare(skeleton, handles, pose, translations, tol, rot_tol, backend)
     from .solvers import dls
 
-    k = dls._numba() if backend != "numpy" else None
-    nf = ft.shape[0]
-    h = prob.handles
-    if k is not None:
-        q = np.repeat(q_first, nf, axis=0)
-        out_f = np.empty(nf)
-        out_s = np.empty(nf, dtype=np.int64)
-        out_st = np.empty(nf, dtype=np.int64)
-        k.lm_sequence(q, h.targets, h.rot_targets, h.bones, h.sw, h.sw_rot, bool(h.has_rot.any()), m.parents,
-                      m.pre_R, m.pre_t, m.extents, m.dof_joint, m.dof_type, m.dof_axis, m.joint_start, m.ancestor,
-                      m.dof_active, m.lower, m.upper, steps, float(prob.tol), float(prob.rot_tol), int(restarts),
-                      seed, prob.provably_out, float(m.size), np.zeros((nf, 0)), out_f, out_s, out_st)
-    else:
-        q = np.empty((nf, m.n_dofs))
-        out_f = np.empty(nf)
-        out_s = np.empty(nf, dtype=np.int64)
-        out_st = np.empty(nf, dtype=np.int64)
-        prev = q_first
-        for f in range(nf):  # warm starts chain the frames: sequential by nature (numpy fallback only)
-            sub = _frame_problem(prob, f, prev)
-            qf, lf, sf, stf, _ = dls._run_numpy(sub, steps, False, restarts, seed + f)
-            q[f], out_f[f], out_s[f], out_st[f] = qf[0], lf[0], sf[0], stf[0]
-            prev = qf
+    q, out_f, out_s, out_st = dls.run_sequence(prob, steps, restarts, seed)
     # no wrapping into [-pi, pi): the warm-started angles are continuous in time (no 2 pi jumps in the curves)
     res = finish(prob, q, out_f, out_s, out_st, None, "dls", translations is not None, wrap=False)
     return IKAnimation(times=ft, targets=sampled, result=res, skeleton=skeleton)
 
-
-def _frame_problem(prob: Any, f: int, q0: Array) -> Any:
-    from .solve import Problem
-
-    h = prob.handles
-    hs = Handles(bones=h.bones, targets=h.targets[f:f + 1], sw=h.sw, has_rot=h.has_rot,
-                 rot_targets=h.rot_targets[f:f + 1], sw_rot=h.sw_rot)
-    return Problem(prob.model, hs, np.array(q0, dtype=float), (1,), prob.tol, prob.rot_tol,
-                   prob.provably_out[f:f + 1])

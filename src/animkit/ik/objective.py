@@ -9,20 +9,23 @@ The gradient follows the lecture: for every joint ``k`` on the chain from bone `
 ``r_k`` and the rotation axis as it stands when that rotation is applied (the x axis through the full frame, y with
 x undone, z with x and y undone for the default ``"ZYX"`` order),
 ``df/dtheta_k = (p_i - h) . (axis_k x (p_i - r_k))``, per radian.  Pistons and free-root translations contribute
-``(p_i - h) . axis``.  Everything here is vectorized over leading batch dimensions; the only Python loop is over
-joints in parent order.
+``(p_i - h) . axis``.  The axes and pivots come from the rig's forward kinematics (``dofs=True``) and the
+Jacobian is :func:`animkit.rig.point_jacobian`: the gradient is one product over FK output.  Everything here is
+vectorized over leading batch dimensions.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._shapes import as_float_array
-from ..errors import InvalidInputError
-from ._model import ROOT_TRANS, ROT, Handles, IKModel, make_handles
+from ..rig import FKResult, Skeleton, forward_kinematics, point_jacobian
+from ..rig.dofs import ROTATION, DofModel
+from ._model import Handles, make_handles, require_skeleton
 
 __all__ = ["gradient_in_current_pose", "ik_loss", "jacobian", "loss"]
 
@@ -35,111 +38,84 @@ def _skew(u: Array) -> Array:
     return np.stack([np.stack([o, -z, y], -1), np.stack([z, o, -x], -1), np.stack([-y, x, o], -1)], -2)
 
 
-def fk_dofs(model: IKModel, q: Array) -> tuple[Array, Array, Array, Array, Array]:
-    """Bone frames and per-DoF world axes and pivots for DoF vectors ``q`` (..., D).
+@dataclass(frozen=True, eq=False)
+class Kinematics:
+    """A skeleton as the solvers see it: its DoF view, the translations held per problem, the FK backend.
 
-    Returns ``world_R`` (..., J, 3, 3), ``world_t`` (..., J, 3) (bone-to-local rotation and origin),
-    ``axis`` (..., D, 3), ``pivot`` (..., D, 3) (each DoF's axis and centre in rig-local space as the lecture
-    defines them) and ``tips`` (..., J, 3).
+    ``translations`` (B, J, 3) or None: values of the translations that are not DoFs (the DoFs of a free joint
+    come from ``q``).  :meth:`fk` runs the rig's forward kinematics on DoF vectors.
     """
-    batch = q.shape[:-1]
-    n = model.n_bones
-    wr = np.empty((*batch, n, 3, 3))
-    wt = np.empty((*batch, n, 3))
-    axis = np.empty((*batch, model.n_dofs, 3))
-    pivot = np.empty((*batch, model.n_dofs, 3))
-    eye = np.eye(3)
-    js = model.joint_start
-    for j in range(n):
-        p = int(model.parents[j])
-        if p >= 0:
-            pr, pt = wr[..., p, :, :], wt[..., p, :]
-        else:
-            pr, pt = np.broadcast_to(eye, (*batch, 3, 3)), np.zeros((*batch, 3))
-        off = np.broadcast_to(model.pre_t[j], (*batch, 3)).copy()
-        d0, d1 = int(js[j]), int(js[j + 1])
-        for d in range(d0, d1):
-            if model.dof_type[d] == ROOT_TRANS:
-                axis[..., d, :] = pr @ model.dof_axis[d]
-                pivot[..., d, :] = pt
-                off = off + q[..., d, None] * model.dof_axis[d]
-        r = pr @ model.pre_R[j]
-        t = pt + np.einsum("...ab,...b->...a", pr, off)
-        for d in range(d0, d1):
-            typ = model.dof_type[d]
-            if typ == ROOT_TRANS:
-                continue
-            u = model.dof_axis[d]
-            a = r @ u
-            axis[..., d, :] = a
-            pivot[..., d, :] = t
-            if typ == ROT:
-                k, k2 = model.skew[d]
-                s, c = np.sin(q[..., d]), np.cos(q[..., d])
-                rot = eye + s[..., None, None] * k + (1.0 - c)[..., None, None] * k2
-                r = r @ rot
-            else:
-                t = t + a * q[..., d, None]
-        wr[..., j, :, :] = r
-        wt[..., j, :] = t
-    tips = wt + np.einsum("...jab,jb->...ja", wr, model.extents)
-    return wr, wt, axis, pivot, tips
+
+    skeleton: Skeleton
+    translations: Array | None = None
+    backend: str | None = None
+
+    @property
+    def dofs(self) -> DofModel:
+        return self.skeleton.dofs
+
+    def fk(self, q: Array, rows: Any = None, *, dofs: bool = True) -> FKResult:
+        """Forward kinematics (with DoF axes and pivots when ``dofs``) of DoF vectors ``q`` (B, D); ``rows``
+        selects the problems' held translations (default: all, in order)."""
+        t = self.translations
+        if t is not None and rows is not None:
+            t = t[rows]
+        pose, trans = self.dofs.pose_from_q(q, None, t)
+        keep_t = t is not None or self.dofs.reads_translations
+        return forward_kinematics(self.skeleton, pose, trans if keep_t else None, dofs=dofs, backend=self.backend)
 
 
-def residuals(model: IKModel, h: Handles, q: Array, *, jac: bool = True) -> tuple[Array, Array | None, Array]:
+def residuals(kin: Kinematics, h: Handles, q: Array, rows: Any = None, *,
+              jac: bool = True) -> tuple[Array, Array | None, Array]:
     """Weighted residual vectors (..., M) and their Jacobian (..., M, D); also the handle tips (..., H, 3).
 
     Rows: ``3 H`` position rows ``sqrt(w) (p_i - h)``, then, when any handle has an orientation target, ``9 H``
-    rows ``sqrt(w_rot) (R_i - R_t)`` (zero rows for handles without one).  ``loss = |r|^2 / 2``.
+    rows ``sqrt(w_rot) (R_i - R_t)`` (zero rows for handles without one).  ``loss = |r|^2 / 2``.  The position
+    Jacobian is the rig's :func:`animkit.rig.point_jacobian` (the lecture's ``axis x (p - r)``) times the weights.
     """
-    wr, _, axis, pivot, tips = fk_dofs(model, q)
+    fk = kin.fk(q, rows, dofs=jac)
+    tips = fk.tips
     p = tips[..., h.bones, :]                                          # (..., H, 3)
     rp = h.sw[:, None] * (p - h.targets)
     batch = rp.shape[:-2]
     parts = [rp.reshape(*batch, 3 * h.n)]
     any_rot = bool(h.has_rot.any())
-    if any_rot:
-        ri = wr[..., h.bones, :, :]                                    # (..., H, 3, 3)
+    ri = fk.local_from_bone[..., h.bones, :3, :3] if any_rot else None
+    if ri is not None:
         parts.append((h.sw_rot[:, None, None] * (ri - h.rot_targets)).reshape(*batch, 9 * h.n))
     r = np.concatenate(parts, -1) if len(parts) > 1 else parts[0]
     if not jac:
         return r, None, p
-    mask = model.ancestor[h.bones][:, model.dof_joint]                 # (H, D)
-    is_rot = model.dof_type == ROT
-    diff = p[..., :, None, :] - pivot[..., None, :, :]                 # (..., H, D, 3)
-    ax = np.broadcast_to(axis[..., None, :, :], diff.shape)
-    col = np.where(is_rot[:, None], np.cross(ax, diff), ax)
-    col = col * (mask * h.sw[:, None])[..., None]
-    jp = np.swapaxes(col, -1, -2).reshape(*batch, 3 * h.n, model.n_dofs)
-    if not any_rot:
+    nd = kin.dofs.n_dofs
+    jp = (point_jacobian(fk, h.bones) * h.sw[:, None, None]).reshape(*batch, 3 * h.n, nd)
+    if ri is None:
         return r, jp, p
     # d R_i / d theta = skew(axis) R_i for rotations; translations leave orientations alone
-    ri = wr[..., h.bones, :, :]
-    dr = _skew(axis)[..., None, :, :, :] @ ri[..., :, None, :, :]      # (..., H, D, 3, 3)
-    dr = dr * ((mask & is_rot) * h.sw_rot[:, None])[..., None, None]
-    jo = np.moveaxis(dr, -3, -1).reshape(*batch, 9 * h.n, model.n_dofs)
+    model = kin.dofs
+    assert fk.dof_axes is not None
+    dr = _skew(fk.dof_axes)[..., None, :, :, :] @ ri[..., :, None, :, :]      # (..., H, D, 3, 3)
+    dr = dr * ((model.affects[h.bones] & (model.kind == ROTATION)) * h.sw_rot[:, None])[..., None, None]
+    jo = np.moveaxis(dr, -3, -1).reshape(*batch, 9 * h.n, nd)
     return r, np.concatenate([jp, jo], -2), p
 
 
 # -- public pieces --------------------------------------------------------------------------------------------
 def _prepare(skeleton: Any, handles: Any, pose: ArrayLike | None,
-             translations: ArrayLike | None) -> tuple[IKModel, Handles, Array, Array | None]:
-    model = IKModel.from_skeleton(skeleton)
-    h = make_handles(model, handles)
-    n = model.n_bones
+             translations: ArrayLike | None) -> tuple[Kinematics, Handles, Array]:
+    """Validate the public pieces' arguments; returns the kinematics, the handles and the DoF vectors (..., D)."""
+    sk = require_skeleton(skeleton)
+    h = make_handles(sk, handles)
+    n = sk.n_bones
     p = np.zeros((n, 3)) if pose is None else as_float_array("pose", pose, trailing=(n, 3))
     t = None if translations is None else as_float_array("translations", translations, trailing=(n, 3))
-    return model, h, p, t
+    q = sk.dofs.q_from_pose(p, t)
+    batch = np.broadcast_shapes(q.shape[:-1], h.targets.shape[:-2], () if t is None else t.shape[:-2])
+    q = np.broadcast_to(q, (*batch, sk.dofs.n_dofs))
+    tb = None if t is None else np.broadcast_to(t, (*batch, n, 3))
+    return Kinematics(sk, tb), h, q
 
 
-def _batched(model: IKModel, h: Handles, p: Array, t: Array | None) -> tuple[Handles, Array]:
-    q = model.q_from_pose(p, t)
-    batch = np.broadcast_shapes(q.shape[:-1], h.targets.shape[:-2])
-    q = np.broadcast_to(q, (*batch, model.n_dofs))
-    return h, q
-
-
-def loss(skeleton: Any, handles: Any, pose: ArrayLike | None = None, translations: ArrayLike | None = None) -> Array:
+def loss(skeleton: Skeleton, handles: Any, pose: ArrayLike | None = None, translations: ArrayLike | None = None) -> Array:
     """The lecture's loss ``sum w/2 |p_i(q) - h|^2`` (plus orientation terms), shape = batch shape.
 
     Parameters
@@ -154,16 +130,15 @@ def loss(skeleton: Any, handles: Any, pose: ArrayLike | None = None, translation
     translations : array_like (..., J, 3), optional
         Free-root translations.
     """
-    model, h, p, t = _prepare(skeleton, handles, pose, translations)
-    h, q = _batched(model, h, p, t)
-    r, _, _ = residuals(model, h, q, jac=False)
+    kin, h, q = _prepare(skeleton, handles, pose, translations)
+    r, _, _ = residuals(kin, h, q, jac=False)
     return 0.5 * np.einsum("...m,...m->...", r, r)
 
 
 ik_loss = loss
 
 
-def gradient_in_current_pose(skeleton: Any, handles: Any, pose: ArrayLike | None = None,
+def gradient_in_current_pose(skeleton: Skeleton, handles: Any, pose: ArrayLike | None = None,
                              translations: ArrayLike | None = None) -> Array:
     """The lecture's analytic gradient ``df/dpose`` (..., J, 3), per radian (per length unit for pistons).
 
@@ -173,16 +148,15 @@ def gradient_in_current_pose(skeleton: Any, handles: Any, pose: ArrayLike | None
     pistons) are 0; a disabled handle (weight 0) contributes 0.  Free-root translation derivatives are not part of
     the pose layout: use :func:`jacobian` for them.
     """
-    model, h, p, t = _prepare(skeleton, handles, pose, translations)
-    h, q = _batched(model, h, p, t)
-    r, jm, _ = residuals(model, h, q)
+    kin, h, q = _prepare(skeleton, handles, pose, translations)
+    r, jm, _ = residuals(kin, h, q)
     assert jm is not None
     g = np.einsum("...md,...m->...d", jm, r)
-    grad, _ = model.pose_from_q(g, np.zeros((model.n_bones, 3)))
+    grad, _ = kin.dofs.pose_from_q(g)
     return grad
 
 
-def jacobian(skeleton: Any, handles: Any, pose: ArrayLike | None = None,
+def jacobian(skeleton: Skeleton, handles: Any, pose: ArrayLike | None = None,
              translations: ArrayLike | None = None) -> Array:
     """Jacobian of the handle tips with respect to the pose, shape (..., H, 3, J, 3), unweighted.
 
@@ -190,18 +164,19 @@ def jacobian(skeleton: Any, handles: Any, pose: ArrayLike | None = None,
     ``axis x (p - r)``, piston columns the piston axis, zero for non-DoF slots and for joints off the handle's
     chain.  Handles keep their order (a mapping's insertion order).
     """
-    model, h, p, t = _prepare(skeleton, handles, pose, translations)
-    h, q = _batched(model, h, p, t)
-    unit = Handles(bones=h.bones, targets=h.targets, sw=np.ones(h.n), has_rot=np.zeros(h.n, bool),
-                   rot_targets=h.rot_targets, sw_rot=np.zeros(h.n))
-    _, jm, _ = residuals(model, unit, q)
-    assert jm is not None
-    batch = jm.shape[:-2]
-    out = np.zeros((*batch, 3 * h.n, 2 * 3 * model.n_bones))
-    out[..., model.dof_src] = jm
-    return out[..., : 3 * model.n_bones].reshape(*batch, h.n, 3, model.n_bones, 3)
+    kin, h, q = _prepare(skeleton, handles, pose, translations)
+    jm = point_jacobian(kin.fk(q), h.bones)                           # (..., H, 3, D)
+    batch = jm.shape[:-3]
+    n = kin.skeleton.n_bones
+    out = np.zeros((*batch, h.n, 3, 6 * n))
+    out[..., kin.dofs.source] = jm
+    return out[..., : 3 * n].reshape(*batch, h.n, 3, n, 3)
 
 
-def check_pose_shape(model: IKModel, pose: Array) -> None:
-    if pose.shape[-2:] != (model.n_bones, 3):
-        raise InvalidInputError(f"pose must have shape (..., {model.n_bones}, 3), got {pose.shape}")
+def dof_frames(kin: Kinematics, q: Array, rows: Any = None) -> tuple[Array, Array, Array, Array, Array]:
+    """Bone rotations (B, J, 3, 3) and origins (B, J, 3), DoF axes and pivots (B, D, 3) and tips (B, J, 3) of DoF
+    vectors ``q`` (B, D): the rig's FK with ``dofs=True``, unpacked for the coordinate-descent solvers."""
+    fk = kin.fk(q, rows)
+    assert fk.dof_axes is not None and fk.dof_pivots is not None
+    m = fk.local_from_bone
+    return m[..., :3, :3], m[..., :3, 3], fk.dof_axes, fk.dof_pivots, fk.tips

@@ -17,10 +17,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import backend as _backend
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
-from ._model import ROOT_TRANS, TRANS, Handles, IKModel, make_handles
-from .objective import fk_dofs
+from ..rig import Skeleton
+from ..rig.dofs import ROTATION, DofModel
+from ._model import Handles, make_handles, require_skeleton
+from .objective import Kinematics
 
 __all__ = ["METHODS", "IKResult", "IKStatus", "solve"]
 
@@ -29,20 +32,39 @@ METHODS = ("dls", "gradient", "ccd", "fabrik")
 
 
 class IKStatus(enum.IntEnum):
-    """Why a solve stopped.
+    """Why a solve stopped (``print(status)`` shows the name).
 
     CONVERGED
         Every enabled handle is within ``tol`` of its target (and orientation handles within ``rot_tol``).
     MAX_STEPS
         The step budget ran out first (``converged`` False; the best pose found is returned).
     UNREACHABLE
-        The solver is stationary at a pose that does not meet the tolerance, after the random restarts (or the
-        target is provably out of reach): the result is the closest pose found (a local optimum of the loss).
+        No pose can meet the tolerance, and this is proven by a bound on the rig's reach (below); the result is
+        the closest pose the solver found.
+    STALLED
+        The solver stopped at a local optimum above tolerance after its random restarts, and no bound proves the
+        target out of reach: it may be reachable from elsewhere, or out of reach for a reason the bounds do not
+        see (joint limits; handles that compete in ways other than the two below).
+
+    The rule for UNREACHABLE: some enabled handle's target lies farther from the fixed origin of its bone's
+    chain than the chain can stretch, or nearer than it can fold (:attr:`animkit.rig.dofs.DofModel.reach`: the
+    segments between joint origins act as rods; pistons stretch them; a free root makes the bound infinite), or
+    two enabled handles' targets lie farther apart than their bones' tips can ever be
+    (:meth:`~animkit.rig.dofs.DofModel.tip_distance_bound`; e.g. two handles on one bone with different
+    targets).  Each test allows ``tol`` of slack, so a target that some pose reaches within ``tol`` is never
+    UNREACHABLE.
     """
 
     CONVERGED = 0
     MAX_STEPS = 1
     UNREACHABLE = 2
+    STALLED = 3
+
+    def __str__(self) -> str:
+        return self.name
+
+    def __format__(self, spec: str) -> str:
+        return format(self.name, spec)
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,67 +132,87 @@ class IKResult:
 class Problem:
     """A validated, flattened batch of B problems handed to the solvers."""
 
-    model: IKModel
+    kin: Kinematics           # the skeleton, the translations held per problem (B, J, 3) or None, the FK backend
     handles: Handles          # targets (B, H, 3), rot_targets (B, H, 3, 3)
     q0: Array                 # (B, D), clamped
     batch: tuple[int, ...]
     tol: float
     rot_tol: float
-    provably_out: NDArray[np.bool_]  # (B,)
+    provably_out: NDArray[np.bool_]  # (B,): proven out of reach (see IKStatus)
+    lower: Array              # (D,) limits of the active DoFs, -inf / inf for the others (np.clip bounds)
+    upper: Array
 
     @property
     def n(self) -> int:
         return int(self.q0.shape[0])
 
+    @property
+    def dofs(self) -> DofModel:
+        return self.kin.dofs
 
-_REACH: dict[int, tuple[IKModel, Array, Array]] = {}
+    def sub(self, idx: Any, q0: Array | None = None) -> Problem:
+        """The problems ``idx`` (an index array or a slice) as a problem of their own."""
+        h = self.handles
+        hs = Handles(bones=h.bones, targets=h.targets[idx], sw=h.sw, has_rot=h.has_rot,
+                     rot_targets=h.rot_targets[idx], sw_rot=h.sw_rot)
+        t = self.kin.translations
+        kin = self.kin if t is None else Kinematics(self.kin.skeleton, t[idx], self.kin.backend)
+        q = self.q0[idx] if q0 is None else q0
+        return Problem(kin, hs, q, (int(q.shape[0]),), self.tol, self.rot_tol, self.provably_out[idx], self.lower,
+                       self.upper)
 
 
-def _reach(model: IKModel, h: Handles) -> tuple[Array, Array]:
-    """Per handle: the fixed origin of its chain (rest root origin, (H, 3)) and an upper bound on the distance
-    from it to the handle's tip over every pose (inf when a translation DoF is on the chain)."""
-    hit = _REACH.get(id(model))
-    if hit is None or hit[0] is not model:
-        o, r = _reach_bones(model)
-        if len(_REACH) > 64:
-            _REACH.clear()
-        _REACH[id(model)] = hit = (model, o, r)
-    return hit[1][h.bones], hit[2][h.bones]
+def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: Array | None,
+                 tol: float) -> NDArray[np.bool_]:
+    """(B,) True where the handles' targets (B, H, 3) are provably unreachable (the rule in :class:`IKStatus`).
 
-
-def _reach_bones(model: IKModel) -> tuple[Array, Array]:
-    origins = np.zeros((model.n_bones, 3))
-    reach = np.zeros(model.n_bones)
-    for a in range(model.n_bones):
-        i = a
-        chain = []
-        j = int(i)
-        while j >= 0:
-            chain.append(j)
-            j = int(model.parents[j])
-        root = chain[-1]
-        r = float(np.linalg.norm(model.extents[i]))
-        for j in chain:
-            if j != root:
-                r += float(np.linalg.norm(model.pre_t[j]))
-            for d in range(int(model.joint_start[j]), int(model.joint_start[j + 1])):
-                if model.dof_type[d] == ROOT_TRANS:  # solved or held per pose: no fixed bound
-                    r = np.inf
-                elif not model.dof_active[d]:
-                    continue
-                elif model.dof_type[d] == TRANS:
-                    r += max(abs(model.lower[d]), abs(model.upper[d]))
-        origins[a] = model.pre_t[root]
-        reach[a] = r
-    return origins, reach
+    ``translations`` (B, J, 3) are the held translations: a root's shifts its chain's origin; where one moves a
+    joint inside a chain, that chain gets no bound.
+    """
+    model = skeleton.dofs
+    b = targets.shape[0]
+    on = h.sw > 0
+    if not on.any() or b == 0:
+        return np.zeros(b, dtype=bool)
+    origin, lo, hi = model.reach
+    o = np.broadcast_to(origin[h.bones], targets.shape)
+    lo_b = np.broadcast_to(lo[h.bones], targets.shape[:-1])
+    hi_b = np.broadcast_to(hi[h.bones], targets.shape[:-1])
+    bounded = np.ones(targets.shape[:-1], dtype=bool)
+    chains = [model._path(int(i)) for i in h.bones] if translations is not None else []
+    if translations is not None:
+        moved = np.any(translations != 0, axis=-1)                           # (B, J)
+        roots = np.array([c[-1] for c in chains], dtype=np.int64)
+        o = o + translations[:, roots]
+        for k, c in enumerate(chains):
+            bounded[:, k] = ~moved[:, c[:-1]].any(-1) if len(c) > 1 else True
+    dist = np.linalg.norm(targets - o, axis=-1)                                # (B, H)
+    far = dist > hi_b * (1 + 1e-9) + tol
+    near = dist < lo_b * (1 - 1e-9) - tol
+    out = (on & bounded & (far | near)).any(-1)
+    idx = np.flatnonzero(on)
+    for x in range(len(idx)):
+        for y in range(x + 1, len(idx)):
+            ka, kb = int(idx[x]), int(idx[y])
+            bound = model.tip_distance_bound(int(h.bones[ka]), int(h.bones[kb]))
+            if not np.isfinite(bound):
+                continue
+            apart = np.linalg.norm(targets[:, ka] - targets[:, kb], axis=-1) > bound * (1 + 1e-9) + 2 * tol
+            if translations is not None:
+                ca, cb = model._path(int(h.bones[ka])), model._path(int(h.bones[kb]))
+                below = sorted(set(ca) ^ set(cb))  # joints under the common ancestor: held moves void the bound
+                apart &= ~moved[:, below].any(-1) if below else True
+            out |= apart
+    return out
 
 
 def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: ArrayLike | None,
-            tol: float | None, rot_tol: float | None) -> Problem:
+            tol: float | None, rot_tol: float | None, backend: str | None = None) -> Problem:
     """Validate the inputs of :func:`solve` and flatten the batch."""
-    model = IKModel.from_skeleton(skeleton, with_translations=translations is not None)
-    h = make_handles(model, handles)
-    n = model.n_bones
+    sk = require_skeleton(skeleton)
+    model = sk.dofs
+    h = make_handles(sk, handles)
+    n = sk.n_bones
     p = np.zeros((n, 3)) if pose is None else as_float_array("pose", pose, trailing=(n, 3), min_ndim=2)
     t = None if translations is None else as_float_array("translations", translations, trailing=(n, 3),
                                                          min_ndim=2)
@@ -181,7 +223,8 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
         raise InvalidInputError(f"pose batch shape {p.shape[:-2]} and handle target batch shape "
                                 f"{h.targets.shape[:-2]} do not broadcast") from err
     b = int(np.prod(batch)) if batch else 1
-    lo, hi = model.clip_bounds
+    lo = np.where(model.active, model.lower, -np.inf)
+    hi = np.where(model.active, model.upper, np.inf)
     q0 = np.clip(np.broadcast_to(q, (*batch, model.n_dofs)).reshape(b, model.n_dofs), lo, hi)
     if h.targets.shape[:-2] == batch:
         tg = np.ascontiguousarray(h.targets.reshape(b, h.n, 3))
@@ -189,20 +232,25 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
     else:
         tg = np.ascontiguousarray(np.broadcast_to(h.targets, (*batch, h.n, 3)).reshape(b, h.n, 3))
         rt = np.ascontiguousarray(np.broadcast_to(h.rot_targets, (*batch, h.n, 3, 3)).reshape(b, h.n, 3, 3))
+    tb = None
+    if t is not None:
+        try:
+            tb = np.ascontiguousarray(np.broadcast_to(t, (*batch, n, 3)).reshape(b, n, 3))
+        except ValueError as err:
+            raise InvalidInputError(f"translations batch shape {t.shape[:-2]} does not broadcast to the problem "
+                                    f"batch {batch}") from err
     hb = Handles(bones=h.bones, targets=tg, sw=h.sw, has_rot=h.has_rot, rot_targets=rt, sw_rot=h.sw_rot)
     tol_v = 1e-6 * model.size if tol is None else float(tol)
     rot_v = 1e-6 if rot_tol is None else float(rot_tol)
     if not np.isfinite(tol_v) or tol_v <= 0 or not np.isfinite(rot_v) or rot_v <= 0:
         raise InvalidInputError(f"tol and rot_tol must be finite and > 0, got {tol!r}, {rot_tol!r}")
-    origins, reach = _reach(model, h)
-    dist = np.linalg.norm(tg - origins, axis=-1)                       # (B, H)
-    out = ((dist > reach * (1 + 1e-9) + tol_v) & (h.sw > 0)).any(-1)
-    return Problem(model, hb, q0, tuple(batch), tol_v, rot_v, out)
+    out = out_of_reach(sk, hb, tg, tb, tol_v)
+    return Problem(Kinematics(sk, tb, backend), hb, q0, tuple(batch), tol_v, rot_v, out, lo, hi)
 
 
-def wrap_angles(model: IKModel, q: Array) -> Array:
+def wrap_angles(model: DofModel, q: Array) -> Array:
     """Wrap rotation DoFs whose limits span the full circle into [-pi, pi) (the pose is unchanged)."""
-    full = model.wrap_mask
+    full = (model.kind == ROTATION) & (model.lower <= -np.pi) & (model.upper >= np.pi) & model.active
     if full.any():
         q = q.copy()
         q[..., full] = (q[..., full] + np.pi) % (2 * np.pi) - np.pi
@@ -276,8 +324,10 @@ def solve(
     m = str(method).lower()
     if m not in METHODS:
         raise InvalidInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    prob = prepare(skeleton, handles, pose, translations, tol, rot_tol)
     opts = dict(options)
+    be = opts.pop("backend", None)
+    _backend.requested(be)  # an unknown name fails before any work
+    prob = prepare(skeleton, handles, pose, translations, tol, rot_tol, be)
     steps = _take_steps(opts, {"dls": 500, "gradient": 1000, "ccd": 500, "fabrik": 300}[m])
     run = importlib.import_module(f"animkit.ik.solvers.{m}").run
     allowed = set(inspect.signature(run).parameters) - {"prob", "steps", "record_history"}
@@ -289,45 +339,42 @@ def solve(
     return finish(prob, q, f, n_steps, status, hist, m, translations is not None)
 
 
-_ZERO_POSE = np.zeros((1, 3))
-
-
-def tips_of(model: IKModel, q: Array) -> Array:
-    """Bone tips (B, J, 3) of DoF vectors (B, D) (compiled when numba is available)."""
-    from .solvers.dls import _numba
-
-    k = _numba()
-    if k is None or q.ndim != 2:
-        return fk_dofs(model, q)[4]
-    out = np.empty((q.shape[0], model.n_bones, 3))
-    k.fk_tips_batch(np.ascontiguousarray(q), model.parents, model.pre_R, model.pre_t, model.extents,
-                    model.dof_type, model.dof_axis, model.joint_start, out)
-    return out
-
-
 def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist: Array | None, method: str,
            had_translations: bool, wrap: bool = True) -> IKResult:
-    """Wrap angles (unless ``wrap`` is False), scatter the DoFs into pose arrays, compute tips and errors, and
-    build the result."""
-    model = prob.model
+    """Wrap angles (unless ``wrap`` is False), scatter the DoFs into pose arrays, compute tips and errors, settle
+    the status (:class:`IKStatus`: CONVERGED when within tolerance, UNREACHABLE when proven, else the solver's)
+    and build the result."""
+    model = prob.dofs
     if wrap:
         q = wrap_angles(model, q)
-    tips = tips_of(model, q)
+    fk = prob.kin.fk(q, dofs=False)
+    tips = fk.tips
     h = prob.handles
-    err = np.linalg.norm(tips[:, h.bones, :] - h.targets, axis=-1)
-    err = np.where(h.sw > 0, err, 0.0).max(-1) if h.n else np.zeros(prob.n)
-    pose_out, tr_out = model.pose_from_q(q, _ZERO_POSE)
+    d_pos = np.linalg.norm(tips[:, h.bones, :] - h.targets, axis=-1)
+    err = np.where(h.sw > 0, d_pos, 0.0).max(-1) if h.n else np.zeros(prob.n)
+    rot = fk.local_from_bone[:, h.bones, :3, :3]
+    d_rot = np.linalg.norm((rot - h.rot_targets).reshape(prob.n, h.n, 9), axis=-1)
+    err_rot = np.where(h.sw_rot > 0, d_rot, 0.0).max(-1) if h.n else np.zeros(prob.n)
+    st = np.asarray(status, dtype=np.int64)
+    # within tolerance is CONVERGED whatever the solver's last move was (a solver may also declare it on its own
+    # criterion, e.g. gradient descent's loss ``threshold``); a proof of unreachability overrides the rest
+    converged = (st == int(IKStatus.CONVERGED)) | ((err <= prob.tol) & (err_rot <= prob.rot_tol))
+    st = np.where(converged, int(IKStatus.CONVERGED), np.where(prob.provably_out, int(IKStatus.UNREACHABLE), st))
+    pose_out = fk.pose
+    tr_out = fk.translations
     bs = prob.batch
-    has_tr = had_translations or not model.pose_only
+    has_tr = had_translations or model.reads_translations
     if not (np.isfinite(q).all() and np.isfinite(f).all()):  # pragma: no cover - guarded by construction
         raise FloatingPointError("IK produced a non-finite result; please report this rig and target")
+    J = model.n_joints
     return IKResult(
-        pose=pose_out.reshape(*bs, model.n_bones, 3),
-        translations=tr_out.reshape(*bs, model.n_bones, 3) if has_tr else None,
+        pose=np.asarray(pose_out).reshape(*bs, J, 3),
+        translations=(np.zeros((*bs, J, 3)) if tr_out is None else np.asarray(tr_out).reshape(*bs, J, 3))
+        if has_tr else None,
         loss=np.asarray(f, dtype=float).reshape(bs),
         steps=np.asarray(steps, dtype=np.int64).reshape(bs),
-        status_code=np.asarray(status, dtype=np.int64).reshape(bs),
-        tips=tips.reshape(*bs, model.n_bones, 3),
+        status_code=st.reshape(bs),
+        tips=tips.reshape(*bs, J, 3),
         error=err.reshape(bs),
         method=method,
         history=None if hist is None else hist.reshape(*bs, hist.shape[-1]),

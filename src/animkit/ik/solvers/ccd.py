@@ -21,9 +21,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._model import ROT, Handles
-from ..objective import fk_dofs
-from .dls import _random_q, _sub
+from ...rig.dofs import ROTATION
+from .._model import Handles
+from ..objective import dof_frames
+from .dls import STALLED, _random_q, _sub
 
 Array = NDArray[Any]
 
@@ -55,17 +56,16 @@ def coordinate_step(model: Any, h: Handles, d: int, q: Array, axis: Array, pivot
     ``q`` (B, D); ``axis``/``pivot`` (B, D, 3) from the FK at the start of the sweep; ``p`` (B, H, 3) and ``rh``
     (B, H, 3, 3) the handles' current tips and frames (updated); ``tg`` (B, H, 3), ``rt`` (B, H, 3, 3) targets.
     """
-    if not model.dof_active[d] or not model.lower[d] < model.upper[d]:
+    if not model.active[d] or not model.lower[d] < model.upper[d]:
         return
-    j = int(model.dof_joint[d])
-    aff = model.ancestor[h.bones, j]                       # (H,)
+    aff = model.affects[h.bones, d]                        # (H,)
     if not aff.any():
         return
     w = (h.sw ** 2) * aff
     wr = (h.sw_rot ** 2) * aff
     a = axis[:, d, :]                                     # (B, 3)
     lo, hi = model.lower[d], model.upper[d]
-    if model.dof_type[d] == ROT:
+    if model.kind[d] == ROTATION:
         r = pivot[:, d, None, :]
         u = p - r
         v = tg - r
@@ -120,7 +120,8 @@ def _err(prob: Any, h: Handles, p: Array, rh: Array, tg: Array, rt: Array) -> tu
 def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 4,
         seed: int = 0) -> tuple[Array, Array, Array, Array, Array | None]:
     """CCD sweeps on the flattened batch; ``steps`` counts sweeps."""
-    m = prob.model
+    m = prob.dofs
+    kin = prob.kin
     b, nd = prob.q0.shape
     q = prob.q0.copy()
     h0 = prob.handles
@@ -130,7 +131,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
     n_restart = np.zeros(b, dtype=np.int64)
     hist = np.zeros((b, steps + 1 if record_history else 0))
     rng = np.random.default_rng(seed)
-    wr_, _, _, _, tips = fk_dofs(m, q)
+    wr_, _, _, _, tips = dof_frames(kin, q)
     f = _loss(h0, tips[:, h0.bones], wr_[:, h0.bones], h0.targets, h0.rot_targets)
     best_f, best_q = f.copy(), q.copy()
     if record_history:
@@ -139,7 +140,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
         idx = np.flatnonzero(running)
         hs = _sub(prob, idx)
         qi = q[idx]
-        wr, _, axis, pivot, tips = fk_dofs(m, qi)
+        wr, _, axis, pivot, tips = dof_frames(kin, qi, idx)
         p = tips[:, hs.bones].copy()
         rh = wr[:, hs.bones].copy()
         ep, eo = _err(prob, hs, p, rh, hs.targets, hs.rot_targets)
@@ -176,7 +177,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
             tidx = idx[stalled]
             can = (n_restart[tidx] < restarts) & ~prob.provably_out[tidx]
             done = tidx[~can]
-            status[done] = 2
+            status[done] = STALLED
             running[done] = False
             q[done] = best_q[done]
             f[done] = best_f[done]
@@ -185,7 +186,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
                 n_restart[ridx] += 1
                 q[ridx] = _random_q(prob, q[ridx], rng, n_restart[ridx] == 1)
                 hr = _sub(prob, ridx)
-                wr2, _, _, _, t2 = fk_dofs(m, q[ridx])
+                wr2, _, _, _, t2 = dof_frames(kin, q[ridx], ridx)
                 f[ridx] = _loss(hr, t2[:, hr.bones], wr2[:, hr.bones], hr.targets, hr.rot_targets)
     if record_history:
         for i in range(b):

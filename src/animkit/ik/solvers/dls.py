@@ -21,54 +21,73 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ... import backend as _backend
 from ...errors import InvalidInputError
-from .._model import ROT
+from ...rig.dofs import ROTATION
+from .._model import Handles
 from ..objective import residuals
 
 Array = NDArray[Any]
 
-_kernels: Any = None
 # damping at the start and after a restart (relative to |J|_F^2 / n), and the stall window: less than PROGRESS
 # relative decrease of the loss over WINDOW steps counts as stalled (tuned on the benchmark arm and ball chain;
 # the compiled kernel uses the same numbers)
 LAM0 = 1e-2
 WINDOW = 6
 PROGRESS = 1e-2
+STALLED = 3  # animkit.ik.IKStatus.STALLED (solve.finish turns it into UNREACHABLE when that is proven)
+
+#: The compiled damped-least-squares family (:mod:`animkit.ik._dls_numba`, FK from :mod:`animkit.rig.kernels`);
+#: a unit of work is one solver iteration on one problem of a 31-joint full-body rig (the bench_ik sizes).
+#: Measured on the 2-core benchmark machine: numpy ~3 ms, numba ~30 us per iteration and problem in a batch
+#: of one; ~9 s to compile cold (DLS and the rig's walk), ~0.4 s to load from numba's disk cache.
+DLS_KERNEL = _backend.Kernel(
+    name="ik.dls", module="animkit.ik._dls_numba", numpy_seconds=3e-3, numba_seconds=3e-5, compile_seconds=9.0,
+    load_seconds=0.4, min_work=0.0)
 
 
-def _numba() -> Any:
-    global _kernels
-    if _kernels is None:
-        try:
-            from .. import _dls_numba
-        except ImportError:  # pragma: no cover - numba missing
-            _kernels = False
-        else:
-            _kernels = _dls_numba
-    return _kernels or None
+def _kernels() -> Any:
+    from .. import _dls_numba  # imports numba: only once the policy chose it
+
+    return _dls_numba
+
+
+def _work(prob: Any, steps: int) -> float:
+    """Expected work of a solve in units of :data:`DLS_KERNEL`: problems x typical iterations x rig size."""
+    return prob.n * min(steps, 20) * max(prob.dofs.n_dofs, 1) / 96.0
 
 
 def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 20, seed: int = 0,
-        parallel: bool | None = None, backend: str = "auto") -> tuple[Array, Array, Array, Array, Array | None]:
-    """Solve the flattened batch ``prob``; returns ``q`` (B, D), loss, steps, status and the history."""
-    if backend not in ("auto", "numba", "numpy"):
-        raise InvalidInputError(f"backend must be auto, numba or numpy, got {backend!r}")
+        parallel: bool | None = None) -> tuple[Array, Array, Array, Array, Array | None]:
+    """Solve the flattened batch ``prob``; returns ``q`` (B, D), loss, steps, status and the history.
+
+    The compiled kernel or the numpy twin is chosen by :mod:`animkit.backend` (``solve(..., backend=)``).
+    """
     if restarts < 0:
         raise InvalidInputError(f"restarts must be >= 0, got {restarts}")
-    k = _numba() if backend != "numpy" else None
-    if backend == "numba" and k is None:
-        from ...errors import MissingDependencyError
-
-        raise MissingDependencyError("backend='numba' needs numba: pip install 'animkit[fast]'")
-    if k is not None:
-        return _run_numba(k, prob, steps, record_history, restarts, seed, parallel)
+    if _backend.choose(DLS_KERNEL, _work(prob, steps), prob.kin.backend) == "numba":
+        return _run_numba(prob, steps, record_history, restarts, seed, parallel)
     return _run_numpy(prob, steps, record_history, restarts, seed)
 
 
-def _run_numba(k: Any, prob: Any, steps: int, record_history: bool, restarts: int, seed: int,
-               parallel: bool | None) -> tuple[Array, Array, Array, Array, Array | None]:
-    m = prob.model
+def _kernel_args(prob: Any) -> tuple[Any, ...]:
+    """The rig and problem arrays of the compiled kernels (see :mod:`animkit.ik._dls_numba`)."""
+    from ...rig import kernels as rig_kernels
+
+    m = prob.dofs
     h = prob.handles
+    ip, fp, dp, js = rig_kernels.params(m)
+    t = prob.kin.translations
+    has_t = t is not None or m.reads_translations
+    tb = np.ascontiguousarray(t, dtype=float) if t is not None else np.zeros((1, m.n_joints, 3))
+    return (h.targets, h.rot_targets, h.bones, h.sw, h.sw_rot, bool(h.has_rot.any()), ip, fp, dp, js,
+            np.ascontiguousarray(m.extents), np.ascontiguousarray(m.affects), m.active, m.lower, m.upper, tb,
+            t is not None, has_t)
+
+
+def _run_numba(prob: Any, steps: int, record_history: bool, restarts: int, seed: int,
+               parallel: bool | None) -> tuple[Array, Array, Array, Array, Array | None]:
+    k = _kernels()
     b = prob.n
     q = prob.q0.copy()
     hist = np.zeros((b, steps + 1 if record_history else 0))
@@ -77,13 +96,38 @@ def _run_numba(k: Any, prob: Any, steps: int, record_history: bool, restarts: in
     out_st = np.empty(b, dtype=np.int64)
     # threads pay off only with cores to spare: on 2 shared cores the threaded kernel measured slower than one
     # thread (the benchmark reports both), so "auto" uses them from 256 problems on machines with > 2 cores
-    use_par = (b >= 256 and (os.cpu_count() or 1) > 2) if parallel is None else bool(parallel)
+    use_par = (b >= 256 and (os.cpu_count() or 1) > 2 and _backend.use_threads(b * steps, 256)) \
+        if parallel is None else bool(parallel)
     fn = k.lm_batch_parallel if use_par else k.lm_batch
-    fn(q, h.targets, h.rot_targets, h.bones, h.sw, h.sw_rot, bool(h.has_rot.any()), m.parents, m.pre_R, m.pre_t,
-       m.extents, m.dof_joint, m.dof_type, m.dof_axis, m.joint_start, m.ancestor, m.dof_active, m.lower, m.upper,
-       int(steps), float(prob.tol), float(prob.rot_tol), int(restarts), int(seed), prob.provably_out,
-       float(m.size), hist, out_f, out_s, out_st)
+    fn(q, *_kernel_args(prob), int(steps), float(prob.tol), float(prob.rot_tol), int(restarts), int(seed),
+       prob.provably_out, float(prob.dofs.size), hist, out_f, out_s, out_st)
     return q, out_f, out_s, out_st, hist if record_history else None
+
+
+def run_sequence(prob: Any, steps: int, restarts: int, seed: int) -> tuple[Array, Array, Array, Array]:
+    """Frames in order, each warm-started from the previous frame's solution (IK-driven animation).
+
+    ``prob`` holds one problem per frame (its start pose is the first frame's); returns ``q`` (F, D), loss,
+    steps and status per frame.  Compiled (one call for the whole sequence) or numpy, by the backend policy.
+    """
+    nf = prob.n
+    out_f = np.empty(nf)
+    out_s = np.empty(nf, dtype=np.int64)
+    out_st = np.empty(nf, dtype=np.int64)
+    if _backend.choose(DLS_KERNEL, _work(prob, steps), prob.kin.backend) == "numba":
+        q = np.repeat(prob.q0[:1], nf, axis=0)
+        _kernels().lm_sequence(q, *_kernel_args(prob), int(steps), float(prob.tol), float(prob.rot_tol),
+                               int(restarts), int(seed), prob.provably_out, float(prob.dofs.size),
+                               np.zeros((nf, 0)), out_f, out_s, out_st)
+        return q, out_f, out_s, out_st
+    q = np.empty((nf, prob.dofs.n_dofs))
+    prev = prob.q0[:1]
+    for f in range(nf):  # warm starts chain the frames: sequential by nature (numpy fallback only)
+        sub = prob.sub(slice(f, f + 1), np.array(prev, dtype=float))
+        qf, lf, sf, stf, _ = _run_numpy(sub, steps, False, restarts, seed + f)
+        q[f], out_f[f], out_s[f], out_st[f] = qf[0], lf[0], sf[0], stf[0]
+        prev = qf
+    return q, out_f, out_s, out_st
 
 
 def _errors(prob: Any, r: Array) -> tuple[Array, Array]:
@@ -101,18 +145,16 @@ def _errors(prob: Any, r: Array) -> tuple[Array, Array]:
     return ep, eo
 
 
-def _sub(prob: Any, idx: NDArray[np.int64]) -> Any:
-    from .._model import Handles
-
+def _sub(prob: Any, idx: NDArray[np.int64]) -> Handles:
     h = prob.handles
     return Handles(bones=h.bones, targets=h.targets[idx], sw=h.sw, has_rot=h.has_rot,
                    rot_targets=h.rot_targets[idx], sw_rot=h.sw_rot)
 
 
 def _random_q(prob: Any, q: Array, rng: np.random.Generator, small: NDArray[np.bool_]) -> Array:
-    m = prob.model
+    m = prob.dofs
     lo, hi = m.lower, m.upper
-    rot = m.dof_type == ROT
+    rot = m.kind == ROTATION
     a0 = np.where(rot, np.maximum(lo, -np.pi), q)
     b0 = np.where(rot, np.minimum(hi, np.pi), q)
     bad = a0 > b0
@@ -121,7 +163,7 @@ def _random_q(prob: Any, q: Array, rng: np.random.Generator, small: NDArray[np.b
     scale = np.where(rot, 1.0, m.size)
     pert = q + 0.1 * (2 * rng.random(q.shape) - 1) * scale
     out = np.where(small[:, None], pert, uni)
-    out = np.where(m.dof_active, np.clip(out, lo, hi), q)
+    out = np.where(m.active, np.clip(out, lo, hi), q)
     return out
 
 
@@ -132,12 +174,13 @@ def _run_numpy(prob: Any, steps: int, record_history: bool, restarts: int,
     The Levenberg system is solved in DoF space here; the compiled kernel switches to the equivalent
     residual-space form when there are fewer residuals than DoFs (same step up to rounding).
     """
-    m = prob.model
+    m = prob.dofs
+    kin = prob.kin
     b, nd = prob.q0.shape
-    act = m.dof_active
+    act = m.active
     lo, hi = m.lower, m.upper
     q = prob.q0.copy()
-    r, _, _ = residuals(m, prob.handles, q, jac=False)
+    r, _, _ = residuals(kin, prob.handles, q, jac=False)
     f = 0.5 * np.einsum("bm,bm->b", r, r)
     best_q, best_f = q.copy(), f.copy()
     lam = np.full(b, LAM0)
@@ -159,7 +202,7 @@ def _run_numpy(prob: Any, steps: int, record_history: bool, restarts: int,
         idx = np.flatnonzero(running)
         hs = _sub(prob, idx)
         qi = q[idx]
-        ri, ji, _ = residuals(m, hs, qi)
+        ri, ji, _ = residuals(kin, hs, qi, idx)
         assert ji is not None
         ep, eo = _errors(prob, ri)
         conv = (ep <= prob.tol) & (eo <= prob.rot_tol)
@@ -198,7 +241,7 @@ def _run_numpy(prob: Any, steps: int, record_history: bool, restarts: int,
             fin = np.isfinite(dq).all(-1)
             qn = np.where(fa & fin[:, None], np.clip(qs + np.where(np.isfinite(dq), dq, 0.0), lo, hi), qs)
             hsub = _sub(prob, sidx)
-            rn, _, _ = residuals(m, hsub, qn, jac=False)
+            rn, _, _ = residuals(kin, hsub, qn, sidx, jac=False)
             fn = 0.5 * np.einsum("bm,bm->b", rn, rn)
             fo = f[sidx]
             acc = np.isfinite(fn) & (fn < fo)
@@ -233,7 +276,7 @@ def _run_numpy(prob: Any, steps: int, record_history: bool, restarts: int,
             can = (n_restart[tidx] < restarts) & ~prob.provably_out[tidx]
             pol = ~can & (f[tidx] > best_f[tidx]) & ~polished[tidx]
             done = ~can & ~pol & tst
-            status[tidx[done]] = 2
+            status[tidx[done]] = STALLED
             running[tidx[done]] = False
             ridx = tidx[can]
             if ridx.size:
@@ -244,7 +287,7 @@ def _run_numpy(prob: Any, steps: int, record_history: bool, restarts: int,
             q[pidx] = best_q[pidx]
             widx = np.concatenate([ridx, pidx])
             if widx.size:
-                rr, _, _ = residuals(m, _sub(prob, widx), q[widx], jac=False)
+                rr, _, _ = residuals(kin, _sub(prob, widx), q[widx], widx, jac=False)
                 f[widx] = 0.5 * np.einsum("bm,bm->b", rr, rr)
                 lam[widx] = LAM0
                 stall[widx] = 0

@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._model import ROT
-from ..objective import fk_dofs
+from ...rig.dofs import ROTATION
+from ..objective import Kinematics, dof_frames
 from .ccd import _err, _loss, _rotate, best_angle
-from .dls import _random_q, _sub
+from .dls import STALLED, _random_q, _sub
 
 Array = NDArray[Any]
 
@@ -60,22 +60,23 @@ def _fabrik_points(x: Array, lengths: Array, target: Array, origin: Array, passe
     return x
 
 
-def _recover_joint(model: Any, q: Array, joint: int, succ: tuple[str, int], goal: Array) -> None:
+def _recover_joint(kin: Kinematics, q: Array, joint: int, succ: tuple[str, int], goal: Array) -> None:
     """Move joint ``joint``'s DoFs so that its successor point (``("origin", j)`` or ``("tip", j)``) approaches
     ``goal`` (B, 3)."""
+    model = kin.dofs
     d0, d1 = int(model.joint_start[joint]), int(model.joint_start[joint + 1])
     if d0 == d1:
         return
     for _ in range(2):
-        _, wt, axis, pivot, tips = fk_dofs(model, q)
+        _, wt, axis, pivot, tips = dof_frames(kin, q)
         p = wt[:, succ[1]] if succ[0] == "origin" else tips[:, succ[1]]
         for d in range(d1 - 1, d0 - 1, -1):
-            if not model.dof_active[d] or not model.lower[d] < model.upper[d]:
+            if not model.active[d] or not model.lower[d] < model.upper[d]:
                 continue
             a = axis[:, d]
             lo, hi = model.lower[d], model.upper[d]
             q0 = q[:, d].copy()
-            if model.dof_type[d] == ROT:
+            if model.kind[d] == ROTATION:
                 r = pivot[:, d]
                 u, v = p - r, goal - r
                 up = u - np.einsum("bi,bi->b", u, a)[:, None] * a
@@ -90,28 +91,28 @@ def _recover_joint(model: Any, q: Array, joint: int, succ: tuple[str, int], goal
                 p = p + a * (q[:, d] - q0)[:, None]
 
 
-def _iterate(model: Any, h: Any, q: Array) -> Array:
+def _iterate(kin: Kinematics, h: Any, q: Array) -> Array:
     """One FABRIK + recovery iteration for every handle (sequentially); returns the new DoF vectors."""
     q = q.copy()
     for k, bone in enumerate(h.bones):
         if h.sw[k] <= 0:
             continue
-        ch = _chain(model, int(bone))
-        _, wt, _, _, tips = fk_dofs(model, q)
+        ch = _chain(kin.dofs, int(bone))
+        _, wt, _, _, tips = dof_frames(kin, q)
         x = np.concatenate([wt[:, ch], tips[:, int(bone), None]], axis=1)      # (B, n+1, 3)
         lengths = np.linalg.norm(np.diff(x, axis=1), axis=-1)
         xn = _fabrik_points(x, lengths, h.targets[:, k], x[:, 0])
         for i, j in enumerate(ch):
             # the successor point: the next chain joint's origin, or the handle bone's tip
             succ = ("origin", ch[i + 1]) if i + 1 < len(ch) else ("tip", int(bone))
-            _recover_joint(model, q, j, succ, xn[:, i + 1])
+            _recover_joint(kin, q, j, succ, xn[:, i + 1])
     return q
 
 
 def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 4,
         seed: int = 0) -> tuple[Array, Array, Array, Array, Array | None]:
     """FABRIK iterations on the flattened batch; ``steps`` counts iterations."""
-    m = prob.model
+    kin = prob.kin
     b = prob.n
     q = prob.q0.copy()
     n_steps = np.zeros(b, dtype=np.int64)
@@ -123,7 +124,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
 
     def loss_err(idx: Array, qq: Array) -> tuple[Array, Array, Array]:
         hs = _sub(prob, idx)
-        wr, _, _, _, tips = fk_dofs(m, qq)
+        wr, _, _, _, tips = dof_frames(kin, qq, idx)
         p, rh = tips[:, hs.bones], wr[:, hs.bones]
         ep, eo = _err(prob, hs, p, rh, hs.targets, hs.rot_targets)
         return _loss(hs, p, rh, hs.targets, hs.rot_targets), ep, eo
@@ -142,7 +143,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
         idx = idx[~over]
         if not idx.size:
             break
-        qn = _iterate(m, _sub(prob, idx), q[idx])
+        qn = _iterate(prob.sub(idx).kin, _sub(prob, idx), q[idx])
         fn, ep, eo = loss_err(idx, qn)
         n_steps[idx] += 1
         acc = fn < f[idx]
@@ -162,7 +163,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
             tidx = idx[stalled]
             can = (n_restart[tidx] < restarts) & ~prob.provably_out[tidx]
             done = tidx[~can]
-            status[done] = 2
+            status[done] = STALLED
             running[done] = False
             ridx = tidx[can]
             if ridx.size:

@@ -20,9 +20,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InvalidInputError
-from .._model import ROT
+from ...rig.dofs import ROTATION
 from ..objective import residuals
-from .dls import _errors, _sub
+from .dls import STALLED, _errors, _sub
 
 Array = NDArray[Any]
 
@@ -31,7 +31,8 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
         threshold: float | None = None, backtracking: bool = False, seed: int = 0,
         perturb: bool = True) -> tuple[Array, Array, Array, Array, Array | None]:
     """Gradient descent on the flattened batch; returns ``q``, loss, steps, status, history."""
-    m = prob.model
+    m = prob.dofs
+    kin = prob.kin
     b, nd = prob.q0.shape
     t0 = 1.0 / (m.size * m.size) if tau is None else float(tau)
     if not np.isfinite(t0) or t0 <= 0:
@@ -39,7 +40,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
     thr = None if threshold is None else float(threshold)
     if thr is not None and (not np.isfinite(thr) or thr < 0):
         raise InvalidInputError(f"threshold must be finite and >= 0, got {threshold!r}")
-    act = m.dof_active & (m.lower < m.upper)
+    act = m.active & (m.lower < m.upper)
     lo, hi = m.lower, m.upper
     q = prob.q0.copy()
     taus = np.full(b, t0)
@@ -48,7 +49,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
     running = np.ones(b, dtype=bool)
     perturbed = np.zeros(b, dtype=bool)
     hist = np.zeros((b, steps + 1 if record_history else 0))
-    r, _, _ = residuals(m, prob.handles, q, jac=False)
+    r, _, _ = residuals(kin, prob.handles, q, jac=False)
     f = 0.5 * np.einsum("bm,bm->b", r, r)
     best_f, best_q = f.copy(), q.copy()
     if record_history:
@@ -58,7 +59,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
     flat = np.zeros(b, dtype=np.int64)
     while running.any():
         idx = np.flatnonzero(running)
-        ri, ji, _ = residuals(m, _sub(prob, idx), q[idx])
+        ri, ji, _ = residuals(kin, _sub(prob, idx), q[idx], idx)
         assert ji is not None
         ep, eo = _errors(prob, ri)
         fi = 0.5 * np.einsum("bm,bm->b", ri, ri)
@@ -86,13 +87,13 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
             pidx = zidx[can]
             if pidx.size:
                 perturbed[pidx] = True
-                scale = np.where(m.dof_type == ROT, 1e-2, 1e-2 * m.size)
+                scale = np.where(m.kind == ROTATION, 1e-2, 1e-2 * m.size)
                 qp = q[pidx] + scale * (2 * rng.random((pidx.size, nd)) - 1)
                 q[pidx] = np.where(act, np.clip(qp, lo, hi), q[pidx])
-                rr, _, _ = residuals(m, _sub(prob, pidx), q[pidx], jac=False)
+                rr, _, _ = residuals(kin, _sub(prob, pidx), q[pidx], pidx, jac=False)
                 f[pidx] = 0.5 * np.einsum("bm,bm->b", rr, rr)
             stop = zidx[~can]
-            status[stop] = 2
+            status[stop] = STALLED
             running[stop] = False
         nz = ~zero
         if not nz.any():
@@ -101,7 +102,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
         n_steps[idx] += 1
         if not backtracking:
             qn = np.where(act, np.clip(qi - taus[idx, None] * g, lo, hi), qi)
-            rn, _, _ = residuals(m, _sub(prob, idx), qn, jac=False)
+            rn, _, _ = residuals(kin, _sub(prob, idx), qn, idx, jac=False)
             fn = 0.5 * np.einsum("bm,bm->b", rn, rn)
             q[idx] = qn
             f[idx] = fn
@@ -118,7 +119,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
                     break
                 pi = np.flatnonzero(pending)
                 qt = np.where(act, np.clip(qi[pi] - cur_t[pi, None] * g[pi], lo, hi), qi[pi])
-                rt, _, _ = residuals(m, _sub(prob, idx[pi]), qt, jac=False)
+                rt, _, _ = residuals(kin, _sub(prob, idx[pi]), qt, idx[pi], jac=False)
                 ft = 0.5 * np.einsum("bm,bm->b", rt, rt)
                 ok = ft < fi[pi]
                 qn[pi[ok]] = qt[ok]
@@ -134,7 +135,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
         best_f[idx[better]] = f[idx[better]]
         best_q[idx[better]] = q[idx[better]]
         stuck = idx[flat[idx] >= 5]
-        status[stuck] = 2
+        status[stuck] = STALLED
         running[stuck] = False
         if record_history:
             hist[idx, n_steps[idx]] = best_f[idx]

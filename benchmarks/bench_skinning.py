@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from _common import Row
+from animkit.backend import numba_available
 from animkit.skinning import (
     SkinWeights,
     UncoveredVertexWarning,
@@ -27,7 +28,6 @@ from animkit.skinning import (
     dual_quaternion_skinning,
     linear_blend_skinning,
 )
-from animkit.skinning import _numba as numba_mod
 from animkit.skinning.weights import _capsule_weights_dense
 
 
@@ -89,7 +89,7 @@ def _lbs_case(n_v: int, n_j: int, k: int, dtype: type, rng: np.random.Generator,
         "np": lambda: linear_blend_skinning(verts, sw, mats, backend="numpy"),
         "raw": lambda: linear_blend_skinning(verts, idx, w, mats, backend="numpy"),
     }
-    if numba_mod.available:
+    if numba_available():
         if not np.allclose(linear_blend_skinning(verts, sw, mats, backend="numba"), ref, atol=tol):
             raise RuntimeError("numba LBS disagrees")
         fns["nb"] = lambda: linear_blend_skinning(verts, sw, mats, backend="numba")
@@ -102,7 +102,7 @@ def _lbs_case(n_v: int, n_j: int, k: int, dtype: type, rng: np.random.Generator,
         Row(f"{name}: numpy (SkinWeights)", t_np * 1e3, "ms", "dense W@M (SMPL)", t_dense * 1e3),
         Row(f"{name}: numpy (raw index/weight arrays)", t_raw * 1e3, "ms", "gather+einsum", t_einsum * 1e3),
     ]
-    if numba_mod.available:
+    if numba_available():
         t_nb = t["nb"]
         rows += [
             Row(f"{name}: numba", t_nb * 1e3, "ms", "gather+einsum", t_einsum * 1e3,
@@ -128,12 +128,12 @@ def _dqs_case(n_v: int, n_j: int, k: int, rng: np.random.Generator, repeat: int)
         "np": lambda: dual_quaternion_skinning(verts, sw, mats, backend="numpy"),
         "lbs": lambda: linear_blend_skinning(verts, sw, mats, backend="numpy"),
     }
-    if numba_mod.available:
+    if numba_available():
         fns["nb"] = lambda: dual_quaternion_skinning(verts, sw, mats, backend="numba")
     t = _best_interleaved(fns, repeat)
     rows = [Row(f"{name}: numpy", t["np"] * 1e3, "ms", "animkit LBS numpy", t["lbs"] * 1e3,
                 target="cost of DQS over LBS")]
-    if numba_mod.available:
+    if numba_available():
         rows.append(Row(f"{name}: numba", t["nb"] * 1e3, "ms", "animkit DQS numpy", t["np"] * 1e3))
     return rows
 
@@ -167,7 +167,7 @@ def _capsule_case(n_v: int, n_j: int, spread: bool, rng: np.random.Generator, re
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UncoveredVertexWarning)
         _, ref = _capsule_weights_dense(verts, a, b, r)
-        for backend in ("numpy", "numba") if numba_mod.available else ("numpy",):
+        for backend in ("numpy", "numba") if numba_available() else ("numpy",):
             sw = capsule_weights(verts, a, b, r, backend=backend)
             if not (np.array_equal(sw.indices, ref.indices) and np.allclose(sw.weights, ref.weights, atol=1e-14)):
                 raise RuntimeError(f"capsule weights ({backend}) differ from the dense computation")
@@ -175,7 +175,7 @@ def _capsule_case(n_v: int, n_j: int, spread: bool, rng: np.random.Generator, re
             "np": lambda: capsule_weights(verts, a, b, r, backend="numpy"),
             "dense": lambda: _capsule_weights_dense(verts, a, b, r),
         }
-        if numba_mod.available:
+        if numba_available():
             fns["nb"] = lambda: capsule_weights(verts, a, b, r, backend="numba")
         t = _best_interleaved(fns, repeat)
     t_np, t_dense, t_nb = t["np"], t["dense"], t.get("nb")

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from animkit.backend import numba_available
 from animkit.skinning import SkinWeights, dual_quaternion_skinning, linear_blend_skinning, skin
-from animkit.skinning import _numba as numba_mod
 from animkit.transforms import make_transform, matrix_from_euler, rotation_about_axis
 
-BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_mod.available, reason="no numba"))]
+BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_available(), reason="no numba"))]
 
 
 def twisted_cylinder(twist):
@@ -108,7 +108,7 @@ def test_dqs_batches_zero_weights_and_dtype(rng, batch):
     assert_allclose(moved[0], [1, 1, 1])  # zero weight: stays put
 
 
-@pytest.mark.skipif(not numba_mod.available, reason="no numba")
+@pytest.mark.skipif(not numba_available(), reason="no numba")
 @pytest.mark.parametrize("scaled", [False, True])
 def test_numba_dqs_matches_numpy(rng, scaled):
     n_v, n_j = 500, 6

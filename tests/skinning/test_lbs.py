@@ -9,12 +9,12 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from _helpers import central_difference
+from animkit.backend import numba_available
 from animkit.errors import InvalidInputError, MissingDependencyError
 from animkit.skinning import SkinWeights, linear_blend_skinning, skin
-from animkit.skinning import _numba as numba_mod
 from animkit.transforms import make_transform, matrix_from_euler
 
-BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_mod.available, reason="no numba"))]
+BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_available(), reason="no numba"))]
 
 
 def random_rig(rng, n_v=40, n_j=5, k=3, batch=()):
@@ -82,7 +82,9 @@ def test_numpy_and_numba_agree_in_float32(rng, backend):
 def test_auto_backend_falls_back_to_numpy_without_numba(rng, monkeypatch):
     verts, idx, w, mats = random_rig(rng, n_v=30000, n_j=4, k=2)
     ref = linear_blend_skinning(verts, idx, w, mats, backend="numpy")
-    monkeypatch.setattr(numba_mod, "available", False)
+    from animkit import backend
+
+    monkeypatch.setattr(backend, "_available", False)  # as if numba were not installed
     assert_allclose(linear_blend_skinning(verts, idx, w, mats), ref, atol=1e-12)
     with pytest.raises(MissingDependencyError, match="animkit\\[fast\\]"):
         linear_blend_skinning(verts, idx, w, mats, backend="numba")
@@ -186,14 +188,14 @@ def test_lbs_bad_input(rng, change, match):
         linear_blend_skinning(**args)
 
 
-@pytest.mark.skipif(not numba_mod.available, reason="no numba")
+@pytest.mark.skipif(not numba_available(), reason="no numba")
 def test_numba_one_thread_and_all_threads_agree(rng, monkeypatch):
     verts, idx, w, mats = random_rig(rng, n_v=60000, n_j=8, k=4)
-    monkeypatch.setenv("ANIMKIT_NUMBA_PARALLEL", "0")
-    assert not numba_mod._use_threads(10**9)
+    from animkit import backend
+    from animkit.skinning import _numba as kernels
+
+    monkeypatch.setattr(kernels, "use_threads", lambda work: False)
     one = linear_blend_skinning(verts, idx, w, mats, backend="numba")
-    monkeypatch.setenv("ANIMKIT_NUMBA_PARALLEL", "1")
-    assert numba_mod._use_threads(10)
+    monkeypatch.setattr(kernels, "use_threads", lambda work: True)
     assert_allclose(linear_blend_skinning(verts, idx, w, mats, backend="numba"), one, rtol=0, atol=0)
-    monkeypatch.setenv("ANIMKIT_NUMBA_PARALLEL", "auto")
-    assert not numba_mod._use_threads(10)  # small work: one thread
+    assert not backend.use_threads(10)  # small work: one thread

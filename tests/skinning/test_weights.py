@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
+from animkit.backend import numba_available
 from animkit.errors import AnimkitWarning, InvalidInputError
 from animkit.skinning import (
     SkinWeights,
@@ -18,7 +19,6 @@ from animkit.skinning import (
     segment_distance,
     skeleton_capsule_weights,
 )
-from animkit.skinning import _numba as numba_mod
 from animkit.skinning.weights import _capsule_weights_dense
 
 
@@ -100,7 +100,7 @@ def test_capsule_weights_zero_length_bone_is_a_sphere():
     assert_allclose(w_hat_check.to_dense(), [[1.0, 0.0]])
 
 
-BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_mod.available, reason="no numba"))]
+BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_available(), reason="no numba"))]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -16,12 +16,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import backend as _backend
 from ..transforms.quaternion import quat_from_matrix, quat_multiply
-from . import _numba
-from .lbs import Backend, _flat_frames, _pick_backend, _prepare
+from ._common import flat_frames, prepare
 from .weights import SkinWeights
 
-__all__ = ["dual_quaternion_skinning"]
+__all__ = ["DQS_KERNEL", "dual_quaternion_skinning"]
+
+#: The compiled DQS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
+#: Measured on the 2-core benchmark machine (bench_skinning sizes, 4 influences, one thread): numpy ~0.9 us,
+#: numba ~25 ns per vertex-frame; ~3 s to compile cold, ~0.15 s to load from numba's disk cache.
+DQS_KERNEL = _backend.Kernel(
+    name="skinning.dqs", module="animkit.skinning._numba", numpy_seconds=9e-7, numba_seconds=2.5e-8,
+    compile_seconds=3.0, load_seconds=0.15, min_work=500)
 
 # frames per chunk so that the (F, V, K, 8) gather stays near 32 MB
 _BLOCK = 1 << 22
@@ -65,7 +72,7 @@ def dual_quaternion_skinning(
     skin_matrices: ArrayLike | None = None,
     normals: ArrayLike | None = None,
     *,
-    backend: Backend = "auto",
+    backend: str | None = None,
 ) -> Any:
     """Deform bind-pose vertices by dual-quaternion skinning.
 
@@ -83,18 +90,19 @@ def dual_quaternion_skinning(
     For rigid matrices two influences at equal weight and ``theta`` apart give the ``theta / 2`` rotation about
     the blended axis, so a twisted cylinder keeps its radius where LBS collapses it.
     """
-    verts, weights, mats, nrm, batch, dtype = _prepare(vertices, joint_indices, joint_weights, skin_matrices, normals)
+    verts, weights, mats, nrm, batch, dtype = prepare(vertices, joint_indices, joint_weights, skin_matrices, normals)
     n_v = verts.shape[-2]
     n_j = mats.shape[-3]
-    m34 = _flat_frames(mats, batch, (n_j, 4, 4))[:, :, :3, :].astype(np.float64)
-    vf = _flat_frames(verts, batch, (n_v, 3)).astype(np.float64)
-    nf = None if nrm is None else _flat_frames(nrm, batch, (n_v, 3)).astype(np.float64)
+    m34 = flat_frames(mats, batch, (n_j, 4, 4))[:, :, :3, :].astype(np.float64)
+    vf = flat_frames(verts, batch, (n_v, 3)).astype(np.float64)
+    nf = None if nrm is None else flat_frames(nrm, batch, (n_v, 3)).astype(np.float64)
     n_f = m34.shape[0]
     dq, stretch = _dq_from_matrices(m34)  # (F, J, 8), (F, J, 3, 3) or None
     idx = weights.indices
     w = weights.weights.astype(np.float64)
     zero = weights._zero_rows()
-    if weights.n_influences and n_v and _pick_backend(backend, n_f * n_v):
+    choice = _backend.choose(DQS_KERNEL, n_f * n_v, backend)  # validates ``backend`` in every case
+    if weights.n_influences and n_v and choice == "numba":
         out, out_n = _dqs_numba(vf, nf, weights, dq, stretch)
         return _finish(out, out_n, batch, n_v, dtype)
     pivot = idx[np.arange(n_v), np.argmax(w, axis=1)] if weights.n_influences else np.zeros(n_v, np.int32)
@@ -151,6 +159,8 @@ def _dqs_numba(
     dq: NDArray[np.float64],
     stretch: NDArray[np.float64] | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    from . import _numba
+
     n_f, n_j = dq.shape[:2]
     n_v = vf.shape[1]
     out = np.empty((n_f, n_v, 3))

@@ -13,95 +13,26 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._shapes import as_float_array, broadcast_shapes
+from .. import backend as _backend
 from ..errors import InvalidInputError
-from . import _numba
+from ._common import flat_frames, prepare
+from .dqs import dual_quaternion_skinning
 from .weights import SkinWeights
 
-__all__ = ["linear_blend_skinning", "skin"]
+__all__ = ["LBS_KERNEL", "linear_blend_skinning", "skin"]
 
-Backend = Literal["auto", "numpy", "numba"]
 Method = Literal["lbs", "dqs"]
 
 # numpy path: frames per chunk so that the blended (V, F, 12) block stays near 32 MB in float64
 _BLOCK = 1 << 22
-# "auto" uses numba from this many vertex x frame evaluations on (below, compiling costs more than it saves)
-_NUMBA_MIN_WORK = 20_000
 
-
-def _float_dtype(*arrays: Any) -> Any:
-    """float32 when every array already is float32, float64 otherwise."""
-    if all(isinstance(a, np.ndarray) and a.dtype == np.float32 for a in arrays if a is not None):
-        return np.float32
-    return np.float64
-
-
-def _prepare(
-    vertices: ArrayLike,
-    joint_indices: ArrayLike | SkinWeights,
-    joint_weights: ArrayLike | None,
-    skin_matrices: ArrayLike | None,
-    normals: ArrayLike | None,
-) -> tuple[NDArray[Any], SkinWeights, NDArray[Any], NDArray[Any] | None, tuple[int, ...], Any]:
-    """Validate the shared arguments of LBS / DQS; returns (verts, weights, mats, normals, batch, dtype)."""
-    if isinstance(joint_indices, SkinWeights):
-        weights = joint_indices
-        if joint_weights is not None:  # called as f(vertices, weights, skin_matrices[, normals])
-            if skin_matrices is not None:
-                if normals is not None:
-                    raise InvalidInputError("normals given twice (positionally and by keyword)")
-                normals = skin_matrices
-            skin_matrices = joint_weights
-    else:
-        weights = None  # type: ignore[assignment]
-    if skin_matrices is None:
-        raise InvalidInputError("skin_matrices (..., J, 4, 4) is required")
-    dtype = _float_dtype(vertices, skin_matrices, normals)
-    verts = as_float_array("vertices", vertices, trailing=(None, 3), min_ndim=2, dtype=dtype)
-    mats = as_float_array("skin_matrices", skin_matrices, trailing=(None, 4, 4), min_ndim=3, dtype=dtype)
-    n_joints = mats.shape[-3]
-    if weights is None:
-        if joint_weights is None:
-            raise InvalidInputError("joint_weights (V, K) is required with joint_indices")
-        idx = np.asarray(joint_indices)
-        if idx.ndim == 1:
-            idx = idx[:, None]
-        w = np.asarray(joint_weights)
-        if w.ndim == 1:
-            w = w[:, None]
-        if idx.size and (idx.min() < 0 or idx.max() >= n_joints):
-            bad = np.argwhere((idx < 0) | (idx >= n_joints))[0]
-            raise InvalidInputError(
-                f"joint_indices must lie in [0, {n_joints}) (J from skin_matrices {mats.shape}); "
-                f"joint_indices[{', '.join(map(str, bad))}]={idx[tuple(bad)]}"
-            )
-        weights = SkinWeights._view(idx, w, n_joints)  # no copies: it does not outlive this call
-    elif weights.n_joints > n_joints:
-        raise InvalidInputError(
-            f"skin_matrices has {n_joints} joints {mats.shape} but the weights refer to {weights.n_joints}"
-        )
-    elif weights.n_joints < n_joints:
-        weights = SkinWeights._view(weights.indices, weights.weights, n_joints)
-    n_v = verts.shape[-2]
-    if weights.n_vertices != n_v:
-        raise InvalidInputError(f"weights cover {weights.n_vertices} vertices but vertices has shape {verts.shape}")
-    nrm = None
-    if normals is not None:
-        nrm = as_float_array("normals", normals, trailing=(None, 3), min_ndim=2, dtype=dtype)
-        if nrm.shape[-2] != n_v:
-            raise InvalidInputError(f"normals must have shape (..., {n_v}, 3), got {nrm.shape}")
-    shapes: dict[str, tuple[int, ...]] = {"vertices": verts.shape[:-2], "skin_matrices": mats.shape[:-3]}
-    if nrm is not None:
-        shapes["normals"] = nrm.shape[:-2]
-    batch = broadcast_shapes(**shapes)
-    return verts, weights, mats, nrm, batch, dtype
-
-
-def _flat_frames(a: NDArray[Any], batch: tuple[int, ...], item: tuple[int, ...]) -> NDArray[Any]:
-    """``a`` (b..., *item) as (F, *item) over the broadcast ``batch``, or (1, *item) when it has no batch dims."""
-    if a.ndim == len(item):
-        return a[None]
-    return np.ascontiguousarray(np.broadcast_to(a, batch + item)).reshape((-1, *item))
+#: The compiled LBS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
+#: Measured on the 2-core benchmark machine (bench_skinning sizes, float64, 4 influences, one thread): numpy
+#: ~60 ns, numba ~10 ns per vertex-frame; ~2.5 s to compile cold, ~0.15 s to load from numba's disk cache; below
+#: ~2000 vertex-frames the call overhead of either dominates.
+LBS_KERNEL = _backend.Kernel(
+    name="skinning.lbs", module="animkit.skinning._numba", numpy_seconds=6e-8, numba_seconds=1e-8,
+    compile_seconds=2.5, load_seconds=0.15, min_work=2000)
 
 
 @overload
@@ -112,7 +43,7 @@ def linear_blend_skinning(
     skin_matrices: None = None,
     normals: None = None,
     *,
-    backend: Backend = "auto",
+    backend: str | None = None,
 ) -> NDArray[Any]: ...
 @overload
 def linear_blend_skinning(
@@ -122,7 +53,7 @@ def linear_blend_skinning(
     skin_matrices: ArrayLike,
     normals: None = None,
     *,
-    backend: Backend = "auto",
+    backend: str | None = None,
 ) -> NDArray[Any]: ...
 @overload
 def linear_blend_skinning(
@@ -132,7 +63,7 @@ def linear_blend_skinning(
     skin_matrices: ArrayLike,
     normals: ArrayLike,
     *,
-    backend: Backend = "auto",
+    backend: str | None = None,
 ) -> tuple[NDArray[Any], NDArray[Any]]: ...
 def linear_blend_skinning(
     vertices: ArrayLike,
@@ -141,7 +72,7 @@ def linear_blend_skinning(
     skin_matrices: ArrayLike | None = None,
     normals: ArrayLike | None = None,
     *,
-    backend: Backend = "auto",
+    backend: str | None = None,
 ) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     """Deform bind-pose vertices by linear blend skinning: ``v'_i = sum_j w_ij (P_j B_j^-1) v_i``.
 
@@ -162,9 +93,10 @@ def linear_blend_skinning(
     normals : (..., V, 3) array_like, optional
         Bind-pose normals.  When given they are transformed by the inverse transpose of each vertex's blended 3x3
         matrix and renormalized (a vertex with a singular blend keeps its normal), and a pair is returned.
-    backend : {"auto", "numpy", "numba"}
+    backend : {"auto", "numpy", "numba"} or None
         ``"numba"`` uses the compiled kernel (raises :class:`MissingDependencyError` without numba), ``"numpy"``
-        the scipy.sparse blend + einsum; ``"auto"`` picks numba when it is installed and the batch is big enough.
+        the scipy.sparse blend + einsum; ``"auto"`` lets :mod:`animkit.backend` decide (numba once it pays for
+        its import and compilation); None reads ``ANIMKIT_BACKEND``.
 
     Returns
     -------
@@ -183,16 +115,15 @@ def _linear_blend_skinning(
     joint_weights: ArrayLike | None,
     skin_matrices: ArrayLike | None,
     normals: ArrayLike | None,
-    backend: str,
+    backend: str | None,
 ) -> Any:
-    verts, weights, mats, nrm, batch, dtype = _prepare(vertices, joint_indices, joint_weights, skin_matrices, normals)
+    verts, weights, mats, nrm, batch, dtype = prepare(vertices, joint_indices, joint_weights, skin_matrices, normals)
     n_v = verts.shape[-2]
     n_j = mats.shape[-3]
-    m12 = _flat_frames(mats, batch, (n_j, 4, 4))[:, :, :3, :]  # (F, J, 3, 4)
-    vf = _flat_frames(verts, batch, (n_v, 3))
-    nf = None if nrm is None else _flat_frames(nrm, batch, (n_v, 3))
-    use_numba = _pick_backend(backend, m12.shape[0] * n_v)
-    if use_numba:
+    m12 = flat_frames(mats, batch, (n_j, 4, 4))[:, :, :3, :]  # (F, J, 3, 4)
+    vf = flat_frames(verts, batch, (n_v, 3))
+    nf = None if nrm is None else flat_frames(nrm, batch, (n_v, 3))
+    if _backend.choose(LBS_KERNEL, m12.shape[0] * n_v, backend) == "numba":
         pos, nout = _lbs_numba(vf, nf, weights, m12, dtype)
     else:
         pos, nout = _lbs_numpy(vf, nf, weights, m12, dtype)
@@ -202,13 +133,11 @@ def _linear_blend_skinning(
     return pos, nout.reshape((*batch, n_v, 3))
 
 
-def _pick_backend(backend: str, work: int) -> bool:
-    return _numba.use_numba(backend, work, _NUMBA_MIN_WORK)
-
-
 def _lbs_numba(
     vf: NDArray[Any], nf: NDArray[Any] | None, weights: SkinWeights, m12: NDArray[Any], dtype: Any
 ) -> tuple[NDArray[Any], NDArray[Any] | None]:
+    from . import _numba
+
     n_f, n_j = m12.shape[:2]
     n_v = vf.shape[1]
     mats = np.ascontiguousarray(m12, dtype=dtype).reshape(n_f, n_j, 12)
@@ -280,7 +209,7 @@ def skin(
     *,
     normals: ArrayLike | None = None,
     method: Method = "lbs",
-    backend: Backend = "auto",
+    backend: str | None = None,
 ) -> Any:
     """Skin ``vertices`` with ``weights`` by ``method="lbs"`` (linear blend) or ``"dqs"`` (dual quaternions).
 
@@ -292,7 +221,5 @@ def skin(
     if method == "lbs":
         return _linear_blend_skinning(vertices, weights, None, skin_matrices, normals, backend)
     if method == "dqs":
-        from .dqs import dual_quaternion_skinning
-
         return dual_quaternion_skinning(vertices, weights, None, skin_matrices, normals, backend=backend)
     raise InvalidInputError(f"method must be 'lbs' or 'dqs', got {method!r}")

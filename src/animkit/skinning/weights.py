@@ -18,11 +18,12 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import backend as _backend
 from .._shapes import as_float_array
 from ..errors import AnimkitWarning, InvalidInputError
-from . import _numba
 
 __all__ = [
+    "CAPSULE_KERNEL",
     "SkinWeights",
     "UncoveredVertexWarning",
     "capsule_weights",
@@ -33,8 +34,12 @@ __all__ = [
 
 Fallback = Literal["nearest", "none", "error"]
 
-# "auto" backend: numba from this many vertex x bone pairs on
-_NUMBA_MIN_WORK = 50_000
+#: The compiled capsule-weights family (:mod:`animkit.skinning._numba`: Morton codes and the culled top-k pass); a
+#: unit of work is one vertex x bone pair.  Measured on the 2-core benchmark machine (bench_skinning sizes,
+#: one thread): numpy ~20 ns, numba ~3 ns per pair; ~3 s to compile cold, ~0.15 s to load from numba's cache.
+CAPSULE_KERNEL = _backend.Kernel(
+    name="skinning.capsule", module="animkit.skinning._numba", numpy_seconds=2e-8, numba_seconds=3e-9,
+    compile_seconds=3.0, load_seconds=0.15, min_work=50_000)
 # Vertices per chunk in the dense (fallback / reference) distance computations: bounds temporaries to ~30 MB.
 _CHUNK = 16384
 
@@ -351,7 +356,7 @@ def capsule_weights(
     k: int = 4,
     *,
     fallback: Fallback = "nearest",
-    backend: Literal["auto", "numpy", "numba"] = "auto",
+    backend: str | None = None,
 ) -> SkinWeights:
     """Capsule skin weights of the lecture, keeping the ``k`` largest influences per vertex.
 
@@ -372,10 +377,11 @@ def capsule_weights(
         bone with the smallest distance ``d_ij`` (ties: lower index); ``"none"`` leaves its weights zero, so
         skinning leaves it in place; ``"error"`` raises :class:`InvalidInputError`.  With "nearest" and "none" an
         :class:`UncoveredVertexWarning` reports how many vertices were affected.
-    backend : {"auto", "numpy", "numba"}
+    backend : {"auto", "numpy", "numba"} or None
         ``"numpy"``: bones loop over a grid of vertex columns (below); ``"numba"``: one compiled parallel pass over
         the vertices with a bounding-box test per bone (raises :class:`MissingDependencyError` without numba);
-        ``"auto"`` (default) takes numba when installed and ``V * J >= 50000``.  Both give the same result.
+        ``"auto"``: :mod:`animkit.backend` decides (numba once it pays for its import and compilation); None
+        reads ``ANIMKIT_BACKEND``.  Both give the same result.
 
     Returns
     -------
@@ -404,8 +410,9 @@ def capsule_weights(
     pad = 1e-9 * (r + np.abs(lo_box).max(axis=1) + np.abs(hi_box).max(axis=1))
     lo_box -= pad[:, None]
     hi_box += pad[:, None]
-    use_numba = _numba.use_numba(backend, n_v * n_j, _NUMBA_MIN_WORK)
-    if use_numba:
+    if _backend.choose(CAPSULE_KERNEL, n_v * n_j, backend) == "numba":
+        from . import _numba
+
         idx = np.zeros((n_v, k), dtype=np.int32)
         w = np.zeros((n_v, k))
         counts = np.zeros(n_v, dtype=np.int64)
@@ -540,6 +547,8 @@ def _morton_order(p: NDArray[Any], compiled: bool = False) -> NDArray[np.int64]:
     scale = 1023.0 / np.maximum(p.max(axis=0) - lo, 1e-300)
     code = np.zeros(p.shape[0], dtype=np.int64)
     if compiled:
+        from . import _numba
+
         _numba.call("morton_codes", p.shape[0], p, lo, scale, code)
     else:
         q = np.clip(((p - lo) * scale).astype(np.int64), 0, 1023)

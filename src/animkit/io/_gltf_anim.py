@@ -6,12 +6,12 @@ parent-before-child order.
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..rig import chain_transforms
 from ..transforms import matrix_from_quat, quat_normalize, quat_slerp
 from ._gltf_types import GltfDocument, GltfSampler
 
@@ -125,46 +125,18 @@ def local_matrices(doc: GltfDocument, animation: int | None, times: Array) -> Ar
     return m
 
 
-def _levels(doc: GltfDocument) -> list[tuple[NDArray[np.int64], NDArray[np.int64]]]:
-    """(nodes, their parents) per hierarchy depth >= 1, shallowest first (cached on the document's arrays)."""
-    key = id(doc.parents), id(doc.order)
-    hit = _LEVEL_CACHE.get(key)
-    if hit is not None and hit[0] is doc.parents:
-        return hit[1]
-    par = doc.parents.tolist()
-    depth = [0] * len(par)
-    for i in doc.order.tolist():
-        p = par[i]
-        if p >= 0:
-            depth[i] = depth[p] + 1
-    d = np.array(depth, dtype=np.int64)
-    if int(d.max(initial=0)) * 4 > len(par):
-        return []  # deep and thin (chains): world_from_local walks node by node
-    srt = np.argsort(d, kind="stable")
-    bounds = np.searchsorted(d[srt], np.arange(1, int(d.max(initial=0)) + 2))
-    pa = np.asarray(doc.parents)
-    levels = [(srt[a:b], pa[srt[a:b]]) for a, b in itertools.pairwise(bounds.tolist())]
-    if len(_LEVEL_CACHE) > 64:
-        _LEVEL_CACHE.clear()
-    _LEVEL_CACHE[key] = (doc.parents, levels)
-    return levels
-
-
-_LEVEL_CACHE: dict[tuple[int, int], tuple[Any, list[tuple[NDArray[np.int64], NDArray[np.int64]]]]] = {}
-
-
 def world_from_local(doc: GltfDocument, local: Array) -> Array:
-    """World transforms (..., N, 4, 4) from local ones: one batched product per hierarchy level (parents first)."""
-    world = local.copy()
-    levels = _levels(doc)
-    if not levels and len(doc.nodes) > 1:
-        # deep, thin hierarchies (chains): plain per-node products are cheaper than per-level fancy indexing
-        for i, p in zip(doc.order.tolist(), doc.parents[doc.order].tolist()):
-            if p >= 0:
-                world[..., i, :, :] = world[..., p, :, :] @ local[..., i, :, :]
-        return world
-    for nodes, parents in levels:
-        world[..., nodes, :, :] = world[..., parents, :, :] @ local[..., nodes, :, :]
+    """World transforms (..., N, 4, 4) from local ones, chained down the hierarchy by :func:`animkit.rig.chain_transforms`
+    (nodes taken in ``doc.order``, parents before children)."""
+    order = np.asarray(doc.order, dtype=np.int64)
+    if order.size == 0:
+        return np.array(local, copy=True)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    par = np.asarray(doc.parents, dtype=np.int64)[order]
+    world = np.empty_like(local)
+    world[..., order, :, :] = chain_transforms(np.where(par >= 0, rank[np.maximum(par, 0)], -1),
+                                               local[..., order, :, :])
     return world
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InvalidInputError
+from ..rig import chain_transforms
 from ..transforms import matrix_from_euler, matrix_from_quat, quat_from_matrix, quat_normalize
 from ._gltf_read import GltfWarning
 from ._gltf_types import (
@@ -35,14 +36,6 @@ from ._gltf_types import (
 __all__ = ["bone_mesh", "document_from_motion", "motion_from_document"]
 
 Array = NDArray[np.float64]
-
-
-def _rest_world(parents: NDArray[np.int64], local: Array) -> Array:
-    world = local.copy()
-    for j, p in enumerate(parents):  # parents precede children
-        if p >= 0:
-            world[j] = world[p] @ local[j]
-    return world
 
 
 def bone_mesh(world_from_bone: Array, extents: Array, width: float = 0.12) -> tuple[Array, NDArray[np.int64],
@@ -133,7 +126,7 @@ def document_from_motion(motion: Any, *, with_mesh: bool = True, name: str | Non
         from ._gltf_anim import trs_matrices
 
         local = trs_matrices(np.asarray(skel.offsets, dtype=float), rest_q, np.ones((nj, 3)))
-        world = _rest_world(par, local)
+        world = np.asarray(chain_transforms(par, local), dtype=np.float64)
         ext = np.asarray(skel.extents, dtype=float)
         pos, tris, owner = bone_mesh(world, ext, 0.12)
         if pos.shape[0]:

@@ -112,3 +112,59 @@ def test_flat_dof_view_round_trip(rng):
 def test_clamp_pose():
     sk = Skeleton.from_arrays(["a"], [-1], lower=[[-1, -2, -3]], upper=[[1, 2, 3]])
     assert_allclose(sk.clamp_pose([[5.0, -5.0, 0.5]]), [[1, -2, 0.5]])
+
+
+# ----------------------------------------------------------------------------- options a joint kind cannot use
+ARM = [dict(name="upper", extent=(0, 1, 0)), dict(name="fore", parent="upper", extent=(0, 1, 0))]
+
+BAD_OPTIONS = [
+    # (joint options of the second bone, the key the error names, words of the message)
+    (dict(joint="hinge", axis="z", limits={"z": [0, 0.1]}), "limits/z", "one DoF"),
+    (dict(joint="piston", limits={"y": [0, 1]}), "limits/y", "one DoF"),
+    (dict(joint="ball", limits=[0, 1]), "limits", "hinge / piston"),
+    (dict(joint="ball", axis="x"), "axis", "only for hinge and piston"),
+    (dict(joint="fixed", axis="y"), "axis", "only for hinge and piston"),
+    (dict(joint="fixed", limits={"x": [0, 1]}), "limits", "fixed joint"),
+    (dict(joint="ball", limits={"w": [0, 1]}), "limits/w", "x, y, z"),
+]
+
+
+@pytest.mark.parametrize(("options", "key", "words"), BAD_OPTIONS)
+def test_options_a_joint_kind_cannot_use_are_errors_in_code_and_in_json(tmp_path, options, key, words):
+    """One validator (rig.check_bone_options) for Skeleton.from_lecture and the JSON reader: the same rig fails
+    the same way in both, and the file error points at the field."""
+    import json
+
+    from animkit.errors import InputFileError
+    from animkit.io.rigjson import load_rig_json
+    from animkit.rig.skeleton import BoneOptionError
+
+    with pytest.raises(BoneOptionError, match=words) as ei:
+        Skeleton.from_lecture([ARM[0], {**ARM[1], **options}])
+    assert ei.value.key == key and isinstance(ei.value, InvalidInputError)
+    bones = [{**ARM[0], "extent": list(ARM[0]["extent"])},
+             {**ARM[1], "extent": list(ARM[1]["extent"]), **options}]
+    f = tmp_path / "rig.json"
+    f.write_text(json.dumps({"bones": bones}))
+    with pytest.raises(InputFileError, match=words) as fe:
+        load_rig_json(f)
+    assert fe.value.pointer == f"/bones/1/{key}"
+
+
+def test_hinge_limit_lands_in_the_slot_ik_reads():
+    """The issue's rig, written as the validator asks: a z hinge limited to [0, 0.1] rad stays inside it under IK
+    (the slot-z limit used to be ignored and IK answered 0.444 rad)."""
+    import animkit.ik as ik
+
+    for lim in ({"x": [0.0, 0.1]}, [0.0, 0.1]):
+        sk = Skeleton.from_lecture([ARM[0], {**ARM[1], "joint": "hinge", "axis": "z", "limits": lim}])
+        assert_allclose([sk.lower[1, 0], sk.upper[1, 0]], [0.0, 0.1])
+        res = ik.solve(sk, {"fore": [-0.8, 1.6, 0.0]})
+        assert 0.0 <= res.pose[1, 0] <= 0.1 + 1e-12
+
+
+def test_unknown_bone_keys_warn_in_code_as_in_json():
+    from animkit.errors import AnimkitWarning
+
+    with pytest.warns(AnimkitWarning, match="limit"):
+        Skeleton.from_lecture([dict(name="a", extent=(0, 1, 0), limit={"x": [0, 1]})])

@@ -33,7 +33,7 @@ import numpy as np
 
 from .._fileio import atomic_write
 from ..errors import AnimkitWarning, InputFileError, InvalidInputError
-from ..rig.skeleton import Skeleton, lecture_axes
+from ..rig.skeleton import BoneOptionError, Skeleton, check_bone_options, lecture_axes
 from .scene import Scene
 
 __all__ = ["dump_rig_json", "load_rig_json", "load_scene", "parse_rig_json", "save_rig_json"]
@@ -141,9 +141,11 @@ def _from_doc(doc: Any, path: Any) -> Skeleton:
             raise _fail(f"joint must be ball, hinge, piston or fixed, got {json.dumps(joint)}", path, ptr + "/joint")
         bone: dict[str, Any] = dict(name=name, parent=parent, extent=extent, roll=math.radians(roll), radius=radius,
                                     joint=joint)
+        try:  # the rig's rule for what each joint kind may use (the same as Skeleton.from_lecture's)
+            check_bone_options(joint, b, f"bone {name!r}")
+        except BoneOptionError as err:
+            raise _fail(str(err), path, f"{ptr}/{err.key}") from None
         if "axis" in b:
-            if joint not in ("hinge", "piston"):
-                raise _fail(f"axis is only for hinge and piston joints, not {joint}", path, ptr + "/axis")
             ax = b["axis"]
             if isinstance(ax, str):
                 if ax.lower() not in ("x", "y", "z"):
@@ -158,19 +160,9 @@ def _from_doc(doc: Any, path: Any) -> Skeleton:
             lim = b["limits"]
             scale = 1.0 if joint == "piston" else math.pi / 180.0
             if isinstance(lim, list):
-                if joint not in ("hinge", "piston"):
-                    raise _fail("a [lower, upper] limit is for hinge / piston; ball joints use {x, y, z}",
-                                path, ptr + "/limits")
                 bone["limits"] = _range(lim, path, ptr + "/limits", scale)
             elif isinstance(lim, dict):
-                rng = {}
-                for k, v in lim.items():
-                    if k not in ("x", "y", "z"):
-                        raise _fail(f"limit keys must be x, y, z, got {k!r}", path, f"{ptr}/limits/{k}")
-                    if joint in ("hinge", "piston") and k != "x":
-                        raise _fail(f"a {joint} has one DoF: only an 'x' limit", path, f"{ptr}/limits/{k}")
-                    rng[k] = _range(v, path, f"{ptr}/limits/{k}", scale)
-                bone["limits"] = rng
+                bone["limits"] = {k: _range(v, path, f"{ptr}/limits/{k}", scale) for k, v in lim.items()}
             else:
                 raise _fail("limits must be an object {x: [lo, hi], ...} or [lo, hi]", path, ptr + "/limits")
         names[name] = j

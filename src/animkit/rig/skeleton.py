@@ -27,7 +27,8 @@ Bone-to-parent transform: ``T(offset + translation) R_rest A R_joint A^T`` (lect
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -35,11 +36,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InvalidInputError
+from ..errors import AnimkitWarning, InvalidInputError
 from ..transforms.euler import EULER_ORDERS
 from .dofs import DofModel
 
-__all__ = ["ALL_EULER_ORDERS", "JOINT_KINDS", "PROPER_EULER_ORDERS", "Skeleton", "euler_angle_index", "lecture_axes"]
+__all__ = [
+    "ALL_EULER_ORDERS",
+    "JOINT_KINDS",
+    "LECTURE_BONE_KEYS",
+    "PROPER_EULER_ORDERS",
+    "BoneOptionError",
+    "Skeleton",
+    "check_bone_options",
+    "euler_angle_index",
+    "lecture_axes",
+]
 
 JOINT_KINDS = ("ball", "hinge", "piston", "fixed", "free")
 PROPER_EULER_ORDERS = ("XYX", "XZX", "YXY", "YZY", "ZXZ", "ZYZ")
@@ -59,6 +70,56 @@ def euler_angle_index(order: str) -> tuple[int, int, int]:
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+LECTURE_BONE_KEYS = ("name", "parent", "extent", "roll", "radius", "joint", "axis", "limits")
+
+
+class BoneOptionError(InvalidInputError):
+    """A lecture bone description uses an option its joint kind cannot use; ``key`` names it (``"axis"``,
+    ``"limits"`` or ``"limits/z"``), so a file reader can point at the offending field."""
+
+    def __init__(self, message: str, key: str) -> None:
+        super().__init__(message)
+        self.key = key
+
+
+def check_bone_options(kind: str, bone: Mapping[str, Any], label: str = "bone") -> None:
+    """Reject every option of a lecture bone description that its joint kind cannot use.
+
+    One rule for :meth:`Skeleton.from_lecture` and the JSON rig reader (:mod:`animkit.io.rigjson`):
+
+    * ``axis`` is for hinge and piston joints only;
+    * ``limits`` of a ball (or free) joint is a mapping ``{"x": (lo, hi), "y": ..., "z": ...}``;
+    * a hinge or piston has one DoF: ``limits`` is ``(lo, hi)`` or ``{"x": (lo, hi)}`` (its single value is pose
+      component x, whatever its ``axis``), so ``{"z": ...}`` is an error, not a limit on a slot FK never reads;
+    * a fixed joint takes neither ``axis`` nor ``limits``.
+
+    Only the structure is checked here (values are the caller's: radians in code, degrees in JSON).
+
+    Raises
+    ------
+    BoneOptionError
+        Naming ``label``, the option and what the kind takes.
+    """
+    if "axis" in bone and kind not in ("hinge", "piston"):
+        raise BoneOptionError(f"{label}: axis is only for hinge and piston joints, not {kind}", "axis")
+    if "limits" not in bone or bone["limits"] is None:
+        return
+    lim = bone["limits"]
+    if kind == "fixed":
+        raise BoneOptionError(f"{label}: a fixed joint has no degree of freedom to limit", "limits")
+    if isinstance(lim, Mapping):
+        for key in lim:
+            if key not in ("x", "y", "z"):
+                raise BoneOptionError(f"{label}: limits keys must be x, y, z, got {key!r}", f"limits/{key}")
+            if kind in ("hinge", "piston") and key != "x":
+                raise BoneOptionError(
+                    f"{label}: a {kind} has one DoF (pose component x, whatever its axis): give its limits as "
+                    f"[lo, hi] or {{'x': [lo, hi]}}, not {key!r}", f"limits/{key}")
+        return
+    if kind in ("ball", "free") and isinstance(lim, (Sequence, np.ndarray)) and not isinstance(lim, str):
+        raise BoneOptionError(f"{label}: a [lower, upper] limit is for hinge / piston; {kind} joints use "
+                              "{x, y, z}", "limits")
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -294,8 +355,9 @@ class Skeleton:
             Parents first.  Keys: ``name`` (str), ``parent`` (name, index or None), ``extent`` (3,), optional
             ``roll`` (radians, default 0), ``radius`` (default 0.5), ``joint`` (ball / hinge / piston / fixed,
             default ball), ``axis`` (hinge / piston: ``"x"``, ``"y"``, ``"z"`` or a 3-vector in the bone's axes
-            frame; default x), ``limits`` (dict ``{"x": (lo, hi), ...}`` in radians, or for hinge / piston
-            ``(lo, hi)``).
+            frame; default x), ``limits`` (ball: ``{"x": (lo, hi), ...}`` in radians; hinge / piston: ``(lo, hi)``
+            or ``{"x": (lo, hi)}``).  An option the joint kind cannot use is an error
+            (:func:`check_bone_options`); an unknown key warns (:class:`~animkit.errors.AnimkitWarning`).
         base : array_like (3,)
             Where every root starts (its offset).
 
@@ -335,6 +397,14 @@ class Skeleton:
             rolls.append(float(bone.get("roll", 0.0)))
             radii.append(float(bone.get("radius", 0.5)))
             kind = str(bone.get("joint", "ball"))
+            if kind not in JOINT_KINDS:
+                raise InvalidInputError(f"bones[{j}] ({name!r}): joint must be one of {', '.join(JOINT_KINDS)}, "
+                                        f"got {kind!r}")
+            unknown = [k for k in bone if k not in LECTURE_BONE_KEYS]
+            if unknown:
+                warnings.warn(f"bones[{j}] ({name!r}): unknown key(s) {unknown} ignored", AnimkitWarning,
+                              stacklevel=2)
+            check_bone_options(kind, bone, f"bones[{j}] ({name!r})")
             kinds.append(kind)
             ax = bone.get("axis", "x")
             if isinstance(ax, str):
@@ -347,15 +417,16 @@ class Skeleton:
             axis_v.append(v)
             lim = bone.get("limits")
             if lim is not None:
-                if isinstance(lim, dict):
-                    for key, rng in lim.items():
-                        if key not in ("x", "y", "z"):
-                            raise InvalidInputError(
-                                f"bones[{j}] ({name!r}): limits keys must be x, y, z, got {key!r}")
-                        k = "xyz".index(key)
-                        lo[j, k], hi[j, k] = float(rng[0]), float(rng[1])
-                else:
-                    lo[j, 0], hi[j, 0] = float(lim[0]), float(lim[1])
+                items = lim.items() if isinstance(lim, Mapping) else [("x", lim)]
+                for key, rng in items:
+                    try:
+                        lo_v, hi_v = (float(v) for v in rng)
+                    except (TypeError, ValueError) as err:
+                        raise InvalidInputError(
+                            f"bones[{j}] ({name!r}): limits[{key!r}] must be two numbers (lo, hi), got {rng!r}"
+                        ) from err
+                    k = "xyz".index(key)
+                    lo[j, k], hi[j, k] = lo_v, hi_v
         ext_a = np.asarray(extents, dtype=float).reshape(J, 3)
         par_a = np.asarray(parents, dtype=np.int64)
         offsets = np.empty((J, 3))

@@ -306,9 +306,11 @@ class DofModel:
     def tip_distance_bound(self, a: int, b: int) -> float:
         """An upper bound on the distance between the tips of bones ``a`` and ``b`` over every pose.
 
-        Both tips hang from their lowest common ancestor joint; only the segments below it (joint offsets and the
-        two extents, plus the largest extension of pistons on the way) can part them.  ``inf`` when a free
-        joint's translation lies on one of the two paths, and also when the bones share no root.  Translations
+        Both tips hang from their lowest common ancestor ``c``: on each side the first fixed vector in ``c``'s
+        bone frame is ``c``'s extent (when the bone is ``c``) or the offset of ``c``'s child on the way, and
+        these two are rigidly placed, so the bound is their distance plus the lengths of the segments further
+        down (joint offsets, the bone's extent, the largest extension of pistons on the way).  ``inf`` when a
+        free joint's translation lies below ``c`` on either side, or when the bones share no root.  Translations
         are held at zero.
         """
         if a == b:
@@ -318,18 +320,28 @@ class DofModel:
         common = set(up_a) & set(up_b)
         if not common:
             return float("inf")
-        total = float(np.linalg.norm(self.extents[a]) + np.linalg.norm(self.extents[b]))
-        for path in (up_a, up_b):
+        firsts = []
+        total = 0.0
+        for bone, path in ((a, up_a), (b, up_b)):
+            below = []  # joints under the common ancestor, from its child down to the bone
             for j in path:
                 if j in common:
                     break
-                total += float(np.linalg.norm(self.offsets[j]))
+                below.append(j)
+            below.reverse()
+            if not below:  # the bone is the common ancestor: its tip is fixed in its frame
+                firsts.append(np.asarray(self.extents[bone], dtype=float))
+                continue
+            firsts.append(np.asarray(self.offsets[below[0]], dtype=float))
+            total += float(np.linalg.norm(self.extents[bone]))
+            total += sum(float(np.linalg.norm(self.offsets[j])) for j in below[1:])
+            for j in below:
                 for d in range(int(self.joint_start[j]), int(self.joint_start[j + 1])):
                     if self.kind[d] == TRANSLATION:
                         return float("inf")
                     if self.kind[d] == SLIDE:
                         total += max(abs(float(self.lower[d])), abs(float(self.upper[d])))
-        return total
+        return total + float(np.linalg.norm(firsts[0] - firsts[1]))
 
     def _path(self, i: int) -> list[int]:
         """Joint indices from ``i`` up to its root (``i`` first)."""

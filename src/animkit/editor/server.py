@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import backend as _backend
 from ..errors import AnimkitError, MissingDependencyError
 from .state import PAINT_MODES, PROPERTIES, EditorState
 
@@ -97,7 +98,8 @@ class EditorServer:
         Where the Save button writes (``.glb``, plus ``<stem>.clip.json`` beside it); default
         ``<source stem>.edit.glb`` or ``animkit_edit.glb`` in the working folder.
     warm_numba : bool
-        Compile the IK kernel in a background thread and use it once ready (IK runs on numpy until then).
+        Compile the IK kernel in a background thread and use it once ready (IK runs on numpy until then); only
+        when ``ANIMKIT_BACKEND`` is ``auto`` (the default) and numba is installed.
 
     Attributes
     ----------
@@ -131,7 +133,7 @@ class EditorServer:
         self.server.initial_camera.look_at = (0.0, 0.9, 0.0)
         if not environment_map:
             self.server.scene.configure_environment_map(hdri=None)
-        if warm_numba:
+        if warm_numba and _backend.requested() == "auto" and _backend.numba_available():
             state.ik_backend = "numpy"
             threading.Thread(target=self._warm_numba, daemon=True, name="animkit-ik-warmup").start()
         with self.lock:
@@ -159,6 +161,8 @@ class EditorServer:
         self.close()
 
     def _warm_numba(self) -> None:
+        """Compile or load the IK kernels off the GUI threads: an explicit ``backend="numba"`` call goes through
+        :func:`animkit.backend.choose`, which marks them ready, so ``auto`` uses them from then on."""
         try:
             from ..ik import solve
 

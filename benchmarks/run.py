@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/run.py            # all benchmarks
     python benchmarks/run.py splines    # only bench_splines.py
+    python benchmarks/run.py cli        # whole-process `animkit bake` with and without numba (bench_cli.py)
     python benchmarks/run.py --quick    # smaller sizes, for a smoke test
 
 Each ``bench_*.py`` module defines ``run(quick: bool) -> list[Row]`` (see ``_common.py``).  Peers are timed in

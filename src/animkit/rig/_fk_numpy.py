@@ -155,7 +155,7 @@ def _generate(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool,
             put(16 * j + 4 * i + 3, t[i])
         world_r.append(r)
         world_t.append(t)
-    lines = _free_after_last_use(code.lines) if arrays else code.lines
+    lines = _allocate(code.lines, free=arrays)
     src = "def walk(P, T, C, S, O):\n" + ("\n".join(lines) or "    pass") + "\n"
     namespace: dict[str, Any] = {}
     exec(compile(src, f"<animkit.rig walk of {nj} joints>", "exec"), namespace)
@@ -165,22 +165,49 @@ def _generate(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool,
 
 
 _VAR = re.compile(r"\bv\d+\b")
+_DEF = re.compile(r"    (v\d+) = (.*)")
 
 
-def _free_after_last_use(lines: list[str]) -> list[str]:
-    """Insert ``del`` statements after the last use of every temporary (``v<n>``) in straight-line code."""
+def _allocate(lines: list[str], free: bool) -> list[str]:
+    """Rename the temporaries of straight-line code onto few local names (a free name is reused as soon as its
+    value is dead), and with ``free`` ``del`` every name whose value died and was not reused on that line.
+
+    Python's compiler slows down with the number of distinct locals (1000 joints: ~20k temporaries, ~1 s); after
+    this pass a function has about as many locals as values live at once.
+    """
     last: dict[str, int] = {}
     for i, ln in enumerate(lines):
         for v in _VAR.findall(ln):
             last[v] = i
-    dead: dict[int, list[str]] = {}
-    for v, i in last.items():
-        dead.setdefault(i, []).append(v)
+    name: dict[str, str] = {}
+    pool: list[str] = []  # free names, reused last-in first-out
+    n_names = 0
     out = []
     for i, ln in enumerate(lines):
-        out.append(ln)
-        if i in dead:
-            out.append(f"    del {', '.join(dead[i])}")
+        m = _DEF.match(ln)
+        target, rhs = (m.group(1), m.group(2)) if m else (None, ln)
+        uses = _VAR.findall(rhs)
+        rhs = _VAR.sub(lambda mo: name[mo.group(0)], rhs)
+        dead = list(dict.fromkeys(name[v] for v in uses if last[v] == i))
+        pool.extend(dead)
+        reused = None
+        if target is None:
+            out.append(rhs)
+        else:
+            if pool:
+                reused = new = pool.pop()
+            else:
+                new = f"r{n_names}"
+                n_names += 1
+            name[target] = new
+            out.append(f"    {new} = {rhs}")
+            if last.get(target, i) == i:  # computed but never read
+                pool.append(new)
+                reused = None
+        if free:
+            gone = [d for d in dead if d != reused]
+            if gone:
+                out.append(f"    del {', '.join(gone)}")
     return out
 
 

@@ -54,12 +54,13 @@ __all__ = [
 Array = NDArray[np.floating[Any]]
 
 #: The compiled FK family (:mod:`animkit.rig.kernels`); a unit of work is one joint transform (pose x joint).
-#: Costs measured on the 2-core benchmark machine (numba 0.68, ``benchmarks/bench_fk.py`` sizes, float64, the
-#: 31-joint CMU skeleton): numpy ~0.16 us and numba ~0.06 us per joint transform in large batches, ~4 s to
-#: compile cold, ~0.25 s to load from numba's disk cache.
+#: Measured by ``python benchmarks/run.py backend`` (20000 frames of the 31-joint CMU skeleton, float64, with
+#: translations) on the shared 2-core machine at load ~4.5: numpy 5.1e-7 s and numba 2.6e-7 s per unit, 6.0 s to
+#: compile cold, 1.45 s to load from numba's disk cache (beyond ``import numba``).  Once ready, the compiled kernel
+#: wins at every size (one pose: ~20 us against ~100 us).
 FK_KERNEL = _backend.Kernel(
-    name="rig.fk", module="animkit.rig.kernels", numpy_seconds=1.6e-7, numba_seconds=6e-8, compile_seconds=4.0,
-    load_seconds=0.25, min_work=0.0)
+    name="rig.fk", module="animkit.rig.kernels", numpy_seconds=5.1e-7, numba_seconds=2.6e-7, compile_seconds=6.0,
+    load_seconds=1.45, min_work=0.0)
 
 _NUMBA_CHUNK = 4096  # poses per chunk when numpy computes the trigonometry for the compiled loop
 _NUMBA_SMALL = 64  # up to this many poses the compiled kernel computes its own trigonometry (one dispatch)

@@ -161,7 +161,7 @@ class Motion:
         """Joint rotations as quaternions (F, J, 4) (x, y, z, w), in each joint's axes frame."""
         return quat_from_euler_per_joint(self.skeleton, self.rotations)
 
-    def fk(self, frames: ArrayLike | slice | None = None, *, backend: str = "auto") -> FKResult:
+    def fk(self, frames: ArrayLike | slice | None = None, *, backend: str | None = None) -> FKResult:
         """Forward kinematics of all (or the selected) frames; see :func:`animkit.rig.forward_kinematics`."""
         sel: Any = slice(None) if frames is None else frames
         if not isinstance(sel, slice):

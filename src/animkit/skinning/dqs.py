@@ -24,11 +24,12 @@ from .weights import SkinWeights
 __all__ = ["DQS_KERNEL", "dual_quaternion_skinning"]
 
 #: The compiled DQS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
-#: Measured on the 2-core benchmark machine (bench_skinning sizes, 4 influences, one thread): numpy ~0.9 us,
-#: numba ~25 ns per vertex-frame; ~3 s to compile cold, ~0.15 s to load from numba's disk cache.
+#: Measured by ``python benchmarks/run.py backend`` (5000 vertices, 4 influences of 31 bones, 20 frames) on the
+#: shared 2-core machine at load ~4.5: numpy 7.5e-7 s and numba 8.2e-8 s per unit, 6.0 s to compile cold,
+#: 0.8 s to load from numba's disk cache (beyond ``import numba``).
 DQS_KERNEL = _backend.Kernel(
-    name="skinning.dqs", module="animkit.skinning._numba", numpy_seconds=9e-7, numba_seconds=2.5e-8,
-    compile_seconds=3.0, load_seconds=0.15, min_work=500)
+    name="skinning.dqs", module="animkit.skinning._numba", numpy_seconds=7.5e-7, numba_seconds=8.2e-8,
+    compile_seconds=6.0, load_seconds=0.8, min_work=0.0)
 
 # frames per chunk so that the (F, V, K, 8) gather stays near 32 MB
 _BLOCK = 1 << 22

@@ -27,12 +27,12 @@ Method = Literal["lbs", "dqs"]
 _BLOCK = 1 << 22
 
 #: The compiled LBS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
-#: Measured on the 2-core benchmark machine (bench_skinning sizes, float64, 4 influences, one thread): numpy
-#: ~60 ns, numba ~10 ns per vertex-frame; ~2.5 s to compile cold, ~0.15 s to load from numba's disk cache; below
-#: ~2000 vertex-frames the call overhead of either dominates.
+#: Measured by ``python benchmarks/run.py backend`` (5000 vertices, 4 influences of 31 bones, 100 frames,
+#: float64) on the shared 2-core machine at load ~4.5: numpy 2.7e-7 s and numba 2.3e-8 s per unit, 3.5 s to
+#: compile cold, 1.2 s to load from numba's disk cache (beyond ``import numba``).
 LBS_KERNEL = _backend.Kernel(
-    name="skinning.lbs", module="animkit.skinning._numba", numpy_seconds=6e-8, numba_seconds=1e-8,
-    compile_seconds=2.5, load_seconds=0.15, min_work=2000)
+    name="skinning.lbs", module="animkit.skinning._numba", numpy_seconds=2.7e-7, numba_seconds=2.3e-8,
+    compile_seconds=3.5, load_seconds=1.2, min_work=0.0)
 
 
 @overload

@@ -35,11 +35,12 @@ __all__ = [
 Fallback = Literal["nearest", "none", "error"]
 
 #: The compiled capsule-weights family (:mod:`animkit.skinning._numba`: Morton codes and the culled top-k pass); a
-#: unit of work is one vertex x bone pair.  Measured on the 2-core benchmark machine (bench_skinning sizes,
-#: one thread): numpy ~20 ns, numba ~3 ns per pair; ~3 s to compile cold, ~0.15 s to load from numba's cache.
+#: unit of work is one vertex x bone pair.  Measured by ``python benchmarks/run.py backend`` (20000 vertices in
+#: the bind-pose box of the 31-bone CMU skeleton, radius 3) on the shared 2-core machine at load ~4.5: numpy
+#: 3.9e-8 s and numba 1.5e-8 s per pair, 9.7 s to compile cold, 1.0 s to load from numba's disk cache.
 CAPSULE_KERNEL = _backend.Kernel(
-    name="skinning.capsule", module="animkit.skinning._numba", numpy_seconds=2e-8, numba_seconds=3e-9,
-    compile_seconds=3.0, load_seconds=0.15, min_work=50_000)
+    name="skinning.capsule", module="animkit.skinning._numba", numpy_seconds=3.9e-8, numba_seconds=1.5e-8,
+    compile_seconds=9.7, load_seconds=1.0, min_work=0.0)
 # Vertices per chunk in the dense (fallback / reference) distance computations: bounds temporaries to ~30 MB.
 _CHUNK = 16384
 

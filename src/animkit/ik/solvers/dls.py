@@ -38,12 +38,13 @@ PROGRESS = 1e-2
 STALLED = 3  # animkit.ik.IKStatus.STALLED (solve.finish turns it into UNREACHABLE when that is proven)
 
 #: The compiled damped-least-squares family (:mod:`animkit.ik._dls_numba`, FK from :mod:`animkit.rig.kernels`);
-#: a unit of work is one solver iteration on one problem of a 31-joint full-body rig (the bench_ik sizes).
-#: Measured on the 2-core benchmark machine: numpy ~3 ms, numba ~30 us per iteration and problem in a batch
-#: of one; ~9 s to compile cold (DLS and the rig's walk), ~0.4 s to load from numba's disk cache.
+#: a unit of work is one problem x one DoF.  Measured by ``python benchmarks/run.py backend`` (one full-body solve
+#: of the 31-joint CMU skeleton, 96 DoFs, 4 handles, whole ``ik.solve`` calls) on the shared 2-core machine at
+#: load ~4.5: numpy 9.5e-5 s and numba 1.2e-5 s per unit, 41 s to compile cold (with the rig's walk and FK),
+#: 1.26 s to load from numba's disk cache (beyond ``import numba``).
 DLS_KERNEL = _backend.Kernel(
-    name="ik.dls", module="animkit.ik._dls_numba", numpy_seconds=3e-3, numba_seconds=3e-5, compile_seconds=9.0,
-    load_seconds=0.4, min_work=0.0)
+    name="ik.dls", module="animkit.ik._dls_numba", numpy_seconds=9.5e-5, numba_seconds=1.2e-5, compile_seconds=41.0,
+    load_seconds=1.26, min_work=0.0)
 
 
 def _kernels() -> Any:
@@ -53,8 +54,8 @@ def _kernels() -> Any:
 
 
 def _work(prob: Any, steps: int) -> float:
-    """Expected work of a solve in units of :data:`DLS_KERNEL`: problems x typical iterations x rig size."""
-    return prob.n * min(steps, 20) * max(prob.dofs.n_dofs, 1) / 96.0
+    """Work of a solve in units of :data:`DLS_KERNEL`: problems x DoFs (none when no step may be taken)."""
+    return float(prob.n * max(prob.dofs.n_dofs, 1)) if steps > 0 else 0.0
 
 
 def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 20, seed: int = 0,

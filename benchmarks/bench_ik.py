@@ -23,6 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import animkit.ik as ik
 from _common import Row
+from animkit.rig import numba_available
 from animkit.rig.fk import forward_kinematics
 from animkit.rig.skeleton import Skeleton
 
@@ -31,6 +32,7 @@ ARM_FLANGE = 0.045
 ARM_AXES = "zyzyzyz"
 ARM_LIMITS_DEG = [170, 120, 170, 120, 170, 120, 175]
 SUCCESS = 1e-4
+WARM = "numba" if numba_available() else "numpy"
 BVH = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh" / "cmu_02_01.bvh"
 
 
@@ -157,7 +159,9 @@ def _case(name: str, skel: Skeleton, kind: str, n: int, n_peer: int, rows: list[
     _, targets = random_targets(skel, n, seed=7 if kind == "hinge" else 8)
     tip = skel.names[-1]
     start = np.zeros((skel.n_bones, 3))
-    ik.solve(skel, {tip: targets[0]}, start)  # compile / warm up
+    # compile / load the kernels once and mark them ready, so that "auto" measures the compiled solver from the
+    # first solve on (the backend policy would otherwise run numpy until the kernel pays for its loading)
+    ik.solve(skel, {tip: targets[0]}, start, backend=WARM)
     times, cpu, ok, inlim, steps = [], [], 0, True, []
     for k in range(n):
         res, wall, c = _timed(lambda k=k: ik.solve(skel, {tip: targets[k]}, start))
@@ -314,7 +318,7 @@ def _full_body(n_frames: int, rows: list[Row]) -> None:
     size = float(np.linalg.norm(skel.offsets, axis=-1).sum())
     warm = np.zeros((skel.n_bones, 3))
     warm_t = None if trans is None else np.zeros((skel.n_bones, 3))
-    ik.solve(skel, {e: targets[0, k] for k, e in enumerate(eff)}, warm, translations=warm_t)
+    ik.solve(skel, {e: targets[0, k] for k, e in enumerate(eff)}, warm, translations=warm_t, backend=WARM)
     times, cpu, oks = [], [], 0
     for f in range(n_frames):
         res, wall, c = _timed(lambda f=f, warm=warm, warm_t=warm_t: ik.solve(

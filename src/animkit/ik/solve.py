@@ -138,7 +138,7 @@ class Problem:
     batch: tuple[int, ...]
     tol: float
     rot_tol: float
-    provably_out: NDArray[np.bool_]  # (B,): proven out of reach (see IKStatus)
+    provably_out: NDArray[np.bool_]  # (B,): a handle alone proven out of reach (see IKStatus; finish adds pairs)
     lower: Array              # (D,) limits of the active DoFs, -inf / inf for the others (np.clip bounds)
     upper: Array
 
@@ -163,11 +163,13 @@ class Problem:
 
 
 def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: Array | None,
-                 tol: float) -> NDArray[np.bool_]:
+                 tol: float, pairs: bool = True) -> NDArray[np.bool_]:
     """(B,) True where the handles' targets (B, H, 3) are provably unreachable (the rule in :class:`IKStatus`).
 
     ``translations`` (B, J, 3) are the held translations: a root's shifts its chain's origin; where one moves a
-    joint inside a chain, that chain gets no bound.
+    joint inside a chain (or below the common ancestor of a handle pair), that bound is not used.  ``pairs``
+    False tests each handle alone (what :func:`prepare` needs to skip hopeless restarts; :func:`finish` adds the
+    pair test for the problems that did not converge).
     """
     model = skeleton.dofs
     b = targets.shape[0]
@@ -175,34 +177,29 @@ def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: A
     if not on.any() or b == 0:
         return np.zeros(b, dtype=bool)
     origin, lo, hi = model.reach
-    o = np.broadcast_to(origin[h.bones], targets.shape)
-    lo_b = np.broadcast_to(lo[h.bones], targets.shape[:-1])
-    hi_b = np.broadcast_to(hi[h.bones], targets.shape[:-1])
-    bounded = np.ones(targets.shape[:-1], dtype=bool)
-    chains = [model._path(int(i)) for i in h.bones] if translations is not None else []
+    bones = h.bones
+    o = origin[bones]                                                          # (H, 3)
+    chains = model.ancestors[bones]                                            # (H, J)
+    moved = None
+    bounded: Any = True
     if translations is not None:
-        moved = np.any(translations != 0, axis=-1)                           # (B, J)
-        roots = np.array([c[-1] for c in chains], dtype=np.int64)
-        o = o + translations[:, roots]
-        for k, c in enumerate(chains):
-            bounded[:, k] = ~moved[:, c[:-1]].any(-1) if len(c) > 1 else True
+        moved = np.any(translations != 0, axis=-1)                             # (B, J)
+        o = o + translations[:, model.roots_of[bones]]
+        inner = chains & (np.asarray(skeleton.parents) >= 0)                   # chain joints but the root
+        bounded = ~(moved[:, None, :] & inner).any(-1)                         # (B, H)
     dist = np.linalg.norm(targets - o, axis=-1)                                # (B, H)
-    far = dist > hi_b * (1 + 1e-9) + tol
-    near = dist < lo_b * (1 - 1e-9) - tol
-    out = (on & bounded & (far | near)).any(-1)
-    idx = np.flatnonzero(on)
-    for x in range(len(idx)):
-        for y in range(x + 1, len(idx)):
-            ka, kb = int(idx[x]), int(idx[y])
-            bound = model.tip_distance_bound(int(h.bones[ka]), int(h.bones[kb]))
-            if not np.isfinite(bound):
-                continue
-            apart = np.linalg.norm(targets[:, ka] - targets[:, kb], axis=-1) > bound * (1 + 1e-9) + 2 * tol
-            if translations is not None:
-                ca, cb = model._path(int(h.bones[ka])), model._path(int(h.bones[kb]))
-                below = sorted(set(ca) ^ set(cb))  # joints under the common ancestor: held moves void the bound
-                apart &= ~moved[:, below].any(-1) if below else True
-            out |= apart
+    out = (on & bounded & ((dist > hi[bones] * (1 + 1e-9) + tol) | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
+    nh = len(bones)
+    if pairs and nh > 1:
+        bound = np.array([[model.tip_distance_bound(int(x), int(y)) for y in bones] for x in bones])
+        pair = on[:, None] & on[None, :] & np.isfinite(bound) & ~np.eye(nh, dtype=bool)
+        if pair.any():
+            sep = np.linalg.norm(targets[:, :, None] - targets[:, None, :], axis=-1)   # (B, H, H)
+            apart = pair & (sep > np.where(pair, bound, 0.0) * (1 + 1e-9) + 2 * tol)
+            if moved is not None:  # joints under a pair's common ancestor: held moves void its bound
+                below = chains[:, None, :] ^ chains[None, :, :]               # (H, H, J)
+                apart &= ~(moved[:, None, None, :] & below).any(-1)
+            out |= apart.any((-1, -2))
     return out
 
 
@@ -244,7 +241,7 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
     rot_v = 1e-6 if rot_tol is None else float(rot_tol)
     if not np.isfinite(tol_v) or tol_v <= 0 or not np.isfinite(rot_v) or rot_v <= 0:
         raise InvalidInputError(f"tol and rot_tol must be finite and > 0, got {tol!r}, {rot_tol!r}")
-    out = out_of_reach(sk, hb, tg, tb, tol_v)
+    out = out_of_reach(sk, hb, tg, tb, tol_v, pairs=False)
     return Problem(Kinematics(sk, tb, backend), hb, q0, tuple(batch), tol_v, rot_v, out, lo, hi)
 
 
@@ -359,7 +356,12 @@ def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist:
     # within tolerance is CONVERGED whatever the solver's last move was (a solver may also declare it on its own
     # criterion, e.g. gradient descent's loss ``threshold``); a proof of unreachability overrides the rest
     converged = (st == int(IKStatus.CONVERGED)) | ((err <= prob.tol) & (err_rot <= prob.rot_tol))
-    st = np.where(converged, int(IKStatus.CONVERGED), np.where(prob.provably_out, int(IKStatus.UNREACHABLE), st))
+    proven = prob.provably_out.copy()
+    rest = np.flatnonzero(~converged & ~proven)
+    if rest.size and h.n > 1:  # the pair bounds, only where they can still matter
+        t = prob.kin.translations
+        proven[rest] = out_of_reach(prob.kin.skeleton, h, h.targets[rest], None if t is None else t[rest], prob.tol)
+    st = np.where(converged, int(IKStatus.CONVERGED), np.where(proven, int(IKStatus.UNREACHABLE), st))
     pose_out = fk.pose
     tr_out = fk.translations
     bs = prob.batch

@@ -192,16 +192,31 @@ class DofModel:
         return int(self.joint.shape[0])
 
     @cached_property
-    def affects(self) -> NDArray[np.bool_]:
-        """(J, D) bool: DoF ``d`` moves bone ``i`` (its joint is ``i`` or one of ``i``'s ancestors)."""
+    def ancestors(self) -> NDArray[np.bool_]:
+        """(J, J) bool: ``ancestors[i, j]`` when joint ``j`` is ``i`` or one of ``i``'s ancestors."""
         n = self.n_joints
         anc = np.zeros((n, n), dtype=bool)
-        for i in range(n):
-            j = i
-            while j >= 0:
-                anc[i, j] = True
-                j = int(self.parents[j])
-        return _ro(anc[:, self.joint])
+        for i in range(n):  # parents come first: a joint's row is its parent's plus itself
+            p = int(self.parents[i])
+            if p >= 0:
+                anc[i] = anc[p]
+            anc[i, i] = True
+        return _ro(anc)
+
+    @cached_property
+    def roots_of(self) -> IntArray:
+        """(J,) int: the root joint of every joint's chain."""
+        out = np.arange(self.n_joints)
+        for i in range(self.n_joints):
+            p = int(self.parents[i])
+            if p >= 0:
+                out[i] = out[p]
+        return _ro(out)
+
+    @cached_property
+    def affects(self) -> NDArray[np.bool_]:
+        """(J, D) bool: DoF ``d`` moves bone ``i`` (its joint is ``i`` or one of ``i``'s ancestors)."""
+        return _ro(self.ancestors[:, self.joint])
 
     @cached_property
     def size(self) -> float:
@@ -315,6 +330,13 @@ class DofModel:
         """
         if a == b:
             return 0.0
+        key = ("tip distance bound", min(a, b), max(a, b))
+        hit = self._plans.get(key)
+        if hit is None:
+            hit = self._plans[key] = self._tip_distance_bound(a, b)
+        return float(hit)
+
+    def _tip_distance_bound(self, a: int, b: int) -> float:
         up_a = self._path(a)
         up_b = self._path(b)
         common = set(up_a) & set(up_b)

@@ -97,8 +97,8 @@ def _run_numba(prob: Any, steps: int, record_history: bool, restarts: int, seed:
     out_st = np.empty(b, dtype=np.int64)
     # threads pay off only with cores to spare: on 2 shared cores the threaded kernel measured slower than one
     # thread (the benchmark reports both), so "auto" uses them from 256 problems on machines with > 2 cores
-    use_par = (b >= 256 and (os.cpu_count() or 1) > 2 and _backend.use_threads(b * steps, 256)) \
-        if parallel is None else bool(parallel)
+    use_par = (b >= 256 and (os.cpu_count() or 1) > 2 and _backend.use_threads(b, 256)) if parallel is None \
+        else bool(parallel)
     fn = k.lm_batch_parallel if use_par else k.lm_batch
     fn(q, *_kernel_args(prob), int(steps), float(prob.tol), float(prob.rot_tol), int(restarts), int(seed),
        prob.provably_out, float(prob.dofs.size), hist, out_f, out_s, out_st)

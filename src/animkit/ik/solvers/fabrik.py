@@ -12,8 +12,8 @@ One iteration, for each handle in turn (several handles are handled sequentially
 
 The recovered pose is FK-consistent, so limits hold exactly; its loss is compared with the previous one and the
 iteration is accepted only when it decreased (the loss never increases).  A rejected iteration counts as a stall:
-random restarts follow, as in the other solvers, then UNREACHABLE.  Orientation targets are not used by the
-position passes (they still count in the loss).  Pistons and translations keep their values in the FABRIK passes
+random restarts follow, as in the other solvers, then STALLED (UNREACHABLE where a reach bound proves it).
+Orientation targets are not used by the position passes (they still count in the loss).  Pistons and translations keep their values in the FABRIK passes
 (FABRIK assumes rigid segments) and move only through the recovery step.
 """
 

@@ -9,7 +9,7 @@ success; the loss never increases.
 ``tau`` defaults to ``1 / size^2`` (size = the rig's total bone length), which makes the step scale-free: the
 gradient is a length squared per radian.  Problems where the gradient vanishes above tolerance (the straight
 chain aimed at its root, where the plain gradient is exactly zero) are detected and perturbed once; a stationary
-pose above tolerance ends UNREACHABLE.
+pose above tolerance ends STALLED (UNREACHABLE where a reach bound proves it).
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
         if zero.any():
             zidx = idx[zero]
             # exactly-zero gradient above tolerance: a singular configuration (or a true stationary point);
-            # perturb once, then give up as UNREACHABLE
+            # perturb once, then give up (STALLED)
             can = perturb & ~perturbed[zidx] & ~prob.provably_out[zidx]
             pidx = zidx[can]
             if pidx.size:

@@ -156,8 +156,18 @@ def _errors(hb, tg, sw, rt, swr, any_rot, F, tips):  # pragma: no cover
 
 
 @njit(cache=True)
+def _copy_frames(src, dst):  # pragma: no cover
+    for j in range(src.shape[0]):
+        for a in range(4):
+            for b in range(4):
+                dst[j, a, b] = src[j, a, b]
+
+
+@njit(cache=True)
 def _lm_one(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, t0, has_t, max_steps, tol,
-            rot_tol, n_restarts, seed, provably_out, size, hist):  # pragma: no cover
+            rot_tol, n_restarts, seed, provably_out, size, hist, best_frames):  # pragma: no cover
+    """One problem; returns (loss, steps, status) and leaves the best pose in ``q`` and its bone frames
+    (``local_from_bone``) in ``best_frames`` (J, 4, 4)."""
     nj = ip.shape[0]
     nd = q.shape[0]
     nh = hb.shape[0]
@@ -197,6 +207,7 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, 
     best_f = f
     for d in range(nd):
         best_q[d] = q[d]
+    _copy_frames(WR, best_frames)
     lam = 1e-2
     stall = 0
     restarts = 0
@@ -216,6 +227,7 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, 
                 best_f = f
                 for d in range(nd):
                     best_q[d] = q[d]
+                _copy_frames(WR, best_frames)
             status = CONVERGED
             break
         if steps >= max_steps:
@@ -308,6 +320,7 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, 
                     best_f = f
                     for d in range(nd):
                         best_q[d] = q[d]
+                    _copy_frames(WR, best_frames)
             else:
                 lam *= 8.0
                 if lam > 1e10 or dn < 1e-15:
@@ -370,11 +383,12 @@ def _lm_one(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, 
 
 @njit(cache=True)
 def lm_batch(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, tb, per_t, has_t, max_steps,
-             tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps, out_status):  # pragma: no cover
+             tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps, out_status,
+             out_frames):  # pragma: no cover
     for b in range(q.shape[0]):
         f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi,
                            tb[b] if per_t else tb[0], has_t, max_steps, tol, rot_tol, n_restarts, seed + b,
-                           provably_out[b], size, hist[b])
+                           provably_out[b], size, hist[b], out_frames[b])
         out_f[b] = f
         out_steps[b] = s
         out_status[b] = st
@@ -383,11 +397,11 @@ def lm_batch(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo,
 @njit(cache=True, parallel=True)
 def lm_batch_parallel(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, tb, per_t, has_t,
                       max_steps, tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps,
-                      out_status):  # pragma: no cover
+                      out_status, out_frames):  # pragma: no cover
     for b in prange(q.shape[0]):
         f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi,
                            tb[b] if per_t else tb[0], has_t, max_steps, tol, rot_tol, n_restarts, seed + b,
-                           provably_out[b], size, hist[b])
+                           provably_out[b], size, hist[b], out_frames[b])
         out_f[b] = f
         out_steps[b] = s
         out_status[b] = st
@@ -396,7 +410,7 @@ def lm_batch_parallel(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff,
 @njit(cache=True)
 def lm_sequence(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi, tb, per_t, has_t, max_steps,
                 tol, rot_tol, n_restarts, seed, provably_out, size, hist, out_f, out_steps,
-                out_status):  # pragma: no cover
+                out_status, out_frames):  # pragma: no cover
     """Frames in order, each warm-started from the previous frame's solution (IK-driven animation)."""
     for b in range(q.shape[0]):
         if b > 0:
@@ -404,7 +418,7 @@ def lm_sequence(q, tg, rt, hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, 
                 q[b, d] = q[b - 1, d]
         f, s, st = _lm_one(q[b], tg[b], rt[b], hb, sw, swr, any_rot, ip, fp, dp, js, ext, aff, act, lo, hi,
                            tb[b] if per_t else tb[0], has_t, max_steps, tol, rot_tol, n_restarts, seed + b,
-                           provably_out[b], size, hist[b])
+                           provably_out[b], size, hist[b], out_frames[b])
         out_f[b] = f
         out_steps[b] = s
         out_status[b] = st

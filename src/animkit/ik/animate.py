@@ -199,8 +199,8 @@ def animate(
     prob = prepare(skeleton, handles, pose, translations, tol, rot_tol, backend)
     from .solvers import dls
 
-    q, out_f, out_s, out_st = dls.run_sequence(prob, steps, restarts, seed)
+    q, out_f, out_s, out_st, frames = dls.run_sequence(prob, steps, restarts, seed)
     # no wrapping into [-pi, pi): the warm-started angles are continuous in time (no 2 pi jumps in the curves)
-    res = finish(prob, q, out_f, out_s, out_st, None, "dls", translations is not None, wrap=False)
+    res = finish(prob, q, out_f, out_s, out_st, None, "dls", translations is not None, wrap=False, frames=frames)
     return IKAnimation(times=ft, targets=sampled, result=res, skeleton=skeleton)
 

@@ -21,7 +21,7 @@ from .. import backend as _backend
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
 from ..rig import Skeleton
-from ..rig.dofs import ROTATION, DofModel
+from ..rig.dofs import DofModel
 from ._model import Handles, make_handles, require_skeleton
 from .objective import Kinematics
 
@@ -179,16 +179,18 @@ def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: A
     origin, lo, hi = model.reach
     bones = h.bones
     o = origin[bones]                                                          # (H, 3)
-    chains = model.ancestors[bones]                                            # (H, J)
     moved = None
-    bounded: Any = True
-    if translations is not None:
+    if translations is None:
+        dist = np.linalg.norm(targets - o, axis=-1)                            # (B, H)
+        out = (on & ((dist > hi[bones] * (1 + 1e-9) + tol) | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
+    else:
+        chains = model.ancestors[bones]                                        # (H, J)
         moved = np.any(translations != 0, axis=-1)                             # (B, J)
-        o = o + translations[:, model.roots_of[bones]]
+        dist = np.linalg.norm(targets - (o + translations[:, model.roots_of[bones]]), axis=-1)
         inner = chains & (np.asarray(skeleton.parents) >= 0)                   # chain joints but the root
         bounded = ~(moved[:, None, :] & inner).any(-1)                         # (B, H)
-    dist = np.linalg.norm(targets - o, axis=-1)                                # (B, H)
-    out = (on & bounded & ((dist > hi[bones] * (1 + 1e-9) + tol) | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
+        out = (on & bounded & ((dist > hi[bones] * (1 + 1e-9) + tol)
+                               | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
     nh = len(bones)
     if pairs and nh > 1:
         bound = np.array([[model.tip_distance_bound(int(x), int(y)) for y in bones] for x in bones])
@@ -197,6 +199,7 @@ def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: A
             sep = np.linalg.norm(targets[:, :, None] - targets[:, None, :], axis=-1)   # (B, H, H)
             apart = pair & (sep > np.where(pair, bound, 0.0) * (1 + 1e-9) + 2 * tol)
             if moved is not None:  # joints under a pair's common ancestor: held moves void its bound
+                chains = model.ancestors[bones]
                 below = chains[:, None, :] ^ chains[None, :, :]               # (H, H, J)
                 apart &= ~(moved[:, None, None, :] & below).any(-1)
             out |= apart.any((-1, -2))
@@ -220,8 +223,7 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
         raise InvalidInputError(f"pose batch shape {p.shape[:-2]} and handle target batch shape "
                                 f"{h.targets.shape[:-2]} do not broadcast") from err
     b = int(np.prod(batch)) if batch else 1
-    lo = np.where(model.active, model.lower, -np.inf)
-    hi = np.where(model.active, model.upper, np.inf)
+    lo, hi = model.clip_bounds
     q0 = np.clip(np.broadcast_to(q, (*batch, model.n_dofs)).reshape(b, model.n_dofs), lo, hi)
     if h.targets.shape[:-2] == batch:
         tg = np.ascontiguousarray(h.targets.reshape(b, h.n, 3))
@@ -247,7 +249,7 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
 
 def wrap_angles(model: DofModel, q: Array) -> Array:
     """Wrap rotation DoFs whose limits span the full circle into [-pi, pi) (the pose is unchanged)."""
-    full = (model.kind == ROTATION) & (model.lower <= -np.pi) & (model.upper >= np.pi) & model.active
+    full = model.full_turns
     if full.any():
         q = q.copy()
         q[..., full] = (q[..., full] + np.pi) % (2 * np.pi) - np.pi
@@ -332,38 +334,45 @@ def solve(
     if unknown:
         raise InvalidInputError(f"unknown option(s) {sorted(unknown)} for method {m!r}; it takes steps, tol, "
                                 f"rot_tol, record_history and {', '.join(sorted(allowed))}")
-    q, f, n_steps, status, hist = run(prob, steps=steps, record_history=record_history, **opts)
-    return finish(prob, q, f, n_steps, status, hist, m, translations is not None)
+    q, f, n_steps, status, hist, *frames = run(prob, steps=steps, record_history=record_history, **opts)
+    return finish(prob, q, f, n_steps, status, hist, m, translations is not None,
+                  frames=frames[0] if frames else None)
 
 
 def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist: Array | None, method: str,
-           had_translations: bool, wrap: bool = True) -> IKResult:
+           had_translations: bool, wrap: bool = True, frames: Array | None = None) -> IKResult:
     """Wrap angles (unless ``wrap`` is False), scatter the DoFs into pose arrays, compute tips and errors, settle
     the status (:class:`IKStatus`: CONVERGED when within tolerance, UNREACHABLE when proven, else the solver's)
-    and build the result."""
+    and build the result.  ``frames`` (B, J, 4, 4): the bone frames of ``q`` when the solver has them (the
+    compiled DLS kernel does), else the rig's FK computes them."""
     model = prob.dofs
     if wrap:
-        q = wrap_angles(model, q)
-    fk = prob.kin.fk(q, dofs=False)
-    tips = fk.tips
+        q = wrap_angles(model, q)  # whole turns: the frames do not change
+    lfb = prob.kin.fk(q, dofs=False).local_from_bone if frames is None else frames
+    tips = np.einsum("...ij,...j->...i", lfb[..., :3, :3], model.extents) + lfb[..., :3, 3]
     h = prob.handles
     d_pos = np.linalg.norm(tips[:, h.bones, :] - h.targets, axis=-1)
     err = np.where(h.sw > 0, d_pos, 0.0).max(-1) if h.n else np.zeros(prob.n)
-    rot = fk.local_from_bone[:, h.bones, :3, :3]
-    d_rot = np.linalg.norm((rot - h.rot_targets).reshape(prob.n, h.n, 9), axis=-1)
-    err_rot = np.where(h.sw_rot > 0, d_rot, 0.0).max(-1) if h.n else np.zeros(prob.n)
     st = np.asarray(status, dtype=np.int64)
     # within tolerance is CONVERGED whatever the solver's last move was (a solver may also declare it on its own
     # criterion, e.g. gradient descent's loss ``threshold``); a proof of unreachability overrides the rest
-    converged = (st == int(IKStatus.CONVERGED)) | ((err <= prob.tol) & (err_rot <= prob.rot_tol))
-    proven = prob.provably_out.copy()
-    rest = np.flatnonzero(~converged & ~proven)
-    if rest.size and h.n > 1:  # the pair bounds, only where they can still matter
-        t = prob.kin.translations
-        proven[rest] = out_of_reach(prob.kin.skeleton, h, h.targets[rest], None if t is None else t[rest], prob.tol)
-    st = np.where(converged, int(IKStatus.CONVERGED), np.where(proven, int(IKStatus.UNREACHABLE), st))
-    pose_out = fk.pose
-    tr_out = fk.translations
+    within = err <= prob.tol
+    if h.has_rot.any():
+        rot = lfb[:, h.bones, :3, :3]
+        d_rot = np.linalg.norm((rot - h.rot_targets).reshape(prob.n, h.n, 9), axis=-1)
+        within &= np.where(h.sw_rot > 0, d_rot, 0.0).max(-1) <= prob.rot_tol
+    converged = (st == int(IKStatus.CONVERGED)) | within
+    if not converged.all():
+        proven = prob.provably_out.copy()
+        rest = np.flatnonzero(~converged & ~proven)
+        if rest.size and h.n > 1:  # the pair bounds, only where they can still matter
+            t = prob.kin.translations
+            proven[rest] = out_of_reach(prob.kin.skeleton, h, h.targets[rest], None if t is None else t[rest],
+                                        prob.tol)
+        st = np.where(converged, int(IKStatus.CONVERGED), np.where(proven, int(IKStatus.UNREACHABLE), st))
+    else:
+        st = np.zeros_like(st)
+    pose_out, tr_out = model.pose_from_q(q, None, prob.kin.translations)
     bs = prob.batch
     has_tr = had_translations or model.reads_translations
     if not (np.isfinite(q).all() and np.isfinite(f).all()):  # pragma: no cover - guarded by construction
@@ -371,8 +380,7 @@ def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist:
     J = model.n_joints
     return IKResult(
         pose=np.asarray(pose_out).reshape(*bs, J, 3),
-        translations=(np.zeros((*bs, J, 3)) if tr_out is None else np.asarray(tr_out).reshape(*bs, J, 3))
-        if has_tr else None,
+        translations=tr_out.reshape(*bs, J, 3) if has_tr else None,
         loss=np.asarray(f, dtype=float).reshape(bs),
         steps=np.asarray(steps, dtype=np.int64).reshape(bs),
         status_code=st.reshape(bs),

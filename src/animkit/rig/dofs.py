@@ -225,6 +225,16 @@ class DofModel:
         return max(s, 1e-12)
 
     @cached_property
+    def clip_bounds(self) -> tuple[Array, Array]:
+        """``(lower, upper)`` (D,) with the inactive DoFs unbounded: ``np.clip(q, *clip_bounds)`` clamps the rest."""
+        return (_ro(np.where(self.active, self.lower, -np.inf)), _ro(np.where(self.active, self.upper, np.inf)))
+
+    @cached_property
+    def full_turns(self) -> NDArray[np.bool_]:
+        """(D,) bool: active rotation DoFs whose limits span the full circle (IK wraps them into [-pi, pi))."""
+        return _ro((self.kind == ROTATION) & (self.lower <= -np.pi) & (self.upper >= np.pi) & self.active)
+
+    @cached_property
     def reads_translations(self) -> bool:
         """True when some DoF is a translation (the skeleton has a free joint)."""
         return bool(np.any(self.kind == TRANSLATION))

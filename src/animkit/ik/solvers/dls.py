@@ -59,8 +59,9 @@ def _work(prob: Any, steps: int) -> float:
 
 
 def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 20, seed: int = 0,
-        parallel: bool | None = None) -> tuple[Array, Array, Array, Array, Array | None]:
-    """Solve the flattened batch ``prob``; returns ``q`` (B, D), loss, steps, status and the history.
+        parallel: bool | None = None) -> tuple[Any, ...]:
+    """Solve the flattened batch ``prob``; returns ``q`` (B, D), loss, steps, status and the history, and from
+    the compiled kernel also the bone frames (B, J, 4, 4) of the returned poses (so :func:`finish` needs no FK).
 
     The compiled kernel or the numpy twin is chosen by :mod:`animkit.backend` (``solve(..., backend=)``).
     """
@@ -87,7 +88,7 @@ def _kernel_args(prob: Any) -> tuple[Any, ...]:
 
 
 def _run_numba(prob: Any, steps: int, record_history: bool, restarts: int, seed: int,
-               parallel: bool | None) -> tuple[Array, Array, Array, Array, Array | None]:
+               parallel: bool | None) -> tuple[Array, Array, Array, Array, Array | None, Array]:
     k = _kernels()
     b = prob.n
     q = prob.q0.copy()
@@ -100,16 +101,19 @@ def _run_numba(prob: Any, steps: int, record_history: bool, restarts: int, seed:
     use_par = (b >= 256 and (os.cpu_count() or 1) > 2 and _backend.use_threads(b, 256)) if parallel is None \
         else bool(parallel)
     fn = k.lm_batch_parallel if use_par else k.lm_batch
+    frames = np.empty((b, prob.dofs.n_joints, 4, 4))
     fn(q, *_kernel_args(prob), int(steps), float(prob.tol), float(prob.rot_tol), int(restarts), int(seed),
-       prob.provably_out, float(prob.dofs.size), hist, out_f, out_s, out_st)
-    return q, out_f, out_s, out_st, hist if record_history else None
+       prob.provably_out, float(prob.dofs.size), hist, out_f, out_s, out_st, frames)
+    return q, out_f, out_s, out_st, hist if record_history else None, frames
 
 
-def run_sequence(prob: Any, steps: int, restarts: int, seed: int) -> tuple[Array, Array, Array, Array]:
+def run_sequence(prob: Any, steps: int, restarts: int,
+                 seed: int) -> tuple[Array, Array, Array, Array, Array | None]:
     """Frames in order, each warm-started from the previous frame's solution (IK-driven animation).
 
     ``prob`` holds one problem per frame (its start pose is the first frame's); returns ``q`` (F, D), loss,
-    steps and status per frame.  Compiled (one call for the whole sequence) or numpy, by the backend policy.
+    steps and status per frame, and the bone frames (F, J, 4, 4) of the solutions from the compiled kernel
+    (None from numpy).  Compiled (one call for the whole sequence) or numpy, by the backend policy.
     """
     nf = prob.n
     out_f = np.empty(nf)
@@ -117,10 +121,11 @@ def run_sequence(prob: Any, steps: int, restarts: int, seed: int) -> tuple[Array
     out_st = np.empty(nf, dtype=np.int64)
     if _backend.choose(DLS_KERNEL, _work(prob, steps), prob.kin.backend) == "numba":
         q = np.repeat(prob.q0[:1], nf, axis=0)
+        frames = np.empty((nf, prob.dofs.n_joints, 4, 4))
         _kernels().lm_sequence(q, *_kernel_args(prob), int(steps), float(prob.tol), float(prob.rot_tol),
                                int(restarts), int(seed), prob.provably_out, float(prob.dofs.size),
-                               np.zeros((nf, 0)), out_f, out_s, out_st)
-        return q, out_f, out_s, out_st
+                               np.zeros((nf, 0)), out_f, out_s, out_st, frames)
+        return q, out_f, out_s, out_st, frames
     q = np.empty((nf, prob.dofs.n_dofs))
     prev = prob.q0[:1]
     for f in range(nf):  # warm starts chain the frames: sequential by nature (numpy fallback only)
@@ -128,7 +133,7 @@ def run_sequence(prob: Any, steps: int, restarts: int, seed: int) -> tuple[Array
         qf, lf, sf, stf, _ = _run_numpy(sub, steps, False, restarts, seed + f)
         q[f], out_f[f], out_s[f], out_st[f] = qf[0], lf[0], sf[0], stf[0]
         prev = qf
-    return q, out_f, out_s, out_st
+    return q, out_f, out_s, out_st, None
 
 
 def _errors(prob: Any, r: Array) -> tuple[Array, Array]:

@@ -63,6 +63,8 @@ FK_KERNEL = _backend.Kernel(
     load_seconds=1.45, min_work=0.0)
 
 _NUMBA_CHUNK = 4096  # poses per chunk when numpy computes the trigonometry for the compiled loop
+_DUMMY: dict[Any, np.ndarray] = {np.float64: np.zeros((1, 1, 3)), np.float32: np.zeros((1, 1, 3), dtype=np.float32)}
+_kernels: Any = None  # animkit.rig.kernels once imported (it imports numba)
 _NUMBA_SMALL = 64  # up to this many poses the compiled kernel computes its own trigonometry (one dispatch)
 
 
@@ -362,17 +364,22 @@ def _quaternion_locals(skeleton: Skeleton, qf: np.ndarray, tf: np.ndarray | None
 def _walk_compiled(model: Any, pf: np.ndarray, tf: np.ndarray | None, dtype: Any,
                    dofs: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """The compiled twin of :func:`animkit.rig._fk_numpy.walk` (same arguments and results)."""
-    from . import kernels
+    global _kernels
+    if _kernels is None:
+        from . import kernels as _k
 
+        _kernels = _k
+    kernels = _kernels
     n, J, _ = pf.shape
     D = model.n_dofs
     ip, fp, dp, js = kernels.params(model, dtype)
     p = pf if pf.flags.c_contiguous else np.ascontiguousarray(pf)
     has_t = tf is not None
-    t = np.ascontiguousarray(tf) if tf is not None else np.zeros((1, 1, 3), dtype=dtype)
+    dummy = _DUMMY[dtype]  # stands for absent translations / DoF outputs (never read or written)
+    t = np.ascontiguousarray(tf) if tf is not None else dummy
     out = np.empty((n, J, 4, 4), dtype=dtype)
-    ax = np.empty((n if dofs else 1, max(D, 1), 3), dtype=dtype)
-    pv = np.empty_like(ax)
+    ax = np.empty((n, max(D, 1), 3), dtype=dtype) if dofs else dummy
+    pv = np.empty_like(ax) if dofs else dummy
     if n <= _NUMBA_SMALL:  # one dispatch, trig in the compiled code: the single-pose call stays cheap
         kernels.fk_batch_trig(p, t, has_t, ip, fp, dp, js, out, ax, pv, dofs)
     else:

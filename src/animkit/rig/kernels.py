@@ -26,8 +26,9 @@ __all__ = ["fk_batch", "params", "walk"]
 
 
 def params(model: DofModel, dtype: Any = np.float64) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(ip, fp, dp, js)`` of ``model`` for :func:`walk` and :func:`fk_batch` (see the module docstring)."""
-    key = ("kernel params", np.dtype(dtype).str)
+    """``(ip, fp, dp, js)`` of ``model`` for :func:`walk` and :func:`fk_batch` (see the module docstring);
+    ``dtype`` (``np.float64`` or ``np.float32``) is that of ``fp`` and of the arithmetic."""
+    key = ("kernel params", dtype)
     hit = model._plans.get(key)
     if hit is not None:
         return hit  # type: ignore[no-any-return]

@@ -7,7 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parents[2] / "src"
+import animkit
+
+SRC = Path(animkit.__file__).resolve().parents[1]  # the package under test, wherever it is imported from
 
 SCRIPT = """
 import sys

@@ -7,6 +7,7 @@ import pytest
 from _rigs import chain
 from numpy.testing import assert_allclose
 
+from animkit.backend import numba_available
 from animkit.errors import InvalidInputError
 from animkit.ik.animate import animate
 from animkit.rig.fk import forward_kinematics
@@ -19,7 +20,8 @@ def _keys():
     return t, vals
 
 
-@pytest.mark.parametrize("backend", ["auto", "numpy"])
+@pytest.mark.parametrize("backend", [pytest.param("numba", marks=pytest.mark.skipif(not numba_available(),
+                                                                                    reason="no numba")), "numpy"])
 def test_animate_follows_spline_without_flips(backend):
     skel = chain(3, limits_deg=170)
     t, vals = _keys()
@@ -35,10 +37,11 @@ def test_animate_follows_spline_without_flips(backend):
     assert np.abs(np.diff(anim.poses, axis=0)).max() < 0.3
 
 
+@pytest.mark.skipif(not numba_available(), reason="no numba")
 def test_animate_matches_between_backends():
     skel = chain(3, limits_deg=170)
     t, vals = _keys()
-    a = animate(skel, {"c2": {"times": t, "values": vals}}, fps=10)
+    a = animate(skel, {"c2": {"times": t, "values": vals}}, fps=10, backend="numba")
     b = animate(skel, {"c2": {"times": t, "values": vals}}, fps=10, backend="numpy")
     assert_allclose(a.poses, b.poses, atol=1e-6)
 

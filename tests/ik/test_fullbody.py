@@ -12,6 +12,8 @@ from animkit.ik import IKStatus
 from animkit.io.bvh import read_bvh
 from animkit.rig.fk import forward_kinematics
 
+pytestmark = pytest.mark.usefixtures("both_backends")  # every test: numpy, then numba
+
 HANDLES = ("LeftHand", "RightHand", "LeftFoot", "RightFoot")
 
 

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from _rigs import random_rig
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import animkit.ik as ik
+
+pytestmark = pytest.mark.usefixtures("both_backends")  # every test: numpy, then numba
 
 problems = st.fixed_dictionaries({
     "seed": st.integers(0, 10_000),

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from _rigs import chain
 
 import animkit.ik as ik
 from animkit.ik import IKStatus
 from animkit.rig.fk import forward_kinematics
+
+pytestmark = pytest.mark.usefixtures("both_backends")  # every test: numpy, then numba
 
 
 def test_restarts_rescue_stalled_solves():

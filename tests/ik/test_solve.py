@@ -8,10 +8,13 @@ from _rigs import chain, one_bone, random_rig, two_bone
 from numpy.testing import assert_allclose
 
 import animkit.ik as ik
+from animkit.backend import numba_available
 from animkit.errors import InvalidInputError
 from animkit.ik import IKStatus
 from animkit.rig.fk import forward_kinematics
 from animkit.rig.skeleton import Skeleton
+
+pytestmark = pytest.mark.usefixtures("both_backends")  # every test: numpy, then numba
 
 IMPLEMENTED = list(ik.METHODS)
 
@@ -176,13 +179,14 @@ def test_batch_equals_individual_solves(rng):
         assert_allclose(batch.pose.reshape(6, 4, 3)[k], one.pose, atol=1e-12)
 
 
+@pytest.mark.skipif(not numba_available(), reason="no numba")
 def test_numpy_and_numba_backends_agree(rng):
     skel = random_rig(21, n=6, limits=True)
     poses = np.where(skel.dof_mask, rng.uniform(-0.3, 0.3, (8, 6, 3)), 0.0)
     tips = forward_kinematics(skel, poses).tips
     h = {5: tips[:, 5], 3: {"target": tips[:, 3], "weight": 0.5}}
     a = ik.solve(skel, h, backend="numpy", restarts=0)
-    b = ik.solve(skel, h, backend="auto", restarts=0)
+    b = ik.solve(skel, h, backend="numba", restarts=0)
     assert_allclose(a.pose, b.pose, atol=1e-6)
     assert_allclose(a.loss, b.loss, rtol=1e-6, atol=1e-14)
     assert np.array_equal(a.status_code, b.status_code)

@@ -11,6 +11,8 @@ import animkit.ik as ik
 from animkit.ik import IKStatus
 from animkit.rig import Skeleton, forward_kinematics
 
+pytestmark = pytest.mark.usefixtures("both_backends")  # every test: numpy, then numba
+
 METHODS = ik.METHODS
 OPTS = {"gradient": {"backtracking": True}, "dls": {}, "ccd": {}, "fabrik": {}}
 

@@ -64,7 +64,7 @@ def _rot_cols(r00, r01, r02, r10, r11, r12, r20, r21, r22, axis, c, s):  # type:
     return r00, r01, r02, r10, r11, r12, r20, r21, r22
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def walk(cs, sn, pose, trans, has_t, ip, fp, dp, js, out, ax, pv, want_dofs):  # type: ignore[no-untyped-def]
     """One pose: ``out`` (J, 4, 4) ``local_from_bone``; with ``want_dofs`` also ``ax``/``pv`` (D, 3).
 
@@ -121,24 +121,25 @@ def walk(cs, sn, pose, trans, has_t, ip, fp, dp, js, out, ax, pv, want_dofs):  #
                         ax[d, 0], ax[d, 1], ax[d, 2] = w02, w12, w22
                     pv[d, 0], pv[d, 1], pv[d, 2] = tp0, tp1, tp2
                 continue
-            if k == 0:
-                a0, a1, a2 = r00, r10, r20
-            elif k == 1:
-                a0, a1, a2 = r01, r11, r21
-            else:
-                a0, a1, a2 = r02, r12, r22
-            if want_dofs:  # before the DoF acts: the lecture's convention
-                ax[d, 0], ax[d, 1], ax[d, 2] = a0, a1, a2
-                pv[d, 0], pv[d, 1], pv[d, 2] = t0, t1, t2
             c = dp[d, 2]
-            if kind == 0:
-                r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot_cols(
-                    r00, r01, r02, r10, r11, r12, r20, r21, r22, k, cs[j, c], sn[j, c])
-            else:
-                x = pose[j, c]
-                t0 += a0 * x
-                t1 += a1 * x
-                t2 += a2 * x
+            if want_dofs or kind == 1:  # the axis column: recorded before the DoF acts (the lecture's convention)
+                if k == 0:
+                    a0, a1, a2 = r00, r10, r20
+                elif k == 1:
+                    a0, a1, a2 = r01, r11, r21
+                else:
+                    a0, a1, a2 = r02, r12, r22
+                if want_dofs:
+                    ax[d, 0], ax[d, 1], ax[d, 2] = a0, a1, a2
+                    pv[d, 0], pv[d, 1], pv[d, 2] = t0, t1, t2
+                if kind == 1:
+                    x = pose[j, c]
+                    t0 += a0 * x
+                    t1 += a1 * x
+                    t2 += a2 * x
+                    continue
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rot_cols(
+                r00, r01, r02, r10, r11, r12, r20, r21, r22, k, cs[j, c], sn[j, c])
         if not plain:
             q00 = r00 * fp[j, 9] + r01 * fp[j, 12] + r02 * fp[j, 15]
             q01 = r00 * fp[j, 10] + r01 * fp[j, 13] + r02 * fp[j, 16]

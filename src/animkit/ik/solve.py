@@ -234,7 +234,8 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
     tb = None
     if t is not None:
         try:
-            tb = np.ascontiguousarray(np.broadcast_to(t, (*batch, n, 3)).reshape(b, n, 3))
+            tb = np.ascontiguousarray((t if t.shape == (*batch, n, 3) else np.broadcast_to(t, (*batch, n, 3)))
+                                      .reshape(b, n, 3))
         except ValueError as err:
             raise InvalidInputError(f"translations batch shape {t.shape[:-2]} does not broadcast to the problem "
                                     f"batch {batch}") from err

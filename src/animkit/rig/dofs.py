@@ -261,9 +261,10 @@ class DofModel:
         if not self.reads_translations:
             return p.reshape(*p.shape[:-2], 3 * n)[..., self.source]
         t = np.zeros_like(p) if translations is None else np.asarray(translations, dtype=float)
-        batch = np.broadcast_shapes(p.shape[:-2], t.shape[:-2])
-        flat = np.concatenate([np.broadcast_to(p, (*batch, n, 3)).reshape(*batch, 3 * n),
-                               np.broadcast_to(t, (*batch, n, 3)).reshape(*batch, 3 * n)], -1)
+        if t.shape != p.shape:
+            batch = np.broadcast_shapes(p.shape[:-2], t.shape[:-2])
+            p, t = np.broadcast_to(p, (*batch, n, 3)), np.broadcast_to(t, (*batch, n, 3))
+        flat = np.concatenate([p.reshape(*p.shape[:-2], 3 * n), t.reshape(*t.shape[:-2], 3 * n)], -1)
         return flat[..., self.source]
 
     def pose_from_q(self, q: ArrayLike, pose: ArrayLike | None = None,

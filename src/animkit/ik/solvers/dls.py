@@ -47,10 +47,21 @@ DLS_KERNEL = _backend.Kernel(
     load_seconds=1.26, min_work=0.0)
 
 
-def _kernels() -> Any:
-    from .. import _dls_numba  # imports numba: only once the policy chose it
+_compiled: Any = None  # (animkit.ik._dls_numba, animkit.rig.kernels) once imported: they import numba
 
-    return _dls_numba
+
+def _kernels() -> Any:
+    return _modules()[0]
+
+
+def _modules() -> Any:
+    global _compiled
+    if _compiled is None:  # only once the policy chose numba
+        from ...rig import kernels as rig_kernels
+        from .. import _dls_numba
+
+        _compiled = (_dls_numba, rig_kernels)
+    return _compiled
 
 
 def _work(prob: Any, steps: int) -> float:
@@ -74,11 +85,9 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
 
 def _kernel_args(prob: Any) -> tuple[Any, ...]:
     """The rig and problem arrays of the compiled kernels (see :mod:`animkit.ik._dls_numba`)."""
-    from ...rig import kernels as rig_kernels
-
     m = prob.dofs
     h = prob.handles
-    ip, fp, dp, js = rig_kernels.params(m)
+    ip, fp, dp, js = _modules()[1].params(m)
     t = prob.kin.translations
     has_t = t is not None or m.reads_translations
     tb = np.ascontiguousarray(t, dtype=float) if t is not None else np.zeros((1, m.n_joints, 3))

@@ -7,6 +7,7 @@ import pytest
 
 from _helpers import DATA
 from animkit.cli.main import main
+from animkit.characters import BONE_NAMES
 from animkit.demo.mocap import run_mocap_demo
 from animkit.errors import InvalidInputError
 from animkit.io.gltf import read_gltf
@@ -16,7 +17,8 @@ WALK = DATA / "bvh" / "cmu_02_01.bvh"
 
 def test_mocap_demo_writes_gif_glb_and_summary(tmp_path):
     res = run_mocap_demo(WALK, tmp_path, fps=24, frames=5, size=(96, 72), progress=False, backend="numpy")
-    assert res.n_frames == 5 and res.poses.shape == (5, 21, 3)
+    n_bones = len(BONE_NAMES)  # the humanoid with its ponytail (26 bones)
+    assert res.n_frames == 5 and res.poses.shape == (5, n_bones, 3)
     assert {"glb", "summary"} <= set(res.files) and ("gif" in res.files or "frames" in res.files)
     assert res.files["glb"].name == "mocap.glb"
     doc = read_gltf(res.files["glb"])

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from _helpers import DATA
-from animkit.cli.main import main
 from animkit.characters import BONE_NAMES
+from animkit.cli.main import main
 from animkit.demo.mocap import run_mocap_demo
 from animkit.errors import InvalidInputError
 from animkit.io.gltf import read_gltf
@@ -25,7 +25,7 @@ def test_mocap_demo_writes_gif_glb_and_summary(tmp_path):
     assert [a.name for a in doc.animations] == ["cmu_02_01"] and doc.meshes[0].primitives[0].positions.shape[0] > 1000
     assert doc.animations[0].duration == pytest.approx(68 / 24, abs=1e-6)  # the whole clip, resampled to 24 fps
     text = res.files["summary"].read_text()
-    assert "21 of 21 bones mapped" in text and "thigh_l" in text and "bone directions: median" in text
+    assert "21 of 26 bones mapped" in text and "thigh_l" in text and "bone directions: median" in text
     if "gif" in res.files:
         from PIL import Image
 

@@ -192,6 +192,9 @@ def bake(file: Path, out: Path, frames: str | None, start: int | None, end: int 
         raise FileNotFoundError(2, "No such file", str(file))
     if not out.resolve().parent.is_dir():
         raise InvalidInputError(f"--out: output folder {str(out.parent)!r} does not exist")
+    from .._fileio import resolve_output
+
+    resolve_output(out)  # a device node, FIFO or folder is refused now, not after the work
     suffix = file.suffix.lower()
     if suffix in _GLTF:
         if frames is not None or start is not None or end is not None or step is not None:

@@ -124,9 +124,14 @@ def split_glb(data: bytes, path: Path | None) -> tuple[bytes, bytes | None]:
     bin_chunk = None
     if len(chunks) > 1 and chunks[1][0] == CHUNK_BIN:
         bin_chunk = data[chunks[1][1] : chunks[1][1] + chunks[1][2]]
-    for ctype, start, _ in chunks[1:]:
+    for k, (ctype, start, _) in enumerate(chunks[1:], start=1):
         if ctype == CHUNK_JSON:
             raise err("a GLB file may hold only one JSON chunk", start - 8)
+        if ctype == CHUNK_BIN and k != 1:
+            # glTF 2.0 "Chunks": 0 or 1 BIN chunk, and it MUST be the second chunk; readers that took this
+            # one instead of (or as well as) the first would see other data
+            what = "a second BIN chunk" if bin_chunk is not None else f"a BIN chunk as chunk {k + 1}"
+            raise err(f"{what}: a GLB file holds at most one BIN chunk, and only as its second chunk", start - 8)
     return json_chunk, bin_chunk
 
 
@@ -134,9 +139,41 @@ _STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)
 _TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]', re.S)
 
 
+def _warn_file(path: Path | None, where: str, msg: str) -> None:
+    warnings.warn(f"{path or '<input>'} {where}: {msg}", GltfWarning, stacklevel=5)
+
+
+def _escape_pointer(key: str) -> str:
+    return key.replace("~", "~0").replace("/", "~1")
+
+
+def _duplicate_key_pointers(doc: Any, dups: list[tuple[dict[str, Any], str]]) -> list[str]:
+    """JSON pointers of the duplicated keys (found by walking to the objects that hold them)."""
+    want = {id(d): [k for dd, k in dups if dd is d] for d, _ in dups}
+    out: list[str] = []
+    stack: list[tuple[Any, str]] = [(doc, "")]
+    while stack and len(out) < len(dups):
+        obj, ptr = stack.pop()
+        if isinstance(obj, dict):
+            for k in want.get(id(obj), ()):
+                out.append(f"{ptr}/{_escape_pointer(k)}")
+            stack.extend((v, f"{ptr}/{_escape_pointer(k)}") for k, v in obj.items() if isinstance(v, (dict, list)))
+        else:
+            stack.extend((v, f"{ptr}/{i}") for i, v in enumerate(obj) if isinstance(v, (dict, list)))
+    return out
+
+
 def parse_json(raw: bytes, path: Path | None, base_offset: int = 0) -> dict[str, Any]:
-    """Decode strict UTF-8 JSON whose root is an object nested at most 64 deep."""
+    """Decode strict UTF-8 JSON whose root is an object nested at most 64 deep.
+
+    A UTF-8 byte order mark is skipped with a :class:`GltfWarning` (glTF 2.0 "JSON Encoding": JSON SHOULD be
+    written without one; RFC 8259 section 8.1: a parser MAY ignore it).  A key repeated in one object warns with
+    its JSON pointer and the last value wins, as glTF 2.0 "JSON Encoding" tells clients to do (readers that keep
+    the first value would see another document).
+    """
     if raw.startswith(b"\xef\xbb\xbf"):
+        _warn_file(path, f"(byte {base_offset})", "the JSON starts with a UTF-8 byte order mark (glTF JSON SHOULD "
+                   "be written without one); ignored")
         raw = raw[3:]
         base_offset += 3
     try:
@@ -163,8 +200,22 @@ def parse_json(raw: bytes, path: Path | None, base_offset: int = 0) -> dict[str,
     def no_constants(name: str) -> Any:
         raise ValueError(f"{name} is not valid JSON")
 
+    dups: list[tuple[dict[str, Any], str]] = []
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        d = dict(items)
+        if len(d) != len(items):
+            seen: set[str] = set()
+            reported: set[str] = set()
+            for k, _ in items:
+                if k in seen and k not in reported:
+                    dups.append((d, k))
+                    reported.add(k)
+                seen.add(k)
+        return d
+
     try:
-        doc = json.loads(text, parse_constant=no_constants)
+        doc = json.loads(text, parse_constant=no_constants, object_pairs_hook=pairs)
     except json.JSONDecodeError as e:
         raise InputFileError(f"invalid JSON: {e.msg}", path, e.lineno, e.colno) from e
     except (ValueError, RecursionError) as e:
@@ -178,6 +229,13 @@ def parse_json(raw: bytes, path: Path | None, base_offset: int = 0) -> dict[str,
         raise InputFileError(f"invalid JSON: {msg}", path, offset=where) from e
     if not isinstance(doc, dict):
         raise InputFileError(f"the JSON root must be an object, got {type(doc).__name__}", path, pointer="")
+    if dups:
+        ptrs = _duplicate_key_pointers(doc, dups)
+        shown = ", ".join(ptrs[:5]) + (f" and {len(ptrs) - 5} more" if len(ptrs) > 5 else "")
+        hidden = len(dups) - len(ptrs)  # inside values that a later duplicate replaced
+        _warn_file(path, f"at {ptrs[0] if ptrs else '/'}", f"{len(dups)} JSON key(s) repeated in one object ({shown}"
+                   + (f"{', ' if ptrs else ''}{hidden} inside replaced values" if hidden else "")
+                   + "); the last value of each is used")
     return doc
 
 
@@ -273,10 +331,18 @@ def check_uri(uri: str, folder: Path | None, path: Path | None, ptr: str) -> Pat
     return target
 
 
+_BUFFER_MEDIA_TYPES = ("application/octet-stream", "application/gltf-buffer")
+
+
 def _data_uri(ctx: _Ctx, uri: str, byte_length: int, ptr: str) -> bytes:
     m = re.match(r"^data:([^,]*?)(;base64)?,", uri)
     if m is None or m.group(2) is None:
         raise ctx.err("data: URIs must be base64 encoded", ptr)
+    mediatype = m.group(1).split(";")[0].strip().lower()
+    if mediatype not in _BUFFER_MEDIA_TYPES:
+        # glTF 2.0 "Buffers and Buffer Views": a buffer's data: URI MUST be application/octet-stream or application/gltf-buffer
+        raise ctx.err(f"a buffer's data: URI must have media type {' or '.join(_BUFFER_MEDIA_TYPES)}, got "
+                      f"{mediatype or 'none'!r:.60}", ptr)
     payload = uri[m.end() :]
     # a base64 text of n characters decodes to at most 3n/4 bytes: compare before decoding
     if byte_length > (len(payload) * 3) // 4:
@@ -665,6 +731,34 @@ def _check_weights(ctx: _Ctx, joints: np.ndarray, weights: np.ndarray, ptr: str)
     return weights / np.where(zero, 1.0, total)[:, None]
 
 
+def _merge_repeated_joints(ctx: _Ctx, joints: np.ndarray, weights: np.ndarray, ptr: str) -> None:
+    """Sum, in place, the weights of a joint listed twice for one vertex (both non-zero), with a warning.
+
+    glTF 2.0 "Skinned Mesh Attributes": joints MUST NOT hold more than one non-zero weight for a vertex.  Skinning adds
+    the influences, so the sum is what the file means; the second entry becomes joint 0 with weight 0.
+    """
+    k = joints.shape[1]
+    if k < 2:
+        return
+    live = weights > 0
+    keyed = np.where(live, joints, -1 - np.arange(k))  # zero weights never collide
+    srt = np.sort(keyed, axis=1)
+    rows = (srt[:, 1:] == srt[:, :-1]).any(axis=1)
+    if not rows.any():
+        return
+    v = int(np.argmax(rows))
+    ctx.warn(f"{int(rows.sum())} vertices list a joint twice with non-zero weights (vertex {v}: joints "
+             f"{joints[v].tolist()}, weights {np.round(weights[v], 6).tolist()}); the weights of each repeated "
+             "joint are summed into one influence", ptr)
+    for b in range(1, k):
+        for a in range(b):
+            same = (joints[:, a] == joints[:, b]) & (weights[:, a] > 0) & (weights[:, b] > 0)
+            if same.any():
+                weights[same, a] += weights[same, b]
+                weights[same, b] = 0.0
+                joints[same, b] = 0
+
+
 def read_meshes(ctx: _Ctx) -> list[GltfMesh]:
     meshes = []
     for im, m in enumerate(_list(ctx, "meshes")):
@@ -712,7 +806,9 @@ def read_meshes(ctx: _Ctx) -> list[GltfMesh]:
             joints = weights = None
             if jsets:
                 joints = np.concatenate(jsets, axis=1)
-                weights = _check_weights(ctx, joints, np.concatenate(wsets, axis=1), f"{pp}/attributes/WEIGHTS_0")
+                wcat = np.concatenate(wsets, axis=1)
+                _merge_repeated_joints(ctx, joints, wcat, f"{pp}/attributes")
+                weights = _check_weights(ctx, joints, wcat, f"{pp}/attributes/WEIGHTS_0")
             ind_i = _index(ctx, p, "indices", pp, "accessors")
             indices = None
             if ind_i is not None:
@@ -779,9 +875,30 @@ def _triangles(indices: np.ndarray | None, nv: int, mode: int) -> np.ndarray | N
     return None
 
 
+_SINGULAR_RCOND = 1e-12  # smallest / largest singular value of the 3x3 block below this: singular
+
+
+def _check_ibm(ctx: _Ctx, ibm: np.ndarray, ia: int, skin_ptr: str, singular: dict[int, tuple[int, np.ndarray]]) -> None:
+    """Last rows must be (0, 0, 0, 1); singular matrices are recorded (skin index -> joints) for the usage check."""
+    row = ibm[:, 3, :]
+    bad = np.abs(row - (0.0, 0.0, 0.0, 1.0)).max(axis=1) > 1e-6
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ctx.err(f"inverse bind matrix {k} has last row {row[k].tolist()}; it must be [0, 0, 0, 1]",
+                      f"/accessors/{ia}")
+    ibm[:, 3, :] = (0.0, 0.0, 0.0, 1.0)
+    sv = np.linalg.svd(ibm[:, :3, :3], compute_uv=False)
+    sing = ~(sv[:, -1] > _SINGULAR_RCOND * sv[:, 0])  # also all-zero blocks
+    if sing.any():
+        singular[int(skin_ptr.rsplit("/", 1)[1])] = (ia, np.nonzero(sing)[0])
+
+
 def read_skins(ctx: _Ctx, meshes: list[GltfMesh], nodes: list[GltfNode]) -> list[GltfSkin]:
     skins = []
     n_nodes = len(nodes)
+    # skin -> (accessor, joints whose inverse bind matrix is singular): an inverse bind matrix is the inverse of
+    # the joint's bind transform, so it cannot be singular; where it skins vertices it would collapse them
+    singular: dict[int, tuple[int, np.ndarray]] = {}
     for i, s in enumerate(_list(ctx, "skins")):
         ptr = f"/skins/{i}"
         jl = _get(ctx, s, "joints", ptr, "list", required=True)
@@ -802,6 +919,7 @@ def read_skins(ctx: _Ctx, meshes: list[GltfMesh], nodes: list[GltfNode]) -> list
                 raise ctx.err(f"inverseBindMatrices has {flat.shape[0]} matrices for {joints.size} joints",
                               f"{ptr}/inverseBindMatrices")
             ibm = flat[: joints.size].reshape(-1, 4, 4).copy()
+            _check_ibm(ctx, ibm, ia, ptr, singular)
         joints.flags.writeable = False
         ibm.flags.writeable = False
         skins.append(GltfSkin(_get(ctx, s, "name", ptr, "str", f"skin_{i}"), joints, ibm,
@@ -817,6 +935,20 @@ def read_skins(ctx: _Ctx, meshes: list[GltfMesh], nodes: list[GltfNode]) -> list
                     f"joint index {int(pr.joints.max())} is beyond skin {nd.skin} ({nj} joints), used by node {ni}",
                     f"/meshes/{nd.mesh}/primitives/{ip}/attributes/JOINTS_0",
                 )
+            if nd.skin in singular and pr.joints is not None and pr.weights is not None:
+                ia, bad = singular[nd.skin]
+                used = np.isin(pr.joints, bad) & (pr.weights > 0)
+                if used.any():
+                    v, c = (int(x) for x in np.argwhere(used)[0])
+                    k = int(pr.joints[v, c])
+                    raise ctx.err(
+                        f"inverse bind matrix {k} (joint node {int(skins[nd.skin].joints[k])}) of skin {nd.skin} is "
+                        f"singular, and vertex {v} of mesh {nd.mesh} primitive {ip} has weight "
+                        f"{float(pr.weights[v, c]):.6g} on it", f"/accessors/{ia}")
+    for si, (ia, bad) in singular.items():
+        ctx.warn(f"{bad.size} singular inverse bind matrices (first: joint {int(bad[0])}, node "
+                 f"{int(skins[si].joints[int(bad[0])])}); no vertex is weighted to them, so they skin nothing",
+                 f"/accessors/{ia}")
     return skins
 
 
@@ -831,6 +963,7 @@ def read_animations(ctx: _Ctx, nodes: list[GltfNode], meshes: list[GltfMesh]) ->
         raw_c = _get(ctx, a, "channels", ptr, "list", required=True)
         # which path each sampler serves (its output layout depends on it)
         uses: dict[int, tuple[str, int]] = {}
+        targets: dict[tuple[int, str], int] = {}  # (node, path) -> the channel that animates it
         channels = []
         for ic, c in enumerate(raw_c):
             cp = f"{ptr}/channels/{ic}"
@@ -859,6 +992,12 @@ def read_animations(ctx: _Ctx, nodes: list[GltfNode], meshes: list[GltfMesh]) ->
                     raise ctx.err(f"weights target mesh {mi} has no morph targets", f"{cp}/target")
             else:
                 width = _PATHS[path]
+            if (node, path) in targets:
+                # glTF 2.0 "Animations": within one animation each target (node, path) MUST NOT be used more than
+                # once; readers disagree on which channel wins
+                raise ctx.err(f"channels {targets[node, path]} and {ic} both animate {path} of node {node}; an "
+                              "animation may animate a node's property only once", f"{cp}/target")
+            targets[node, path] = ic
             if si in uses and uses[si] != (path, width):
                 raise ctx.err(f"sampler {si} drives both {uses[si][0]} and {path}", cp)
             uses[si] = (path, width)

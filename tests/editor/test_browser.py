@@ -48,9 +48,9 @@ def wait_for(cond: Callable[[], Any], timeout: float = 20.0, what: str = "condit
 
 
 @pytest.fixture(scope="module")
-def editor() -> Iterator[EditorServer]:
+def editor(tmp_path_factory: pytest.TempPathFactory) -> Iterator[EditorServer]:
     st = EditorState.from_default(ik_backend="numpy")
-    srv = EditorServer(st, environment_map=False, warm_numba=False)
+    srv = EditorServer(st, environment_map=False, warm_numba=False, root=tmp_path_factory.mktemp("editor-root"))
     try:
         yield srv
     finally:
@@ -246,7 +246,7 @@ def test_drag_the_brush_paints_a_stroke(editor: EditorServer, page: Any) -> None
     wait_for(lambda: not editor.paint_mode, what="paint mode off")
 
 
-def test_set_key_save_reload(editor: EditorServer, page: Any, tmp_path: Path) -> None:
+def test_set_key_save_reload(editor: EditorServer, page: Any) -> None:
     st = editor.state
     with editor.lock:
         b = st.select("upper_arm_r")
@@ -255,17 +255,17 @@ def test_set_key_save_reload(editor: EditorServer, page: Any, tmp_path: Path) ->
         st.set_dof(0, -0.5)
         st.commit()
         editor.refresh(gui=True)
-    out = tmp_path / "edited.glb"
+    out = editor.root / "edited.glb"  # the browser saves inside the save root only
     page.get_by_role("button", name="Set key").click()
     wait_for(lambda: 0 in st.key_frames(b), what="the key")
     # the "Save as" field, found by its value (viser's labels are not bound to their inputs)
     values = page.eval_on_selector_all("input", "els => els.map(e => e.value)")
     box = page.locator("input").nth(values.index(str(editor.save_path_txt.value)))
-    box.fill(str(out))
+    box.fill("edited.glb")
     box.press("Enter")
-    wait_for(lambda: editor.save_path_txt.value == str(out), what="the save path")
+    wait_for(lambda: editor.save_path_txt.value == "edited.glb", what="the save path")
     page.get_by_role("button", name="Save .glb + clip").click()
-    clip_path = tmp_path / "edited.clip.json"
+    clip_path = editor.root / "edited.clip.json"
     wait_for(lambda: out.exists() and clip_path.exists(), what="the saved files")
     again = EditorState.from_file(clip_path, ik_backend="numpy")
     assert 0 in again.key_frames("upper_arm_r")
@@ -371,3 +371,59 @@ def test_click_on_the_mesh_selects_a_bone(editor: EditorServer, page: Any) -> No
             time.sleep(1.0)
     assert st.skeleton.names[st.selected] in ("shin_l", "thigh_l", "foot_l")
     wait_for(lambda: editor.bone_dd.value == st.skeleton.names[st.selected], what="the dropdown to follow")
+
+
+def _fill_save_as(editor: EditorServer, page: Any, text: str) -> None:
+    values = page.eval_on_selector_all("input", "els => els.map(e => e.value)")
+    box = page.locator("input").nth(values.index(str(editor.save_path_txt.value)))
+    box.fill(text)
+    box.press("Enter")
+    wait_for(lambda: editor.save_path_txt.value == text, what="the save path")
+
+
+def test_failed_save_shows_a_notification_and_stays_dirty(editor: EditorServer, page: Any) -> None:
+    st = editor.state
+    with editor.lock:
+        st.select("upper_arm_l")
+        st.set_dof(0, -0.4)
+        st.commit()
+        editor.refresh(gui=True)
+    assert st.dirty
+    old = str(editor.save_path_txt.value)
+    _fill_save_as(editor, page, "no/such/folder/x.glb")
+    page.get_by_role("button", name="Save .glb + clip").click()
+    note = page.get_by_text("save failed", exact=False).first
+    note.wait_for(state="visible", timeout=TIMEOUT_MS)
+    assert "No such file or directory" in note.inner_text()
+    assert st.dirty
+    # a path out of the save root is refused in the browser too
+    _fill_save_as(editor, page, "../escape.glb")
+    page.get_by_role("button", name="Save .glb + clip").click()
+    page.get_by_text("'..' is not allowed", exact=False).first.wait_for(state="visible", timeout=TIMEOUT_MS)
+    assert not (editor.root.parent / "escape.glb").exists()
+    _fill_save_as(editor, page, old)
+
+
+def test_second_tab_is_read_only(editor: EditorServer, page: Any) -> None:
+    st = editor.state
+    first = editor.editor_client
+    context = page.context.browser.new_context(viewport=VIEW)  # a second tab (its own context: same server)
+    second = context.new_page()
+    try:
+        second.set_default_timeout(TIMEOUT_MS)
+        second.goto(editor.url, timeout=TIMEOUT_MS)
+        second.get_by_text("Another tab", exact=False).first.wait_for(state="visible", timeout=TIMEOUT_MS)
+        assert editor.editor_client == first
+        with editor.lock:
+            st.select("head")
+            st.set_frame(0)
+            editor.refresh(gui=True)
+        keys = st.key_frames("head")
+        second.get_by_role("button", name="Set key").click()
+        second.get_by_text("changes here are ignored", exact=False).first.wait_for(state="visible",
+                                                                                   timeout=TIMEOUT_MS)
+        assert st.key_frames("head") == keys
+    finally:
+        context.close()
+    wait_for(lambda: len(editor.server.get_clients()) == 1, what="the second tab to leave")
+    assert editor.editor_client == first

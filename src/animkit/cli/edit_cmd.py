@@ -2,8 +2,10 @@
 
 FILE is a glTF / BVH / JSON rig (:func:`animkit.load`) or a ``*.clip.json`` of keys for the built-in humanoid; without
 FILE the built-in humanoid (:func:`animkit.characters.default_character`) opens.  The server binds ``127.0.0.1`` on a
-free port unless ``--port`` is given and prints the URL; any other ``--host`` must be asked for explicitly and gives
-a warning (the editor has no authentication).  Needs the ``edit`` extra (viser).  Ctrl-C stops it.
+free port unless ``--port`` is given (a port in use is an error, never a silent other port) and prints the URL it
+really serves; any other ``--host`` must be asked for explicitly and gives a warning (the editor has no
+authentication).  The browser can save only inside ``--root`` (default: the folder of ``--save``, else of FILE,
+else the working folder).  Needs the ``edit`` extra (viser).  Ctrl-C stops it.
 """
 
 from __future__ import annotations
@@ -36,13 +38,16 @@ def _check_host(host: str | None) -> str:
 @click.option("--port", type=click.IntRange(1, 65535), default=None, help="TCP port (default: a free one).")
 @click.option("--host", default=None, help="Interface to bind (default 127.0.0.1; others print a warning).")
 @click.option("--save", "save_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Where the Save button writes (.glb; the clip JSON goes beside it).")
+              help="Where the Save button writes (.glb; the clip JSON goes beside it), inside --root.")
+@click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="Folder the browser may save into (default: that of --save, else of FILE, else the working "
+                   "folder); paths outside it, also through symlinks, are refused.")
 @click.option("--no-env-map", is_flag=True, help="Turn off viser's environment lighting (faster software WebGL).")
 @click.option("--fps", type=float, default=30.0, show_default=True, help="Frames per second of the timeline.")
 @click.option("--frames", type=click.IntRange(1, 100000), default=60, show_default=True,
               help="Last frame of the timeline.")
-def edit(file: Path | None, port: int | None, host: str | None, save_path: Path | None, no_env_map: bool,
-         fps: float, frames: int) -> None:
+def edit(file: Path | None, port: int | None, host: str | None, save_path: Path | None, root: Path | None,
+         no_env_map: bool, fps: float, frames: int) -> None:
     """Open the animation editor (keys, FK/IK posing, splines, weight paint) in the browser."""
     from ..editor import EditorState
     from ..editor.server import EditorServer
@@ -50,9 +55,8 @@ def edit(file: Path | None, port: int | None, host: str | None, save_path: Path 
     h = _check_host(host)
     opts = {"fps": fps, "end": frames}
     state = EditorState.from_file(file, **opts) if file is not None else EditorState.from_default(**opts)
-    srv = EditorServer(state, host=h, port=port, environment_map=not no_env_map, save_path=save_path)
-    shown = f"[{h}]" if ":" in h else h
-    click.echo(f"animkit editor: http://{shown}:{srv.port}  (Ctrl-C to stop)")
+    srv = EditorServer(state, host=h, port=port, environment_map=not no_env_map, save_path=save_path, root=root)
+    click.echo(f"animkit editor: {srv.url}  (Ctrl-C to stop; saves go to {srv.root})")
     try:
         while True:
             time.sleep(0.5)

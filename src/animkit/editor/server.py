@@ -11,12 +11,18 @@ strength, recompute capsule weights), undo / redo and save.
 Clicking the mesh selects the bone with the largest weight under the cursor (paint mode: paints a dab there
 and moves the brush cursor to it; dragging the brush cursor paints a stroke, one undo step per drag).
 
-Security: binds ``127.0.0.1`` unless a host is given, hides viser's share button (an external tunnel).
+Security (``docs/editor.md``, "Security model"): binds ``127.0.0.1`` unless a host is given; answers only requests
+whose ``Host`` names this machine and WebSocket upgrades from the editor's own page (:mod:`animkit.editor.security`,
+put in front of viser's handler); writes only inside the save root (the opened file's folder, or ``root``), after
+resolving symlinks; one browser tab edits at a time, the others follow read-only; viser's share tunnel is off
+(button hidden, requests ignored).  Every failed action shows a notification in the browser.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
+import os
 import socket
 import threading
 import time
@@ -27,7 +33,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import AnimkitError, MissingDependencyError
+from ..errors import AnimkitError, InvalidInputError, MissingDependencyError
+from .security import GuardError, RequestPolicy, confine_path, install_request_guard
 from .state import PAINT_MODES, PROPERTIES, EditorState
 
 __all__ = ["EditorServer", "free_port", "ray_mesh_hit"]
@@ -39,11 +46,36 @@ _SELECTED_RGB = np.array([255, 140, 0], dtype=np.uint8)
 _JOINT_RGB = np.array([30, 30, 40], dtype=np.uint8)
 
 
+log = logging.getLogger("animkit.editor")
+
+
 def free_port(host: str = "127.0.0.1") -> int:
     """A TCP port that is free on ``host`` right now (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
+
+
+def _port_in_use(host: str, port: int) -> OSError | None:
+    """The error binding ``port`` on ``host`` gives now (as asyncio would bind it), or None when it is free."""
+    try:
+        infos = socket.getaddrinfo(host or None, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except OSError as err:
+        return err
+    for family, kind, proto, _, addr in infos:
+        with socket.socket(family, kind, proto) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # asyncio's default on POSIX
+            try:
+                s.bind(addr)
+            except OSError as err:
+                return err
+    return None
+
+
+def _os_message(err: OSError) -> str:
+    what = err.strerror or str(err)
+    return f"{what}: {err.filename}" if err.filename else what
 
 
 def ray_mesh_hit(origin: Any, direction: Any, vertices: Array, triangles: NDArray[np.int64]) -> Array | None:
@@ -96,35 +128,97 @@ class EditorServer:
     save_path : path, optional
         Where the Save button writes (``.glb``, plus ``<stem>.clip.json`` beside it); default
         ``<source stem>.edit.glb`` or ``animkit_edit.glb`` in the working folder.
+        A relative path is taken inside ``root``; the path must lie inside it.
     warm_numba : bool
         Compile the IK kernel in a background thread and use it once ready (IK runs on numpy until then).
+    root : path, optional
+        The save root: the browser's "Save as" path (and the preview) must lie inside it, after resolving
+        symlinks (:func:`animkit.editor.security.confine_path`).  Default: the folder of ``save_path`` if given,
+        else of the opened file, else the working folder.  Stale temporary files of animkit's in it are removed
+        on start.
+    allowed_hosts : iterable of str
+        Host names to answer to besides ``localhost``, loopback addresses and the bound address.
 
     Attributes
     ----------
     server : viser.ViserServer
     url : str
+        ``http://host:port`` with the port actually bound.
+    root : Path
+        The save root (resolved).
+    policy : animkit.editor.security.RequestPolicy
+        The Host / Origin rules; ``policy.refused`` lists refused requests.
+    editor_client : int or None
+        viser client id of the tab that may edit (the first to connect); the others are read-only.
     lock : threading.RLock
         Held while the state is edited and the scene updated (GUI callbacks run on viser's threads).
+
+    Raises
+    ------
+    InvalidInputError
+        An explicit ``port`` that is already in use, or a ``save_path`` outside ``root``.
     """
 
     def __init__(self, state: EditorState, *, host: str = "127.0.0.1", port: int | None = None,
                  environment_map: bool = True, save_path: str | Path | None = None, warm_numba: bool = True,
-                 verbose: bool = False) -> None:
+                 verbose: bool = False, root: str | Path | None = None,
+                 allowed_hosts: tuple[str, ...] | list[str] = ()) -> None:
+        from .._fileio import clean_stale_temps
+
         viser = _viser()
         self.state = state
         self.lock = threading.RLock()
         self.host = host
-        self.port = int(port) if port is not None else free_port(host)
         src = state.source
-        self.save_path = Path(save_path) if save_path is not None else (
-            Path(f"{src.stem}.edit.glb") if src is not None else Path("animkit_edit.glb"))
+        # the save root: every path the browser names must stay inside it
+        if root is not None:
+            base = Path(root)
+        elif save_path is not None:
+            base = Path(save_path).absolute().parent
+        elif src is not None:
+            base = Path(src).absolute().parent
+        else:
+            base = Path.cwd()
+        if not base.is_dir():
+            raise InvalidInputError(f"the save root {str(base)!r} is not a folder")
+        self.root = base.resolve()
+        if save_path is not None:
+            self.save_path = self.confine(save_path, "save path")
+        else:
+            self.save_path = self.root / (f"{src.stem}.edit.glb" if src is not None else "animkit_edit.glb")
         self.paint_mode = False
         self.updates = 0
         self.messages: list[str] = []
+        self.notifications: list[tuple[int | None, str, str]] = []  # (client id, title, text) sent, for tests
+        self.editor_client: int | None = None
+        self._notice_at: dict[int, float] = {}
         self._closing = threading.Event()
         self._syncing = False
         self._handles: dict[int, Any] = {}
-        self.server = viser.ViserServer(host=host, port=self.port, verbose=verbose)
+        self.stale_removed = clean_stale_temps(self.root)  # temporary files of killed saves
+        explicit = port is not None
+        want = int(port) if port is not None else free_port(host)
+        if explicit:
+            busy = _port_in_use(host, want)
+            if busy is not None:
+                raise InvalidInputError(f"port {want} on {host} is not available ({busy.strerror or busy}); give "
+                                        "another --port, or none for a free one")
+        self.policy = RequestPolicy(host, allowed_hosts)
+        with install_request_guard(self.policy) as guards:
+            self.server = viser.ViserServer(host=host, port=want, verbose=verbose)
+        if not guards:
+            with contextlib.suppress(Exception):
+                self.server.stop()
+            raise GuardError(f"viser {getattr(viser, '__version__', '?')} did not serve through "
+                             "websockets.asyncio.server.serve: cannot check Host / Origin, refusing to serve")
+        self.port = int(self.server.get_port())
+        if explicit and self.port != want:  # taken between the check and viser's bind: viser moved on silently
+            with contextlib.suppress(Exception):
+                self.server.stop()
+            raise InvalidInputError(f"port {want} on {host} was taken; give another --port, or none for a free one")
+        self._disable_share_tunnel()
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
         self.server.gui.configure_theme(show_share_button=False, control_width="medium")
         self.server.scene.set_up_direction("+y")
         self.server.initial_camera.position = (0.0, 1.3, 3.2)
@@ -144,7 +238,60 @@ class EditorServer:
     # ------------------------------------------------------------------ lifecycle
     @property
     def url(self) -> str:
-        return f"http://{self.host}:{self.port}"
+        h = "localhost" if self.host in ("0.0.0.0", "::", "") else self.host
+        return f"http://[{h}]:{self.port}" if ":" in h else f"http://{h}:{self.port}"
+
+    def _disable_share_tunnel(self) -> None:
+        """The share button is hidden; also ignore a client's request for a share URL (an external tunnel)."""
+        with contextlib.suppress(Exception):
+            from viser import _messages
+
+            ws = self.server._websock_server
+            for msg in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+                ws.unregister_handler(msg)
+
+    # ------------------------------------------------------------------ clients: one editor at a time
+    def _on_connect(self, client: Any) -> None:
+        cid = int(client.client_id)
+        with self.lock:
+            if self.editor_client is None or self.editor_client not in self.server.get_clients():
+                self.editor_client = cid
+                promoted = True
+            else:
+                promoted = False
+        if promoted:
+            self._send(client, "animkit", "This tab edits the document.", auto_close=4.0)
+        else:
+            self._send(client, "Read-only", f"Another tab (client {self.editor_client}) is editing this document; "
+                       "this one follows it. Close that tab to edit here.", auto_close=None)
+
+    def _on_disconnect(self, client: Any) -> None:
+        with self.lock:
+            if self.editor_client != int(client.client_id):
+                return
+            rest = sorted(c for c in self.server.get_clients() if c != int(client.client_id))
+            self.editor_client = rest[0] if rest else None
+            nxt = self.server.get_clients().get(self.editor_client) if rest else None
+        if nxt is not None:
+            self._send(nxt, "animkit", "The editing tab closed: this tab edits the document now.", auto_close=6.0)
+
+    def _may_edit(self, event: Any) -> bool:
+        """True for the editing tab; a read-only tab gets a notice (at most every 3 s) and its change undone."""
+        client = getattr(event, "client", None)
+        if client is None:
+            return False
+        cid = int(client.client_id)
+        if self.editor_client is None:
+            self.editor_client = cid
+        if cid == self.editor_client:
+            return True
+        now = time.monotonic()
+        if now - self._notice_at.get(cid, -1e9) > 3.0:
+            self._notice_at[cid] = now
+            self._send(client, "Read-only", "Another tab is editing this document; changes here are ignored.",
+                       auto_close=5.0)
+        self.refresh(gui=True)  # put back what this tab changed in the shared widgets
+        return False
 
     def close(self) -> None:
         """Stop playback and the server."""
@@ -193,23 +340,45 @@ class EditorServer:
         return not self._syncing and getattr(event, "client", None) is not None
 
     def _guard(self, fn: Any) -> Any:
-        """Run a GUI action under the lock; animkit errors become a notification instead of a dead callback."""
+        """Run a GUI action under the lock, for the editing tab only; every failure becomes a notification."""
         def run(event: Any) -> None:
             if not self._user(event):
                 return
             with self.lock:
-                try:
-                    fn(event)
-                except AnimkitError as err:
-                    self._notify(event, str(err))
+                if not self._may_edit(event):
+                    return
+                self._attempt(event, fn, event)
         return run
 
-    def _notify(self, event: Any, text: str) -> None:
+    def _attempt(self, event: Any, fn: Any, *args: Any) -> bool:
+        """Call ``fn(*args)``; an error becomes a notification to the event's tab (and a log line). True if done."""
+        try:
+            fn(*args)
+            return True
+        except AnimkitError as err:
+            self._notify(event, str(err))
+        except OSError as err:
+            self._notify(event, _os_message(err))
+        except Exception as err:  # a bug: keep the editor alive, tell the user, keep the traceback in the log
+            log.exception("animkit editor: action failed")
+            self._notify(event, f"internal error: {type(err).__name__}: {err}")
+        return False
+
+    def _send(self, client: Any, title: str, text: str, *, auto_close: float | None = 5.0,
+              color: str | None = None) -> None:
+        self.notifications.append((int(client.client_id), title, text))
+        with contextlib.suppress(Exception):
+            client.add_notification(title, text, auto_close_seconds=auto_close, color=color)
+
+    def _notify(self, event: Any, text: str, title: str = "animkit") -> None:
         self.messages.append(text)
         client = getattr(event, "client", None)
         if client is not None:
-            with contextlib.suppress(Exception):
-                client.add_notification("animkit", text, auto_close_seconds=5.0)
+            self._send(client, title, text, auto_close=8.0, color="red")
+        else:
+            self.notifications.append((None, title, text))
+        with contextlib.suppress(Exception):
+            self._sync_status()
 
     # ------------------------------------------------------------------ scene
     def _build_scene(self) -> None:
@@ -245,14 +414,14 @@ class EditorServer:
 
             w, x, y, z = (float(c) for c in self.fk_gizmo.wxyz)
             with self.lock:
+                if not self._may_edit(event):
+                    return
                 self._in_fk_gizmo = True
                 try:
-                    self.state.set_bone_rotation(matrix_from_quat(np.array([x, y, z, w])))
-                    self.refresh(gui=False)
-                    self._sync_sliders()
-                    self._sync_status()
-                except AnimkitError as err:
-                    self.messages.append(str(err))
+                    if self._attempt(event, self.state.set_bone_rotation, matrix_from_quat(np.array([x, y, z, w]))):
+                        self.refresh(gui=False)
+                        self._sync_sliders()
+                        self._sync_status()
                 finally:
                     self._in_fk_gizmo = False
 
@@ -265,14 +434,14 @@ class EditorServer:
             if self._syncing or not self.paint_mode:
                 return
             with self.lock:
+                if not self._may_edit(event):
+                    return
                 if getattr(event, "phase", None) == "end":  # the drag is over: its dabs become one undo step
                     self.state.commit()
                     return
-                try:
-                    self.state.paint(np.asarray(self.brush.position, dtype=float), mode=self.paint_mode_dd.value,
-                                     radius=float(self.radius_sl.value), strength=float(self.strength_sl.value))
-                except AnimkitError as err:
-                    self.messages.append(str(err))
+                if not self._attempt(event, lambda: self.state.paint(
+                        np.asarray(self.brush.position, dtype=float), mode=self.paint_mode_dd.value,
+                        radius=float(self.radius_sl.value), strength=float(self.strength_sl.value))):
                     return
                 self.refresh(gui=False)
                 self._sync_status()
@@ -296,10 +465,10 @@ class EditorServer:
             if self._syncing:
                 return
             with self.lock:
-                try:
-                    self.state.move_handle(np.asarray(gz.position, dtype=float), bone=bone)
-                except AnimkitError as err:
-                    self.messages.append(str(err))
+                if not self._may_edit(event):
+                    return
+                if not self._attempt(event, lambda: self.state.move_handle(np.asarray(gz.position, dtype=float),
+                                                                           bone=bone)):
                     return
                 # a drag sends many updates: push the pose only, the panels are refreshed cheaply
                 self.refresh(gui=False)
@@ -428,7 +597,7 @@ class EditorServer:
             self.recompute_btn = gui.add_button("Recompute capsule weights")
         with gui.add_folder("Edit"):
             self.undo_btns = gui.add_button_group("History", ("Undo", "Redo"))
-            self.save_path_txt = gui.add_text("Save as", str(self.save_path))
+            self.save_path_txt = gui.add_text("Save as", self._shown_path(self.save_path))
             self.save_btn = gui.add_button("Save .glb + clip")
             self.preview_btn = gui.add_button("Render preview (.gif)")
             self.status_md = gui.add_markdown("")
@@ -520,7 +689,8 @@ class EditorServer:
         self.props_md.content = "Property keys: " + (", ".join(
             f"`{p.split('/')[0]}` {st.property_key_frames(p)}" for p in PROPERTIES if st.property_key_frames(p))
             or "none")
-        self.status_md.content = (f"Undo: {len(st._undo)}, redo: {len(st._redo)}"
+        self.status_md.content = (("**Unsaved changes**" if st.dirty else "Saved")
+                                  + f" - undo: {len(st._undo)}, redo: {len(st._redo)}"
                                   + (f"  \n{self.messages[-1]}" if self.messages else ""))
 
     def _sync_gui(self) -> None:
@@ -582,24 +752,60 @@ class EditorServer:
         self.paint_mode = bool(on) and self.state.weights is not None
         self.refresh(gui=True)
 
+    def _shown_path(self, p: Path) -> str:
+        """A path as the "Save as" field shows it: relative to the save root."""
+        try:
+            return str(Path(p).absolute().relative_to(self.root))
+        except ValueError:
+            return str(p)
+
+    def confine(self, path: str | Path, what: str = "save path") -> Path:
+        """The file ``path`` names inside the save root (:func:`animkit.editor.security.confine_path`).
+
+        A path given as absolute is accepted only when it already lies inside the root.
+        """
+        p = Path(path)
+        if p.is_absolute():
+            a = Path(os.path.abspath(p))
+            if not (a.is_relative_to(self.root) or a.is_relative_to(self.root.absolute())):
+                raise InvalidInputError(f"{what} {str(path)!r:.200} is outside the save folder {self.root}; give a "
+                                        "path relative to it")
+            rel = a.relative_to(self.root if a.is_relative_to(self.root) else self.root.absolute())
+            return confine_path(str(rel), self.root, what=what)
+        return confine_path(str(path), self.root, what=what)
+
     def save(self, path: str | Path) -> list[Path]:
-        out = self.state.save(path)
-        self.messages.append("saved " + ", ".join(map(str, out)))
+        """Save the ``.glb`` + ``.clip.json`` pair at ``path``, confined to the save root (:meth:`confine`).
+
+        Raises :class:`InvalidInputError` for a path outside the root, ``OSError`` when writing fails (missing
+        folder, full disk, read-only folder); the document then stays :attr:`EditorState.dirty`.
+        """
+        target = self.confine(path)
+        self.confine(target.with_name(target.stem + ".clip.json"), "clip path")  # a symlinked clip must stay in
+        try:
+            out = self.state.save(target)
+        except OSError as err:
+            raise OSError(err.errno, f"save failed, the document still has unsaved changes ({_os_message(err)})",
+                          err.filename) from err
+        self.messages.append("saved " + ", ".join(self._shown_path(p) for p in out))
         self._sync_status()
         return out
 
     def render_preview(self, path: str | Path | None = None) -> list[Path]:
-        """Render the animation as a GIF beside the save path (``<stem>.preview.gif``)."""
+        """Render the animation as a GIF beside the save path (``<stem>.preview.gif``), inside the save root."""
         if path is None:
             sp = Path(self.save_path_txt.value)
             path = sp.with_name(sp.stem + ".preview.gif")
-        out = self.state.render_preview(path)
+        out = self.state.render_preview(self.confine(path, "preview path"))
         self.messages.append("rendered " + ", ".join(map(str, out)))
         self._sync_status()
         return out
 
     def _on_scene_click(self, event: Any) -> None:
         # one scene-level callback for every click: the ray is intersected with the skinned mesh here
+        with self.lock:
+            if not self._may_edit(event):
+                return
         self._click(event.ray_origin, event.ray_direction, event)
 
     def _click(self, origin: Any, direction: Any, event: Any = None) -> None:

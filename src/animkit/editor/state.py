@@ -34,9 +34,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InvalidInputError
+from ..errors import AnimkitWarning, InvalidInputError
 
-__all__ = ["PAINT_MODES", "PROPERTIES", "EditorState", "default_document"]
+__all__ = ["PAINT_MODES", "PROPERTIES", "EditorPairWarning", "EditorState", "check_saved_pair", "default_document"]
 
 Array = NDArray[np.float64]
 
@@ -49,6 +49,50 @@ PROPERTIES: dict[str, tuple[float, ...]] = {
 }
 _DEFAULT_KIND = "catmull-rom"
 _UNDO_LIMIT = 200
+_PAIR_KEY = "editor_pair"  # top-level key of a saved clip JSON: {"glb": name, "sha256": hex digest of that .glb}
+
+
+class EditorPairWarning(AnimkitWarning):
+    """A saved ``.glb`` and its ``.clip.json`` come from different saves (a save was killed between its two
+    renames, or one file was replaced since); the file opened is used as it is."""
+
+
+def check_saved_pair(path: str | os.PathLike[str]) -> str | None:
+    """Why the pair that ``path`` (a ``.glb`` or ``.clip.json`` saved by the editor) belongs to is not one save.
+
+    :meth:`EditorState.save` writes ``X.glb`` and ``X.clip.json`` and records in the clip the SHA-256 of the
+    ``.glb`` it was saved with, the clip being renamed into place last.  Returns None when the pair matches
+    (or ``path`` was not saved as a pair), otherwise a sentence naming both files.
+    """
+    import hashlib
+    import json
+
+    p = Path(path)
+    if p.name.endswith(".clip.json"):
+        clip_path, glb_path = p, p.with_name(p.name[: -len(".clip.json")] + ".glb")
+    elif p.suffix.lower() == ".glb":
+        clip_path, glb_path = p.with_name(p.stem + ".clip.json"), p
+    else:
+        return None
+    try:
+        with open(clip_path, "rb") as fh:
+            doc = json.loads(fh.read())
+    except (OSError, ValueError):
+        return None  # no clip beside it (or not one of ours): nothing to compare
+    rec = doc.get(_PAIR_KEY) if isinstance(doc, dict) else None
+    if not isinstance(rec, dict) or not isinstance(rec.get("sha256"), str):
+        return None
+    name = rec.get("glb")
+    if p == clip_path and isinstance(name, str) and name and Path(name).name == name and name not in (".", ".."):
+        glb_path = glb_path.with_name(name)  # a plain file name beside the clip, never a path elsewhere
+    try:
+        digest = hashlib.sha256(glb_path.read_bytes()).hexdigest()
+    except OSError:
+        return f"{clip_path} was saved with {glb_path}, which cannot be read"
+    if digest != rec["sha256"]:
+        return (f"{clip_path} and {glb_path} come from different saves (the save was interrupted, or one of them "
+                "was replaced since)")
+    return None
 
 
 @dataclass
@@ -160,6 +204,8 @@ class EditorState:
         self._undo: list[_Doc] = []
         self._redo: list[_Doc] = []
         self._gesture: Any = None
+        self._revision = 0  # every edit, undo and redo counts; saved when it equals _saved_revision
+        self._saved_revision = 0
         self._channels: dict[int, Any] = {}
         self._adjacency: Any = None
         self.last_ik: Any = None
@@ -183,11 +229,17 @@ class EditorState:
         (animkit's own clips); quaternion rotation channels (glTF) of ball / free joints are turned into Euler keys
         at their key times.
         """
+        import warnings
+
         p = Path(path)
+        mixed = check_saved_pair(p)
+        if mixed is not None:
+            warnings.warn(f"{mixed}; opening {p} as it is", EditorPairWarning, stacklevel=2)
         if p.name.endswith(".clip.json"):
             st = cls.from_default(**options)
             st.load_clip(p)
             st.source = p
+            st._saved_revision = st._revision
             return st
         from ..io import load
 
@@ -206,6 +258,7 @@ class EditorState:
         if scene.clips:
             st._import_clip(scene.clips[0])
             st._undo.clear()
+        st._saved_revision = st._revision
         return st
 
     # ------------------------------------------------------------------ properties
@@ -258,9 +311,15 @@ class EditorState:
             raise InvalidInputError(f"bone must be an index in [0, {self.n_bones}) or a name, got {bone!r}")
         return b
 
+    @property
+    def dirty(self) -> bool:
+        """True when the document has changed (edit, undo or redo) since it was opened or last saved."""
+        return self._revision != self._saved_revision
+
     # ------------------------------------------------------------------ undo machinery
     def _edit(self, gesture: Any = None) -> None:
         """Record the document before an edit; edits with the same non-None ``gesture`` merge into one step."""
+        self._revision += 1
         if gesture is not None and gesture == self._gesture:
             return
         self._undo.append(self.doc.copy())
@@ -299,6 +358,7 @@ class EditorState:
         return True
 
     def _after_restore(self) -> None:
+        self._revision += 1
         self._gesture = None
         self._channels.clear()
         self.frame = int(np.clip(self.frame, self.doc.start, self.doc.end))
@@ -887,12 +947,31 @@ class EditorState:
         return Path(path)
 
     def save(self, path: str | os.PathLike[str]) -> list[Path]:
-        """Save ``path`` (``.glb``) and the clip beside it (``<stem>.clip.json``); returns both paths."""
+        """Save ``path`` (``.glb``) and the clip beside it (``<stem>.clip.json``) as one pair; returns both paths.
+
+        Both files are written in full to temporary files first, then renamed into place, the clip last; the clip
+        records the SHA-256 of the ``.glb`` (key ``editor_pair``), so a reader can tell a pair that a kill between
+        the two renames left mixed (:func:`check_saved_pair`; :meth:`from_file` warns).  On any error nothing is
+        renamed (or only the ``.glb``), the error propagates and the document stays :attr:`dirty`.
+        """
+        import hashlib
+        import json
+
+        from .._fileio import atomic_write, atomic_write_group
+
         p = Path(path)
         if p.suffix.lower() != ".glb":
             raise InvalidInputError(f"save path must end in .glb, got {str(path)!r}")
-        out = [self.save_glb(p), self.save_clip(p.with_name(p.stem + ".clip.json"))]
-        return out
+        clip_path = p.with_name(p.stem + ".clip.json")
+        with atomic_write_group([p, clip_path]) as (tmp_glb, tmp_clip):
+            self.save_glb(tmp_glb)
+            doc = self.to_clip().to_dict()
+            doc[_PAIR_KEY] = {"glb": p.name, "sha256": hashlib.sha256(tmp_glb.read_bytes()).hexdigest()}
+            text = json.dumps(doc, indent=1, allow_nan=False)
+            with atomic_write(tmp_clip, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+        self._saved_revision = self._revision
+        return [p, clip_path]
 
     def render_preview(self, path: str | os.PathLike[str], *, size: tuple[int, int] = (320, 240),
                        frames: ArrayLike | None = None, backend: str = "auto") -> list[Path]:

@@ -526,7 +526,8 @@ def read_accessor(ctx: _Ctx, ia: int, semantic: str | None = None, finite: bool 
         out = out.copy()
         out[idx] = vals
     if ctype == FLOAT:
-        res = out.astype(np.float64)
+        with np.errstate(invalid="ignore"):  # a signalling NaN raises FE_INVALID in the cast; it is refused below
+            res = out.astype(np.float64)
         if finite and not np.isfinite(res).all():
             bad = np.argwhere(~np.isfinite(res))[0]
             raise ctx.err(f"non-finite value {res[tuple(bad)]} at element {bad[0]}", ptr)

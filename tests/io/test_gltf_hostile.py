@@ -300,3 +300,14 @@ def test_data_uri_with_a_buffer_media_type_loads(media: str) -> None:
     doc["buffers"][0]["uri"] = f"data:{media};base64,{payload}"
     d = no_warnings(read_doc, doc)
     assert d.meshes[0].primitives[0].triangles.shape == (8, 3)
+
+
+def test_signalling_nan_is_refused_without_a_numpy_warning() -> None:
+    # found by fuzz/run.py: the float32 -> float64 cast of a signalling NaN raised numpy's RuntimeWarning
+    # ("invalid value encountered in cast") before the reader's own check
+    raw = (DATA / "fuzz" / "gltf" / "snan-position.glb").read_bytes()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InputFileError, match="non-finite") as ei:
+            read_text(raw)
+    assert ei.value.pointer == "/accessors/2"

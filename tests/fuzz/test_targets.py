@@ -1,0 +1,88 @@
+"""The fuzz targets (fuzz/targets.py) without a fuzzer: seeds and stored crash inputs go through each target,
+the harness itself flags foreign exceptions and warnings, and the runner runs a few seconds when atheris is there."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+REGRESSIONS = ROOT / "tests" / "data" / "fuzz"
+
+
+def _targets() -> Any:
+    spec = importlib.util.spec_from_file_location("animkit_fuzz_targets", ROOT / "fuzz" / "targets.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+T = _targets()
+
+
+@pytest.mark.parametrize("target", T.TARGETS)
+def test_seeds_are_built_from_repository_files_and_load(target: str) -> None:
+    items = T.seeds(target)
+    assert len(items) >= 2
+    assert all(len(data) <= T.MAX_SEED_BYTES for _, data in items)
+    for name, data in items:
+        t0 = time.perf_counter()
+        T.TARGET_FUNCTIONS[target](data)
+        assert time.perf_counter() - t0 < 10.0, name
+
+
+def _regressions() -> list[tuple[str, Path]]:
+    return [(p.parent.name, p) for p in sorted(REGRESSIONS.glob("*/*")) if p.parent.name in T.TARGETS]
+
+
+def test_there_are_stored_crash_inputs() -> None:
+    assert _regressions()
+
+
+@pytest.mark.parametrize(("target", "path"), _regressions(), ids=lambda x: getattr(x, "name", x))
+def test_stored_crash_inputs_stay_fixed(target: str, path: Path) -> None:
+    T.TARGET_FUNCTIONS[target](path.read_bytes())
+
+
+def test_the_harness_flags_foreign_exceptions_and_warnings(monkeypatch: pytest.MonkeyPatch) -> None:
+    import animkit.io
+    from animkit.errors import InputFileError
+
+    def raises(exc: BaseException) -> Any:
+        def load(*_a: Any, **_k: Any) -> None:
+            raise exc
+        return load
+
+    monkeypatch.setattr(animkit.io, "load", raises(InputFileError("bad file")))
+    T.target_rig(b"{}")  # animkit's own error: allowed
+    monkeypatch.setattr(animkit.io, "load", raises(ValueError("boom")))
+    with pytest.raises(ValueError, match="boom"):
+        T.target_rig(b"{}")
+
+    def warns(*_a: Any, **_k: Any) -> None:
+        warnings.warn("overflow encountered", RuntimeWarning, stacklevel=1)
+
+    monkeypatch.setattr(animkit.io, "load", warns)
+    with pytest.raises(RuntimeWarning):
+        T.target_bvh(b"HIERARCHY")
+
+
+def test_runner_runs_a_target_for_a_few_seconds(tmp_path: Path) -> None:
+    pytest.importorskip("atheris")
+    res = subprocess.run([sys.executable, str(ROOT / "fuzz" / "run.py"), "--seconds", "4", "--target", "rig",
+                          "--work", str(tmp_path / "work"), "--crashes", str(tmp_path / "crashes"), "--seed", "1"],
+                         capture_output=True, text=True, timeout=180)
+    assert res.returncode == 0, res.stderr[-2000:]
+    line = res.stdout.strip().splitlines()[-1]
+    assert line.startswith("fuzz rig: ") and "crashes 0" in line
+    n_exec = int(line.split()[2])
+    assert n_exec > 50
+    assert len(list((tmp_path / "work" / "rig" / "corpus").iterdir())) > 0

@@ -74,6 +74,8 @@ def _create_temp(target: Path, existing: os.stat_result | None) -> tuple[int, Pa
             fd = os.open(tmp, flags, perm)
         except FileExistsError:
             continue
+        except OSError as err:  # name the file the caller asked for, not our temporary one
+            raise OSError(err.errno, err.strerror, str(target)) from err
         try:
             if existing is not None:
                 st = os.fstat(fd)

@@ -527,3 +527,23 @@ def test_dirty_flag_follows_edits_undo_and_save(tmp_path: Path) -> None:
     assert st.dirty
     again = EditorState.from_file(tmp_path / "a.clip.json", ik_backend="numpy")
     assert not again.dirty
+
+
+def test_editor_refuses_to_serve_when_the_guard_cannot_be_installed(tmp_path: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    import animkit.editor.server as server_mod
+    from animkit.editor.security import GuardError
+
+    @contextlib.contextmanager
+    def never_called(_policy: Any) -> Iterator[list[Any]]:
+        yield []  # as if viser no longer served through websockets' serve()
+
+    monkeypatch.setattr(server_mod, "install_request_guard", never_called)
+    port = server_mod.free_port()
+    with pytest.raises(GuardError, match="refusing to serve"):
+        EditorServer(EditorState.from_default(ik_backend="numpy"), port=port, environment_map=False,
+                     warm_numba=False, root=tmp_path)
+    time.sleep(0.5)
+    with socket.socket() as s, pytest.raises(OSError):
+        s.settimeout(2.0)
+        s.connect(("127.0.0.1", port))  # nothing listens

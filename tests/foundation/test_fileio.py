@@ -247,3 +247,10 @@ def test_bake_refuses_a_device_or_fifo_output(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("animkit: error: refusing to write") and "FIFO" in err and str(fifo) in err
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+def test_errors_name_the_target_not_the_temporary_file(tmp_path):
+    target = tmp_path / "missing" / "out.txt"
+    with pytest.raises(FileNotFoundError) as ei:
+        _write(target, "x")
+    assert ei.value.filename == str(target) and ".tmp" not in str(ei.value)

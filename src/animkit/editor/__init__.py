@@ -4,6 +4,6 @@
 ``pip install "animkit[edit]"``, imported lazily).  See ``docs/editor.md``.
 """
 
-from .state import PAINT_MODES, PROPERTIES, EditorState, default_document
+from .state import PAINT_MODES, PROPERTIES, EditorPairWarning, EditorState, check_saved_pair, default_document
 
-__all__ = ["PAINT_MODES", "PROPERTIES", "EditorState", "default_document"]
+__all__ = ["PAINT_MODES", "PROPERTIES", "EditorPairWarning", "EditorState", "check_saved_pair", "default_document"]

@@ -18,7 +18,8 @@ resolves to the attacker's server, then to 127.0.0.1) read the answers as if sam
   ``serve`` is replaced by a wrapper that puts the policy before viser's ``process_request``, for that call only.
   If viser stops calling it that way, the editor refuses to start rather than serve unguarded.
 * :func:`confine_path` keeps the "Save as" path (and the preview GIF) inside the save root: relative paths
-  only, no ``..``, and the file (after resolving symlinks) must be inside the root, resolved too.
+  (``EditorServer.confine`` turns an absolute path that lies inside the root into one), no ``..``, and the file
+  (after resolving symlinks) must be inside the root, resolved too.
 """
 
 from __future__ import annotations

@@ -127,8 +127,8 @@ class EditorServer:
         viser's HDRI environment lighting (costs ~20 s per page load in software WebGL: tests turn it off).
     save_path : path, optional
         Where the Save button writes (``.glb``, plus ``<stem>.clip.json`` beside it); default
-        ``<source stem>.edit.glb`` or ``animkit_edit.glb`` in the working folder.
-        A relative path is taken inside ``root``; the path must lie inside it.
+        ``<source stem>.edit.glb`` or ``animkit_edit.glb`` in the save root.  A relative path is taken inside
+        ``root``; an absolute one must lie inside it.
     warm_numba : bool
         Compile the IK kernel in a background thread and use it once ready (IK runs on numpy until then).
     root : path, optional

@@ -122,7 +122,7 @@ def skinned_doc(n_sets: int = 2) -> tuple[dict[str, Any], Blob]:
     j1 = np.array([[0, 0, 0, 0], [2, 0, 0, 0], [0, 0, 0, 0]], dtype="<u1")
     w1 = np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0, 0, 0]], dtype="<f4")
     w0[0, 3] = 0.25
-    j0[0, 3] = 0  # repeated joint 0 in slot 3 is legal for the reader (weights add up)
+    j0[0, 3] = 0  # joint 0 repeated in slot 3: the reader warns (glTF: MUST NOT) and adds the weights up
     if n_sets == 1:
         w0[1, 0] = 1.0
     attrs = {"POSITION": ip, "JOINTS_0": b.add(j0, "VEC4", 5121), "WEIGHTS_0": b.add(w0, "VEC4")}

@@ -431,7 +431,8 @@ def test_cli_busy_port_error_and_real_url(tmp_path: Path) -> None:
     assert "Traceback" not in res.stderr
     # a free explicit port: the printed URL is the one served
     port = __import__("animkit.editor.server", fromlist=["free_port"]).free_port()
-    proc = subprocess.Popen([sys.executable, "-c", code, "edit", "--no-env-map", "--port", str(port)],
+    proc = subprocess.Popen([sys.executable, "-c", code, "edit", "--no-env-map", "--port", str(port),
+                             "--allow-host", "studio.test"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=str(tmp_path))
     try:
         assert proc.stdout is not None
@@ -442,6 +443,8 @@ def test_cli_busy_port_error_and_real_url(tmp_path: Path) -> None:
         assert line.split()[2] == f"http://127.0.0.1:{port}"
         assert f"saves go to {tmp_path.resolve()}" in line
         assert http_get(port, f"127.0.0.1:{port}")[0] == 200
+        assert http_get(port, f"studio.test:{port}")[0] == 200  # --allow-host
+        assert http_get(port, f"evil.test:{port}")[0] == 421
     finally:
         proc.send_signal(signal.SIGINT)
         try:

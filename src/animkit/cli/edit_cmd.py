@@ -42,12 +42,14 @@ def _check_host(host: str | None) -> str:
 @click.option("--root", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Folder the browser may save into (default: that of --save, else of FILE, else the working "
                    "folder); paths outside it, also through symlinks, are refused.")
+@click.option("--allow-host", "allow_hosts", multiple=True, metavar="NAME",
+              help="Also answer requests for this host name (repeatable; localhost and IP addresses need none).")
 @click.option("--no-env-map", is_flag=True, help="Turn off viser's environment lighting (faster software WebGL).")
 @click.option("--fps", type=float, default=30.0, show_default=True, help="Frames per second of the timeline.")
 @click.option("--frames", type=click.IntRange(1, 100000), default=60, show_default=True,
               help="Last frame of the timeline.")
 def edit(file: Path | None, port: int | None, host: str | None, save_path: Path | None, root: Path | None,
-         no_env_map: bool, fps: float, frames: int) -> None:
+         allow_hosts: tuple[str, ...], no_env_map: bool, fps: float, frames: int) -> None:
     """Open the animation editor (keys, FK/IK posing, splines, weight paint) in the browser."""
     from ..editor import EditorState
     from ..editor.server import EditorServer
@@ -55,7 +57,8 @@ def edit(file: Path | None, port: int | None, host: str | None, save_path: Path 
     h = _check_host(host)
     opts = {"fps": fps, "end": frames}
     state = EditorState.from_file(file, **opts) if file is not None else EditorState.from_default(**opts)
-    srv = EditorServer(state, host=h, port=port, environment_map=not no_env_map, save_path=save_path, root=root)
+    srv = EditorServer(state, host=h, port=port, environment_map=not no_env_map, save_path=save_path, root=root,
+                       allowed_hosts=allow_hosts)
     click.echo(f"animkit editor: {srv.url}  (Ctrl-C to stop; saves go to {srv.root})")
     try:
         while True:

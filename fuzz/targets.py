@@ -57,6 +57,13 @@ def _import_animkit() -> None:
 
 # ---------------------------------------------------------------------------------------------------- targets
 
+# Crashes already found and reported whose fix belongs to other work: (exception class name, the innermost
+# animkit function in the traceback).  The fuzzer skips them so that it keeps looking for new ones; the stored
+# inputs in tests/data/fuzz still fail their regression test (which runs without this list) until fixed.
+KNOWN_OPEN: dict[tuple[str, str], str] = {
+    ("LinAlgError", "_skeleton_from_skin"): "issue #11, singular matrices on legal files (zero scale)",
+}
+
 _TMP: Path | None = None
 
 
@@ -85,7 +92,17 @@ def _load_kwargs(suffix: str) -> dict[str, Any]:
     return {"sample_fps": None} if "sample_fps" in inspect.signature(gltf.load_scene).parameters else {}
 
 
-def _read(data: bytes, suffix: str) -> None:
+def _innermost_animkit_function(err: BaseException) -> str:
+    tb = err.__traceback__
+    name = ""
+    while tb is not None:
+        if "animkit" in tb.tb_frame.f_code.co_filename and "fuzz" not in tb.tb_frame.f_code.co_filename:
+            name = tb.tb_frame.f_code.co_name
+        tb = tb.tb_next
+    return name
+
+
+def _read(data: bytes, suffix: str, *, skip_known: bool = True) -> None:
     from animkit.errors import AnimkitError, AnimkitWarning
     from animkit.io import load
 
@@ -101,6 +118,20 @@ def _read(data: bytes, suffix: str) -> None:
             load(path, **_load_kwargs(suffix))
         except AnimkitError:
             pass
+        except Exception as err:
+            if not (skip_known and (type(err).__name__, _innermost_animkit_function(err)) in KNOWN_OPEN):
+                raise
+
+
+def _suffix(target: str, data: bytes) -> str:
+    if target == "gltf":
+        return ".glb" if data[:4] == b"glTF" else ".gltf"
+    return {"bvh": ".bvh", "rig": ".json"}[target]
+
+
+def check(target: str, data: bytes) -> None:
+    """Run one input through ``target`` with no known crash skipped (what the regression tests use)."""
+    _read(data, _suffix(target, data), skip_known=False)
 
 
 def target_bvh(data: bytes) -> None:
@@ -108,7 +139,7 @@ def target_bvh(data: bytes) -> None:
 
 
 def target_gltf(data: bytes) -> None:
-    _read(data, ".glb" if data[:4] == b"glTF" else ".gltf")
+    _read(data, _suffix("gltf", data))
 
 
 def target_rig(data: bytes) -> None:

@@ -86,7 +86,7 @@ def run_target(target: str, seconds: float, *, work: Path, crashes: Path, round_
         covs = _COV.findall(out)
         if covs:
             cov, ft = max(cov, int(covs[-1][0])), max(ft, int(covs[-1][1]))
-        new = sorted(set(os.listdir(crashes)) - before)
+        new = sorted(n for n in set(os.listdir(crashes)) - before if "-slow-unit-" not in n)  # slow != crash
         if code != 0:
             if not new:  # e.g. a crash in the harness before libFuzzer wrote an artifact
                 tail = "\n".join(out.strip().splitlines()[-15:])

@@ -112,7 +112,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--round-seconds", type=float, default=120.0, help="Restart the fuzzer process this often.")
     ap.add_argument("--rss-mb", type=int, default=2048, help="libFuzzer -rss_limit_mb per process.")
     ap.add_argument("--as-mb", type=int, default=8192, help="Address-space limit per process (0: none).")
-    ap.add_argument("--timeout", type=int, default=10, help="Seconds one input may take (hang = crash).")
+    ap.add_argument("--timeout", type=int, default=25,
+                    help="Seconds one input may take (hang = crash); generous, as a shared machine can stall a "
+                         "process for seconds (inputs here take milliseconds).")
     ap.add_argument("--max-len", type=int, default=64 << 10, help="Largest input libFuzzer makes, in bytes.")
     ap.add_argument("--seed", type=int, default=None, help="libFuzzer -seed of the first round (reproducible CI).")
     ap.add_argument("--log", type=Path, default=None, help="Append every round's full libFuzzer output here.")

@@ -42,11 +42,14 @@ if _SRC.is_dir() and str(_SRC) not in sys.path:  # the checkout's animkit, also 
 def _import_animkit() -> None:
     """Import every module the readers reach (atheris instruments what is imported inside its context)."""
     import animkit.animation
+    import animkit.animation.binding
+    import animkit.animation.paths
     import animkit.io
     import animkit.io._gltf_anim
     import animkit.io._gltf_convert
     import animkit.io._gltf_read
     import animkit.io._gltf_rig
+    import animkit.io._gltf_vrm
     import animkit.io.bvh
     import animkit.io.gltf
     import animkit.io.rigjson

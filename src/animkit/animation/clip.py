@@ -26,11 +26,13 @@ from .._fileio import atomic_write
 from .._shapes import as_float_array
 from ..errors import InputFileError, InvalidInputError
 from .channel import VALUE_TYPES, Channel
+from .paths import upgrade_channel
 
 __all__ = ["CLIP_FORMAT", "CLIP_VERSION", "Clip", "ClipSample", "Layout", "load_clip", "save_clip"]
 
 CLIP_FORMAT = "animkit.clip"
-CLIP_VERSION = 1
+# 2: the channel-path grammar of animkit.animation.paths (version 1 files are converted on load)
+CLIP_VERSION = 2
 _MAX_FRAMES = 10_000_000  # resample() refuses more frames than this (a typo in fps must not exhaust memory)
 
 
@@ -165,30 +167,31 @@ class Clip:
             width=s.width,
         )
 
-    def sample_packed(self, t: ArrayLike, *, backend: str = "auto") -> NDArray[np.float64]:
+    def sample_packed(self, t: ArrayLike, *, backend: str | None = None) -> NDArray[np.float64]:
         """All channels at times ``t`` (shape ``S``, seconds) in one array ``S + (width,)``.
 
         Columns follow :attr:`layout`.  Quaternions are unit ``(x, y, z, w)``; bool / int / enum channels give
         their float codes (0/1, the integer, the label index).  Vectorized over channels and times.
 
         ``backend``: ``"numpy"`` (a fixed number of array operations, whatever the channel count), ``"numba"``
-        (one compiled pass; needs the ``fast`` extra) or ``"auto"`` (numba when installed, unless
-        :func:`animkit.splines.set_backend` / ``ANIMKIT_SPLINE_BACKEND`` chose ``"numpy"``; a failing numba
-        falls back to numpy with an :class:`~animkit.errors.AnimkitWarning`).  Both give the same numbers to
-        rounding.
+        (one compiled pass; needs the ``fast`` extra), ``"auto"`` (numba once it pays for its import and compile,
+        as :mod:`animkit.backend` decides; a failing numba falls back to numpy with an
+        :class:`~animkit.errors.AnimkitWarning`) or ``None`` (``$ANIMKIT_BACKEND``, default ``"auto"``).  Both
+        give the same numbers to rounding.
         """
         tt = as_float_array("t", t)
         flat = tt.reshape(-1)
         out = self._sampler.sample(flat, backend)
         return out.reshape((*tt.shape, self.layout.width))
 
-    def sample(self, t: ArrayLike, *, backend: str = "auto") -> ClipSample:
+    def sample(self, t: ArrayLike, *, backend: str | None = None) -> ClipSample:
         """All channels at times ``t`` (shape ``S``): a read-only mapping ``{path: S + value_shape}``.
 
         Float and quaternion channels give float64 arrays (views into the packed sample), bool, int and enum
         channels give bool, int64 and str arrays.  The mapping wraps one :meth:`sample_packed` call and slices
         a channel out when it is looked up, so sampling costs the same whatever number of paths is read;
-        ``dict(clip.sample(t))`` or :meth:`unpack` gives a plain dict of every path.
+        ``dict(clip.sample(t))`` or :meth:`unpack` gives a plain dict of every path.  ``backend`` as in
+        :meth:`sample_packed`.
         """
         return ClipSample(self, self.sample_packed(t, backend=backend))
 
@@ -397,6 +400,10 @@ def save_clip(clip: Clip, path: str | os.PathLike[str], *, indent: int | None = 
 def load_clip(path: str | os.PathLike[str]) -> Clip:
     """Read a clip JSON file.
 
+    Files of an older version are converted to the current channel-path grammar on load
+    (:func:`animkit.animation.paths.upgrade_channel`): version 1's float ``bones/<b>/rotation`` becomes
+    ``bones/<b>/pose`` and its ``bones/<b>/translation`` (offset included) ``bones/<b>/position``.
+
     Raises
     ------
     InputFileError
@@ -448,6 +455,7 @@ def _clip_from_doc(doc: Any, path: str | os.PathLike[str] | None) -> Clip:
         ptr = f"/channels/{i}"
         if not isinstance(cd, dict):
             raise fail(f"a channel must be a JSON object, got {type(cd).__name__}", ptr)
+        cd = upgrade_channel(cd, ver)
         for key, typ in (("path", str), ("times", list), ("values", list)):
             if key not in cd:
                 raise fail(f"channel is missing {key!r}", ptr)

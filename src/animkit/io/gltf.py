@@ -23,8 +23,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..rig.skeleton import Skeleton
 from ._gltf_anim import local_matrices, morph, sample_pose, sample_sampler, skin_vertices, world_from_local
 from ._gltf_read import DEFAULT_MAX_DEPTH, GltfWarning, read_document
+from ._gltf_rig import JointRest, clips_from_document
 from ._gltf_types import (
     GltfAnimation,
     GltfChannel,
@@ -52,8 +54,10 @@ __all__ = [
     "bake_to_npz",
     "deformed_vertices",
     "export_glb",
+    "export_motion_glb",
     "load_scene",
     "read_gltf",
+    "replace_skin_animation",
     "sample_pose",
     "sample_sampler",
     "save_glb",
@@ -140,11 +144,10 @@ class SkinnedMesh:
 
 
 def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None = None
-                        ) -> tuple[Any, NDArray[np.int64]]:
+                        ) -> tuple[Skeleton, NDArray[np.int64]]:
     """An :class:`animkit.rig.Skeleton` of a skin's joints, ordered parents first; returns (skeleton, order)
     where ``order[b]`` is the skin joint index of bone b.  Non-joint nodes between joints are folded into the
     child's rest offset and rotation; scale is dropped (kept in the document)."""
-    from ..rig import Skeleton  # type: ignore[attr-defined]
     from ..transforms import quat_from_matrix
 
     if world is None:
@@ -217,25 +220,28 @@ def load_scene(
     Returns
     -------
     Scene
-        ``skeletons``: one :class:`animkit.rig.Skeleton` per skin (when the rig package is present;
-        ``extras["skeleton_joint_order"][i][b]`` is the skin joint of bone b); ``meshes``: one
-        :class:`SkinnedMesh` per (mesh node, primitive); ``clips``: one :class:`animkit.animation.Clip` per glTF
-        animation, channels ``bones/<joint node>/translation|rotation|scale`` and ``nodes/<other node>/...``
-        (see :mod:`animkit.io._gltf_rig`); ``extras["document"]``: the :class:`GltfDocument`;
+        ``skeletons``: one :class:`animkit.rig.Skeleton` per skin (``extras["skeleton_joint_order"][i][b]`` is
+        the skin joint of bone b); ``meshes``: one :class:`SkinnedMesh` per (mesh node, primitive); ``clips``: one
+        :class:`animkit.animation.Clip` per glTF animation, channels ``bones/<bone>/rotation`` (the joint rotation
+        relative to the rest), ``bones/<bone>/translation`` (the Motion translation row), ``bones/<bone>/scale``
+        and ``nodes/<other node>/translation|rotation|scale|weights`` (see :mod:`animkit.io._gltf_rig` and the
+        grammar in ``docs/animation.md``); ``extras["document"]``: the :class:`GltfDocument`;
+        ``extras["spring_bones"]``: the ``VRMC_springBone`` extension as :class:`animkit.dynamics.SpringBones` on
+        ``skeletons[0]`` (None when absent);
         ``extras["animations"]``: the :class:`GltfAnimation` list; ``extras["sampled"]``: per animation a dict
         ``times (T,), translation (T, N, 3), rotation (T, N, 4), scale (T, N, 3)`` over all nodes.
     """
     doc = read_document(path, max_depth=max_depth)
-    skeletons: list[Any] = []
+    skeletons: list[Skeleton] = []
     joint_orders: list[NDArray[np.int64]] = []
     rest_world = world_from_local(doc, doc.rest_local_matrices()[None])[0] if doc.skins else None
+    joints: dict[int, JointRest] = {}
     for skin in doc.skins:
-        try:
-            skel, order = _skeleton_from_skin(doc, skin, rest_world)
-        except (ImportError, AttributeError):
-            break
+        skel, order = _skeleton_from_skin(doc, skin, rest_world)
         skeletons.append(skel)
         joint_orders.append(order)
+        for b, k in enumerate(order.tolist()):  # a joint shared by several skins: the first skin's bone
+            joints.setdefault(int(skin.joints[k]), JointRest(skel.names[b], skel.rest_rotations[b]))
     meshes: list[SkinnedMesh] = []
     for ni, nd in enumerate(doc.nodes):
         if nd.mesh is None:
@@ -251,22 +257,23 @@ def load_scene(
                 None if sk is None else sk.inverse_bind_matrices, nd.skin,
                 None if sk is None else sk.joints, pr.morph_positions, pr.morph_normals, mw,
             ))
-    clips: list[Any] = []
-    try:
-        from ._gltf_rig import clips_from_document
-
-        joint_nodes = {int(j): doc.nodes[int(j)].name for sk in doc.skins for j in sk.joints}
-        clips = clips_from_document(doc, joint_nodes)
-    except ImportError:  # the animation package is not there
-        clips = []
+    clips = clips_from_document(doc, joints)
     sampled = {}
     if sample_fps:
         for a in doc.animations:
             times = frame_times(a, fps=sample_fps)
             tr, rot, sc, w = sample_pose(doc, doc.animations.index(a), times)
             sampled[a.name] = {"times": times, "translation": tr, "rotation": rot, "scale": sc, "weights": w}
+    springs = None
+    if skeletons and "VRMC_springBone" in ((doc.json or {}).get("extensions") or {}):
+        from ._gltf_vrm import spring_bones_from_document
+
+        skin0, order0 = doc.skins[0], joint_orders[0]
+        springs = spring_bones_from_document(
+            doc, skeletons[0], {int(skin0.joints[k]): skeletons[0].names[b] for b, k in enumerate(order0)})
     extras = {
         "document": doc,
+        "spring_bones": springs,
         "animations": list(doc.animations),
         "sampled": sampled,
         "skeleton_joint_order": joint_orders,
@@ -405,17 +412,19 @@ def bake_to_npz(
     return arrays
 
 
-def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None) -> None:
+def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None,
+             extensions: dict[str, Any] | None = None) -> None:
     """Write ``document`` to ``path`` as ``.glb`` (atomic: temp file, fsync, rename).
 
     The output passes the Khronos glTF-Validator with no errors or warnings: skinned mesh nodes are moved to the
     scene root without transform (their vertices do not move: the spec ignores that transform), skin weights are
     written with float32 sums of exactly 1 and unused slots at joint 0 / weight 0, every POSITION and animation
     input accessor has min/max, views are 4-byte aligned.  Materials, textures and cameras are not written.
+    ``extensions``: root-level extension objects by name (declared in ``extensionsUsed``).
     """
     from ._gltf_write import write_glb
 
-    write_glb(path, document, generator=generator)
+    write_glb(path, document, generator=generator, extensions=extensions)
 
 
 def export_glb(
@@ -426,6 +435,7 @@ def export_glb(
     *,
     cubic: str = "exact",
     fps: float = 30.0,
+    spring_bones: Any = None,
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -446,6 +456,9 @@ def export_glb(
         glTF scales by the key interval) or baked to LINEAR keys at ``fps``.
     fps : float
         Rate of every baked track.
+    spring_bones : animkit.dynamics.SpringBones, optional
+        Spring chains and colliders on ``skeleton``, written as the ``VRMC_springBone`` 1.0 extension (see
+        :mod:`animkit.io._gltf_vrm`).
     """
     from ._gltf_rig import document_from_rig
 
@@ -454,8 +467,35 @@ def export_glb(
     if not isinstance(clips, (list, tuple)):
         clips = [clips]
     doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps)
-    save_glb(path, doc)
+    doc, ext = _spring_extension(doc, skeleton, spring_bones)
+    save_glb(path, doc, extensions=ext)
     return doc
+
+
+def export_motion_glb(path: str | os.PathLike[str], motion: Any, *, spring_bones: Any = None,
+                      with_mesh: bool = True, name: str | None = None) -> GltfDocument:
+    """Write a :class:`animkit.rig.motion.Motion` (e.g. a spring-bone bake) to ``.glb``; returns the document.
+
+    One node per joint, a rotation track per joint (its full local rotation, one key per frame, LINEAR = slerp),
+    translation tracks where the motion has them, optionally a bone mesh; ``spring_bones`` (on the motion's
+    skeleton) is written as the ``VRMC_springBone`` extension.
+    """
+    from ._gltf_convert import document_from_motion
+
+    doc = document_from_motion(motion, with_mesh=with_mesh, name=name)
+    doc, ext = _spring_extension(doc, motion.skeleton, spring_bones)
+    save_glb(path, doc, extensions=ext)
+    return doc
+
+
+def _spring_extension(doc: GltfDocument, skeleton: Any, spring_bones: Any) -> tuple[GltfDocument, Any]:
+    if spring_bones is None:
+        return doc, None
+    from ._gltf_vrm import add_spring_bones, bone_nodes
+
+    if skeleton is None or not spring_bones.skeleton.same_as(skeleton):
+        raise InvalidInputError("spring_bones must be built on the exported skeleton")
+    return add_spring_bones(doc, spring_bones, bone_nodes(doc, skeleton))
 
 
 def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> GltfDocument:
@@ -466,8 +506,8 @@ def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> Gl
     if isinstance(doc, GltfDocument):
         save_glb(path, doc)
         return doc
-    motion = scene.extras.get("motion")
-    if motion is not None and hasattr(motion, "rotations"):  # a BVH scene: the sampled motion is exact
+    motion = scene.motion
+    if motion is not None:  # a BVH scene: the sampled motion is exact
         from ._gltf_convert import document_from_motion
 
         doc = document_from_motion(motion, with_mesh=bool(options.get("with_mesh", True)))
@@ -475,3 +515,19 @@ def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> Gl
         return doc
     skel = scene.skeletons[0] if scene.skeletons else None
     return export_glb(path, skel, list(scene.meshes), list(scene.clips), **options)
+
+
+def replace_skin_animation(document: GltfDocument, clip: Any, *, skin: int = 0, animation: int | str | None = None,
+                           name: str | None = None) -> GltfDocument:
+    """``document`` with one animation's joint rotations and translations of skin ``skin`` taken from ``clip``.
+
+    ``clip`` has ``bones/<joint>/rotation`` (quaternions, x y z w: slerp, step or 4-float Hermite) and
+    ``bones/<joint>/translation`` channels named and valued as :func:`animkit.io.gltf` conversion to BVH names
+    the skin's joints (full local rotation relative to the parent joint; offset + translation), e.g. a cleaned
+    motion's clip or a reduced clip.  The animation's other channels, the other animations, meshes and skins are
+    kept; the clip's curves become STEP, LINEAR or CUBICSPLINE samplers that reproduce them.  See
+    :func:`animkit.io._gltf_convert.document_with_clip` for the exact rules and errors.
+    """
+    from ._gltf_convert import document_with_clip
+
+    return document_with_clip(document, clip, skin=skin, animation=animation, name=name)

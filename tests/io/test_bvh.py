@@ -229,9 +229,9 @@ def test_line_endings_tabs_bom(tmp_path, variant):
 
 
 def test_crlf_split_across_chunks(tmp_path, monkeypatch):
-    import animkit.io.bvh as bvh
+    import animkit.io._bvh_read as bvh_read
 
-    monkeypatch.setattr(bvh, "_CHUNK", 7)  # chunk boundaries fall everywhere, including between \r and \n
+    monkeypatch.setattr(bvh_read, "_CHUNK", 7)  # chunk boundaries fall everywhere, including between \r and \n
     ref = read_bvh(write(tmp_path, SMALL, "ref.bvh"))
     for ending in ("\r\n", "\r"):
         d = read_bvh(write(tmp_path, SMALL.replace("\n", ending)))

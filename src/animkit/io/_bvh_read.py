@@ -5,17 +5,20 @@ See :mod:`animkit.io.bvh` for the conventions and :func:`animkit.io.bvh.read_bvh
 
 from __future__ import annotations
 
+import io
+import os
 import re
 import warnings
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import backend as _backend
 from ..errors import InputFileError
 from ..rig.motion import Motion
 from ..rig.skeleton import Skeleton
@@ -84,18 +87,70 @@ class _LineReader:
             raise InputFileError(f"line longer than {self.max_line} bytes", self.path, self.lineno)
         return line
 
-    def read_batch(self, max_count: int) -> list[bytes]:
-        """Up to ``max_count`` lines (fewer at end of file; [] only at end of file)."""
-        while not self._lines:
-            if not self._fill():
-                return []
-        k = min(max_count, len(self._lines))
-        out = [self._lines.popleft() for _ in range(k)]
-        self.lineno += k
-        return out
-
     def at_eof_unterminated(self) -> bool:
         return self._eof and not self._lines and self.last_unterminated
+
+    def read_block(self, target: int) -> tuple[bytes, int, int] | None:
+        """Whole lines, about ``target`` bytes (at least one line), as one ``bytes`` with every line ending in
+        ``\\n`` (line endings normalized); returns ``(block, first line number, number of lines)``, or None at
+        end of file.  Reads ``_CHUNK`` bytes at a time; a line longer than ``max_line`` raises."""
+        parts: list[bytes] = []
+        first = self.lineno + 1
+        n = 0
+        size = 0
+        if self._lines:
+            buffered = b"\n".join(self._lines) + b"\n"
+            n += len(self._lines)
+            self._lines.clear()
+            parts.append(buffered)
+            size += len(buffered)
+        while size < max(1, target - _CHUNK // 2) and not self._eof:  # one chunk per block at most
+            data = self._fh.read(_CHUNK)
+            self.bytes_read += len(data)
+            if self._first:
+                self._first = False
+                if data.startswith(b"\xef\xbb\xbf"):
+                    data = data[3:]
+            if not data:
+                self._eof = True
+                if self._tail:
+                    parts.append(self._tail.rstrip(b"\r") + b"\n")
+                    self._tail = b""
+                    self.last_unterminated = True
+                    n += 1
+                break
+            data = self._tail + data
+            hold = b""
+            if data.endswith(b"\r"):
+                data, hold = data[:-1], b"\r"
+            if b"\r" in data:
+                data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+            cut = data.rfind(b"\n") + 1
+            self._tail = data[cut:] + hold
+            if cut:
+                part = data[:cut]
+                parts.append(part)
+                n += part.count(b"\n")
+                size += cut
+            if len(self._tail) > self.max_line:
+                raise InputFileError(f"line longer than {self.max_line} bytes (no line break found)", self.path,
+                                     self.lineno + n + 1)
+        if not parts:
+            return None
+        self.lineno += n
+        return (parts[0] if len(parts) == 1 else b"".join(parts)), first, n
+
+    def remaining_bytes(self) -> int | None:
+        """Bytes not yet consumed (buffered lines included), or None for a stream that cannot tell."""
+        try:
+            if not self._fh.seekable():
+                return None
+            pos = self._fh.tell()
+            end = self._fh.seek(0, os.SEEK_END)
+            self._fh.seek(pos)
+        except (OSError, AttributeError, ValueError):
+            return None
+        return int(end - pos) + sum(len(b) + 1 for b in self._lines) + len(self._tail)
 
 
 # ============================================================================================ reading
@@ -126,15 +181,21 @@ def _decode(raw: bytes, path: str, line: int) -> str:
 
 
 def _read(fh: IO[bytes], path: str, position_mode: str, max_depth: int, max_joints: int,
-          progress: Callable[[int, int], None] | None, src: Path | None) -> BVHData:
+          progress: Callable[[int, int], None] | None, src: Path | None, backend: str | None = None) -> BVHData:
     rd = _LineReader(fh, path)
     nodes, _ = _parse_hierarchy(rd, path, max_depth, max_joints)
     n_frames, frame_time = _parse_motion_header(rd, path)
-    joints = [n for n in nodes if not n.end_site]
-    chans = [n.channels or () for n in joints]
+    skel, chans, end_sites, file_names = _skeleton(nodes, path)
     C = sum(len(c) for c in chans)
-    table = _parse_frames(rd, path, n_frames, C, progress)
-    return _assemble(nodes, table, frame_time, position_mode, path, src)
+    # the motion arrays are allocated once: never more frames than the file's bytes can hold (a value takes at
+    # least 2 bytes), so a lying header costs no memory; a stream that cannot tell its size grows them instead
+    left = rd.remaining_bytes()
+    bound = n_frames if left is None or C == 0 else min(n_frames, left // (2 * C) + 1)
+    sink = _MotionSink(skel, chans, position_mode, bound, grow=left is None)
+    _parse_frames(rd, path, n_frames, C, sink, progress, backend)
+    rotations, translations = sink.result()
+    motion = Motion(skel, rotations, translations, frame_time, src.stem if src is not None else "")
+    return BVHData(skel, motion, chans, end_sites, file_names, position_mode, src)
 
 
 def _parse_hierarchy(rd: _LineReader, path: str, max_depth: int, max_joints: int) -> tuple[list[_Node], int]:
@@ -349,61 +410,159 @@ def _parse_motion_header(rd: _LineReader, path: str) -> tuple[int, float]:
     return n_frames, ft
 
 
-def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int,
-                  progress: Callable[[int, int], None] | None) -> Array:
+_BLOCK = 1 << 20  # bytes of frame lines parsed at once (peak memory is a few times this, never the file)
+# work unit: bytes of frame text; measured on the 2-core benchmark machine (45,110-frame CMU file, 34 MB)
+FRAMES_KERNEL = _backend.Kernel("io.bvh_frames", "animkit.io._bvh_numba", numpy_seconds=8e-9,
+                                numba_seconds=1.5e-9, compile_seconds=1.5, load_seconds=0.05, min_work=200_000)
+
+
+class _MotionSink:
+    """Preallocated rotations (cap, J, 3) radians and translations (cap, J, 3) that parsed frame rows
+    (n, C) in file units are scattered into, block by block (no (F, C) table is kept)."""
+
+    def __init__(self, skel: Skeleton, chans: Sequence[Sequence[str]], position_mode: str, capacity: int,
+                 grow: bool) -> None:
+        J = skel.n_bones
+        self.J = J
+        self.grow = grow
+        cap = min(capacity, 4096) if grow else capacity
+        rot_cols, pos_cols = _column_map(chans)
+        self.rot_src = np.array([c for c, _, _ in rot_cols], dtype=np.int64)
+        self.rot_dst = np.array([3 * j + a for _, j, a in rot_cols], dtype=np.int64)
+        self.pos_src = np.array([c for c, _, _ in pos_cols], dtype=np.int64)
+        self.pos_dst = np.array([3 * j + a for _, j, a in pos_cols], dtype=np.int64)
+        self.pos_shift = None
+        if position_mode == "replace" and pos_cols:
+            off = np.asarray(skel.offsets, dtype=float)
+            self.pos_shift = np.array([off[j, a] for _, j, a in pos_cols])
+        # every rotation slot fed by one channel (the usual file): gather the columns straight into place
+        self.rot_gather = None
+        if self.rot_dst.size == 3 * J:
+            g = np.empty(3 * J, dtype=np.int64)
+            g[self.rot_dst] = self.rot_src
+            self.rot_gather = g
+        self.rotations = np.zeros((cap, J, 3))
+        self.translations = np.zeros((cap, J, 3)) if pos_cols else None
+        self.n = 0
+
+    def _reserve(self, n: int) -> None:
+        cap = self.rotations.shape[0]
+        if self.n + n <= cap:
+            return
+        new = max(self.n + n, 2 * cap)
+        for name in ("rotations", "translations"):
+            old = getattr(self, name)
+            if old is not None:
+                arr = np.zeros((new, self.J, 3))
+                arr[:self.n] = old[:self.n]
+                setattr(self, name, arr)
+
+    def add(self, rows: Array) -> None:
+        k = rows.shape[0]
+        self._reserve(k)
+        a, b = self.n, self.n + k
+        if self.rot_gather is not None:
+            dst = self.rotations[a:b].reshape(k, 3 * self.J)
+            np.take(rows, self.rot_gather, axis=1, out=dst, mode="clip")
+            np.deg2rad(dst, out=dst)
+        elif self.rot_src.size:
+            self.rotations[a:b].reshape(k, 3 * self.J)[:, self.rot_dst] = np.deg2rad(rows[:, self.rot_src])
+        if self.translations is not None:
+            vals = rows[:, self.pos_src]
+            if self.pos_shift is not None:
+                vals -= self.pos_shift
+            self.translations[a:b].reshape(k, 3 * self.J)[:, self.pos_dst] = vals
+        self.n = b
+
+    def add_zeros(self, k: int) -> None:
+        self._reserve(k)
+        self.n += k
+
+    def result(self) -> tuple[Array, Array | None]:
+        n = self.n
+        rot, tr = self.rotations, self.translations
+        if rot.shape[0] != n:
+            rot = rot[:n].copy()
+            tr = None if tr is None else tr[:n].copy()
+        return rot, tr
+
+
+def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int, sink: _MotionSink,
+                  progress: Callable[[int, int], None] | None, backend: str | None = None) -> None:
     rd.max_line = max(1 << 20, 64 * C)
     # memory grows with the frame lines actually read, never with the Frames header
     if C == 0:
-        return np.zeros((n_frames, 0))
-    chunks: list[Array] = []
+        sink.add_zeros(n_frames)
+        return
+    left = rd.remaining_bytes()
+    kernel: Any = None
+    if _backend.choose(FRAMES_KERNEL, _BLOCK if left is None else left, backend) == "numba":
+        from ._bvh_numba import parse_block as kernel
     done = 0
+    pending: tuple[bytes, int, int] | None = None  # lines read but not parsed yet
     while done < n_frames:
-        batch = rd.read_batch(min(n_frames - done, 1 << 14))
-        if not batch:
+        got = pending if pending is not None else rd.read_block(_BLOCK)
+        pending = None
+        if got is None:
             raise _err(f"Frames: {n_frames} but the file ends after {done} frame lines", path, rd.lineno or None)
-        first_line = rd.lineno - len(batch) + 1
-        arr = _parse_block(batch, C)  # fast path: every line a full frame
-        if arr is None:
-            # blank lines are tolerated (dropped); anything else is located and reported
-            pairs = [(first_line + k, b) for k, b in enumerate(batch) if b.strip()]
-            lines = [b for _, b in pairs]
-            if not lines:
-                continue
-            arr = _parse_block(lines, C)
-            if arr is None:
-                _locate_bad_line(lines, [k for k, _ in pairs], C, path, rd, n_frames, done)
-                raise _err("could not parse frame data", path, first_line)  # pragma: no cover
-        if not np.isfinite(arr).all():
-            pairs = [(first_line + k, b) for k, b in enumerate(batch) if b.strip()]
+        block, first_line, n_lines = got
+        newlines = np.flatnonzero(np.frombuffer(block, dtype=np.uint8) == 10)
+        need = n_frames - done
+        if n_lines > need:  # lines after the announced frames may not be frames: parse them only when needed
+            cut = int(newlines[need - 1]) + 1
+            pending = (block[cut:], first_line + need, n_lines - need)
+            block, newlines = block[:cut], newlines[:need]
+        rows = None
+        if kernel is not None:  # the compiled twin takes exact fast-path numbers only; else the numpy path
+            buf = np.empty((newlines.size, C))
+            got_rows, status = kernel(np.frombuffer(block, dtype=np.uint8), C, buf)
+            if status == 0:
+                rows = buf[:got_rows]
+        if rows is None and block.strip():
+            rows = _parse_rows(block)
+            if rows is not None and rows.shape[1] != C:
+                rows = None
+        elif rows is None:
+            rows = np.zeros((0, C))
+        if rows is None or not np.isfinite(rows).all():
+            lines = block.split(b"\n")[:-1]
+            pairs = [(first_line + k, b) for k, b in enumerate(lines) if b.strip()]
             _locate_bad_line([b for _, b in pairs], [k for k, _ in pairs], C, path, rd, n_frames, done)
-        chunks.append(arr)
-        done += arr.shape[0]
-        if progress is not None:
-            progress(done, n_frames)
-    # check for more frame lines than announced
+            raise _err("could not parse frame data", path, first_line)  # pragma: no cover
+        if rows.shape[0]:
+            sink.add(rows)
+            done += rows.shape[0]
+            if progress is not None:
+                progress(done, n_frames)
+    # more frame lines than announced: a warning, and the rest of the file is not parsed
     while True:
-        raw = rd.readline()
-        if raw is None:
-            break
-        if raw.strip():
-            warnings.warn(f"{path}:{rd.lineno}: more frame lines than 'Frames: {n_frames}'; the extra lines are "
-                          "ignored", BVHWarning, stacklevel=4)
-            break
-    if not chunks:
-        return np.zeros((0, C))
-    return chunks[0] if len(chunks) == 1 else np.concatenate(chunks)
+        got = pending if pending is not None else rd.read_block(_BLOCK)
+        pending = None
+        if got is None or _warn_extra_lines(got[0], got[1], path, n_frames):
+            return
 
 
-def _parse_block(lines: list[bytes], C: int) -> Array | None:
+def _warn_extra_lines(block: bytes, first_line: int, path: str, n_frames: int) -> bool:
+    for k, line in enumerate(block.split(b"\n")):
+        if line.strip():
+            warnings.warn(f"{path}:{first_line + k}: more frame lines than 'Frames: {n_frames}'; the extra lines are "
+                          "ignored", BVHWarning, stacklevel=5)
+            return True
+    return False
+
+
+def _parse_rows(block: bytes) -> Array | None:
+    """The frame rows (n, C) of ``block`` (whole lines, each ending in ``\\n``; blank lines dropped) by numpy's C
+    reader (``np.loadtxt``: correctly rounded numbers, every row the same length), or None when it refuses
+    (the caller then locates the culprit and checks the row length)."""
+    if not block.strip():
+        return None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            arr = np.loadtxt(lines, dtype=float, ndmin=2, comments=None)
+            return np.loadtxt(io.BytesIO(block), dtype=float, ndmin=2, comments=None)
     except ValueError:
         return None
-    if arr.shape != (len(lines), C):
-        return None
-    return arr
 
 
 def _locate_bad_line(lines: list[bytes], numbers: list[int], C: int, path: str, rd: _LineReader,
@@ -428,8 +587,9 @@ def _locate_bad_line(lines: list[bytes], numbers: list[int], C: int, path: str, 
             raise _err(f"frame {done + k}: expected {C} values, got {len(toks)}{hint}", path, ln)
 
 
-def _assemble(nodes: list[_Node], table: Array, frame_time: float, position_mode: str, path: str,
-              src: Path | None) -> BVHData:
+def _skeleton(nodes: list[_Node], path: str
+              ) -> tuple[Skeleton, tuple[tuple[str, ...], ...], tuple[tuple[int, Array], ...], tuple[str, ...]]:
+    """The skeleton, channels, End Sites and file names of a parsed hierarchy (before the frames are read)."""
     joint_ids = [i for i, n in enumerate(nodes) if not n.end_site]
     remap = {nid: j for j, nid in enumerate(joint_ids)}
     J = len(joint_ids)
@@ -476,26 +636,6 @@ def _assemble(nodes: list[_Node], table: Array, frame_time: float, position_mode
         kinds.append("free" if (parents[j] < 0 and has_pos) else ("ball" if rot else "fixed"))
     skel = Skeleton.from_arrays(names, parents, offsets, extents, joint_kinds=kinds, euler_orders=orders,
                                 dof_mask=mask)
-    rotations, translations = _motion_arrays(skel, chans, table, position_mode)
-    motion = Motion(skel, rotations, translations, frame_time, src.stem if src is not None else "")
-    return BVHData(skel, motion, chans, end_sites, file_names, position_mode, src)
+    return skel, chans, end_sites, file_names
 
 
-def _motion_arrays(skel: Skeleton, chans: Sequence[Sequence[str]], table: Array,
-                   position_mode: str) -> tuple[Array, Array | None]:
-    F = table.shape[0]
-    J = skel.n_bones
-    rot_cols, pos_cols = _column_map(chans)
-    rotations = np.zeros((F, J, 3))
-    if rot_cols:
-        c, j, a = (np.array(v) for v in zip(*rot_cols))
-        rotations[:, j, a] = np.deg2rad(table[:, c])
-    translations = None
-    if pos_cols:
-        translations = np.zeros((F, J, 3))
-        c, j, a = (np.array(v) for v in zip(*pos_cols))
-        vals = table[:, c]
-        if position_mode == "replace":
-            vals = vals - np.asarray(skel.offsets)[j, a]
-        translations[:, j, a] = vals
-    return rotations, translations

@@ -38,7 +38,7 @@ from ..rig.motion import Motion
 from ._bvh_read import _read
 from ._bvh_types import BVHData, BVHWarning
 from ._bvh_write import _write, bvh_from_motion
-from .scene import Scene
+from .scene import LazyClips, Scene
 
 __all__ = [
     "BVHData",
@@ -58,6 +58,7 @@ def read_bvh(
     max_depth: int = 10_000,
     max_joints: int = 1_000_000,
     progress: Callable[[int, int], None] | None = None,
+    backend: str | None = None,
 ) -> BVHData:
     """Read a BVH file.
 
@@ -73,6 +74,10 @@ def read_bvh(
         Most joints accepted.
     progress : callable(frames_done, frames_total), optional
         Called after each parsed block of frame lines.
+    backend : {"auto", "numpy", "numba"} or None
+        Frame parser (:mod:`animkit.backend`; None reads ``ANIMKIT_BACKEND``).  Both give the same numbers bit
+        for bit: numpy parses with ``np.fromstring``, the compiled twin converts the decimals that strtod's
+        exact fast path covers and hands anything else to numpy.
 
     Returns
     -------
@@ -93,10 +98,10 @@ def read_bvh(
     if hasattr(source, "read"):
         fh = source  # type: ignore[assignment]
         path = str(getattr(source, "name", "<stream>"))
-        return _read(fh, path, position_mode, max_depth, max_joints, progress, None)  # type: ignore[arg-type]
+        return _read(fh, path, position_mode, max_depth, max_joints, progress, None, backend)  # type: ignore[arg-type]
     p = Path(source)  # type: ignore[arg-type]
     with open(p, "rb") as fh2:
-        return _read(fh2, str(p), position_mode, max_depth, max_joints, progress, p)
+        return _read(fh2, str(p), position_mode, max_depth, max_joints, progress, p, backend)
 
 
 def write_bvh(path: str | os.PathLike[str] | IO[str], data: BVHData | Motion, *, precision: int = 6) -> None:
@@ -138,11 +143,15 @@ def load_scene(path: str | os.PathLike[str], *, clip: bool = True, **options: An
     w, linear = slerp) for every joint with rotation channels and ``bones/<joint>/translation`` (the position
     channels: the Motion translation rows) for the root and joints whose translations move, keyed at every frame
     (:func:`clip_from_motion`).  Other options are those of :func:`read_bvh`.
+
+    The clip is built lazily (:class:`~animkit.io.scene.LazyClips`): the first access to ``clips[0]`` (or any
+    iteration) builds it, ``len(scene.clips)`` does not.  Loading therefore costs the time and memory of
+    :func:`read_bvh` (about twice the file size), not those of a spline per joint and frame.
     """
     data = read_bvh(path, **options)
-    clips: list[Clip] = []
-    if clip and data.motion.n_frames > 0:  # a 0-frame file has a skeleton but nothing to play
-        clips.append(clip_from_motion(data.motion))
+    motion = data.motion
+    n = 1 if clip and motion.n_frames > 0 else 0  # a 0-frame file has a skeleton but nothing to play
+    clips: list[Clip] = LazyClips(n, lambda: [clip_from_motion(motion)] if n else [])
     return Scene(skeletons=[data.skeleton], clips=clips, source=Path(path), format="bvh", motion=data.motion,
                  extras={"motion": data.motion, "bvh": data})
 

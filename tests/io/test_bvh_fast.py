@@ -1,0 +1,150 @@
+"""The BVH frame parser at speed: the compiled twin equals the numpy path bit for bit (and both equal Python's
+``float`` on the file's tokens), loading builds no clip until asked, and memory stays in proportion to the file."""
+
+from __future__ import annotations
+
+import tracemalloc
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import animkit
+from _helpers import DATA
+from animkit import backend
+from animkit.io.bvh import read_bvh
+from animkit.io.scene import LazyClips
+
+HEAD = """HIERARCHY
+ROOT r
+{
+\tOFFSET 0 0 0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+\tJOINT a
+\t{
+\t\tOFFSET 0 1 0
+\t\tCHANNELS 3 Zrotation Yrotation Xrotation
+\t\tEnd Site
+\t\t{
+\t\t\tOFFSET 0 1 0
+\t\t}
+\t}
+}
+MOTION
+"""
+
+numba_only = pytest.mark.skipif(not backend.numba_available(), reason="numba not installed")
+
+
+def tokens_reference(path: Path, n_head_lines: int) -> np.ndarray:
+    """The MOTION table by Python's float() on every token (the independent reference)."""
+    lines = path.read_bytes().splitlines()[n_head_lines:]
+    return np.array([[float(t) for t in ln.split()] for ln in lines if ln.strip()])
+
+
+def write_table(path: Path, table_text: list[str], frame_time: str = "0.04") -> Path:
+    path.write_text(HEAD + f"Frames: {len(table_text)}\nFrame Time: {frame_time}\n" + "\n".join(table_text) + "\n")
+    return path
+
+
+@numba_only
+@pytest.mark.parametrize("fmt", ["%.6f", "%.9g", "%.17g", "%.3e", "%.0f", "%r"])
+def test_compiled_parser_equals_numpy_and_float_bit_for_bit(tmp_path: Path, fmt: str) -> None:
+    rng = np.random.default_rng(7)
+    vals = rng.standard_normal((200, 9)) * rng.choice([1e-8, 1e-3, 1.0, 180.0, 1e6], size=(200, 9))
+    vals[::17, 3] = 0.0
+    vals[5, 4] = -0.0
+    rows = [" ".join((fmt % v) if fmt != "%r" else repr(float(v)) for v in row) for row in vals]
+    p = write_table(tmp_path / "t.bvh", rows)
+    a = read_bvh(p, backend="numba")
+    b = read_bvh(p, backend="numpy")
+    for x, y in ((a.motion.rotations, b.motion.rotations), (a.motion.translations, b.motion.translations)):
+        assert x is not None and y is not None
+        assert x.tobytes() == y.tobytes()  # bit for bit, signed zeros included
+    ref = tokens_reference(p, HEAD.count("\n") + 2)
+    # the translations are the file's numbers exactly; the rotations are deg2rad of them
+    assert b.motion.translations is not None
+    assert np.array_equal(b.motion.translations[:, 0], ref[:, :3])
+    assert np.array_equal(b.motion.rotations[:, 0, [2, 0, 1]], np.deg2rad(ref[:, 3:6]))
+    assert np.array_equal(b.motion.rotations[:, 1, [2, 1, 0]], np.deg2rad(ref[:, 6:9]))
+
+
+@numba_only
+def test_compiled_parser_on_real_files_and_errors_are_the_same(tmp_path: Path) -> None:
+    for f in sorted((DATA / "bvh").glob("*.bvh")):
+        a, b = read_bvh(f, backend="numba"), read_bvh(f, backend="numpy")
+        assert a.motion.rotations.tobytes() == b.motion.rotations.tobytes()
+        assert a.motion.translations is not None and b.motion.translations is not None
+        assert a.motion.translations.tobytes() == b.motion.translations.tobytes()
+    # a bad token: the compiled path hands the block to numpy, which names the line and column
+    rows = ["0 0 0 0 0 0 0 0 0", "0 0 0 0 1.5.3 0 0 0 0", "0 0 0 0 0 0 0 0 0"]
+    p = write_table(tmp_path / "bad.bvh", rows)
+    msgs = []
+    for be in ("numba", "numpy"):
+        with pytest.raises(animkit.InputFileError) as ei:
+            read_bvh(p, backend=be)
+        msgs.append((ei.value.line, ei.value.column, str(ei.value)))
+    assert msgs[0] == msgs[1] and msgs[0][0] == HEAD.count("\n") + 4
+    # a short line followed by a long one is not two frames
+    p = write_table(tmp_path / "ragged.bvh", ["0 " * 8, "0 " * 10, "0 " * 9])
+    for be in ("numba", "numpy"):
+        with pytest.raises(animkit.InputFileError, match="expected 9 values, got 8"):
+            read_bvh(p, backend=be)
+
+
+def test_load_builds_the_clip_only_when_asked() -> None:
+    path = DATA / "bvh" / "cmu_02_01.bvh"
+    sc = animkit.load(path)
+    assert isinstance(sc.clips, LazyClips) and not sc.clips.built
+    assert len(sc.clips) == 1 and sc.clips  # no work for len / truth
+    assert not sc.clips.built
+    clip = sc.clips[0]
+    assert sc.clips.built
+    from animkit.io.bvh import clip_from_motion
+
+    eager = clip_from_motion(read_bvh(path).motion)
+    assert clip.paths == eager.paths
+    t = np.linspace(0, clip.duration, 7)
+    a, b = clip.sample(t), eager.sample(t)
+    for p in ("bones/Hips/translation", "bones/LeftArm/rotation"):
+        np.testing.assert_array_equal(a[p], b[p])
+    assert next(iter(animkit.load(path).clips)).paths == eager.paths  # iteration builds too
+    assert animkit.load(path, clip=False).clips == []
+
+
+def _peak_of_load(path: Path) -> int:
+    tracemalloc.start()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sc = animkit.load(path)
+        assert sc.motion is not None and sc.motion.n_frames > 0
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def _repeat(src: Path, dst: Path, times: int) -> Path:
+    data = src.read_bytes()
+    i = data.index(b"MOTION")
+    head, motion = data[:i], data[i:].split(b"\n")
+    frames = [ln for ln in motion[3:] if ln.strip()]
+    with open(dst, "wb") as fh:
+        fh.write(head + b"MOTION\nFrames: %d\n" % (len(frames) * times) + motion[2] + b"\n")
+        for _ in range(times):
+            fh.write(b"\n".join(frames) + b"\n")
+    return dst
+
+
+def test_load_memory_is_in_proportion_to_the_file(tmp_path: Path) -> None:
+    """Scaled-down version of the 446 MB check in benchmarks/bench_dataset.py: the peak traced memory of
+    ``animkit.load`` is the motion arrays (about 2x the text for CMU files) plus a fixed few MB of parse block,
+    so each further byte of file costs at most 3 bytes (no clip of splines, no (F, C) table kept beside them)."""
+    src = DATA / "bvh" / "cmu_02_01.bvh"
+    small = _repeat(src, tmp_path / "x4.bvh", 4)
+    large = _repeat(src, tmp_path / "x16.bvh", 16)
+    p_small, p_large = _peak_of_load(small), _peak_of_load(large)
+    s_small, s_large = small.stat().st_size, large.stat().st_size
+    assert (p_large - p_small) <= 3 * (s_large - s_small), (p_small, p_large, s_small, s_large)
+    assert p_large <= 3 * s_large + (6 << 20), (p_large, s_large)

@@ -1,7 +1,8 @@
 """Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`.
 
 See :mod:`animkit.rig.skeleton` for the model, :mod:`animkit.rig.fk` for the transform formula and
-:mod:`animkit.rig.angles` for its inverse (:func:`joint_angles_from_local`, with the one continuity rule).
+:mod:`animkit.rig.angles` for its inverse (:func:`joint_angles_from_local`, with the one continuity rule) and
+:mod:`animkit.rig.units` for lengths and axes (scale a rig and its motion, Y-up <-> Z-up, metres per file unit).
 """
 
 from .angles import joint_angles_from_local, joint_rotations
@@ -15,6 +16,15 @@ from .fk import (
     parent_from_bone_transforms,
 )
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
+from .units import (
+    change_up_axis,
+    meters_per_unit,
+    rest_height,
+    rotate_motion,
+    scale_motion,
+    scale_skeleton,
+    up_axis_rotation,
+)
 
 __all__ = [
     "JOINT_KINDS",
@@ -23,10 +33,17 @@ __all__ = [
     "Skeleton",
     "bind_pose",
     "chain_transforms",
+    "change_up_axis",
     "forward_kinematics",
     "joint_angles_from_local",
     "joint_rotations",
     "lecture_axes",
+    "meters_per_unit",
     "numba_available",
     "parent_from_bone_transforms",
+    "rest_height",
+    "rotate_motion",
+    "scale_motion",
+    "scale_skeleton",
+    "up_axis_rotation",
 ]

@@ -185,7 +185,7 @@ def test_ik_bad_start_translations(tmp_path, capsys, translations, match):
 def test_ik_glb_out_places_joints_at_parent_tips(tmp_path):
     """--out .glb: the exported node world positions (sampled at t=0) sit at the JSON result's parent tips."""
     pytest.importorskip("animkit.io.gltf")
-    from animkit.io.gltf import bake_to_npz
+    from animkit.io.bake import bake_file
 
     rig = {"base": [0, 0, 0], "bones": [
         {"name": "upper", "parent": None, "extent": [0, 1, 0.2], "joint": "ball", "roll": 25},
@@ -197,7 +197,7 @@ def test_ik_glb_out_places_joints_at_parent_tips(tmp_path):
     assert _run(p, *args, "--out", tmp_path / "r.json").exit_code == 0
     assert _run(p, *args, "--out", tmp_path / "r.glb").exit_code == 0
     res = json.loads((tmp_path / "r.json").read_text())
-    z = bake_to_npz(tmp_path / "r.glb", tmp_path / "g.npz", times=np.array([0.0]))
+    z = bake_file(tmp_path / "r.glb", tmp_path / "g.npz", matrices=True, times=(0.0,))
     names = [str(n) for n in z["node_names"]]
     pos = {n: z["node_world"][0, i, :3, 3] for i, n in enumerate(names)}
     assert_allclose(pos["fore"], res["tips"]["upper"], atol=1e-5)

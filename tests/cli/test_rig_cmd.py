@@ -79,7 +79,7 @@ def reference_world(data, frames):
 )
 def test_bake_bvh(capsys, tmp_path, args, frames):
     out = tmp_path / "o.npz"
-    code, msg, err = run(capsys, "bake", str(CLIP), "--out", str(out), *args)
+    code, msg, err = run(capsys, "bake", str(CLIP), "--out", str(out), "--matrices", *args)
     assert code == 0, err
     assert "wrote" in msg
     z = np.load(out)
@@ -108,9 +108,11 @@ def test_bake_bvh(capsys, tmp_path, args, frames):
 @pytest.mark.parametrize(
     ("args", "match"),
     [(("--frames", "0,1000"), "outside 0..993"), (("--frames", "0,a"), "not an integer"),
-     (("--frames", "1", "--start", "2"), "not both"), (("--step", "0"), "--step must be >= 1"),
-     (("--start", "50", "--end", "10"), "before --start"), (("--end", "994"), "outside"),
-     (("--fps", "30"), "for glTF")],
+     (("--frames", "1", "--start", "2"), "not both"), (("--step", "0"), "step must be >= 1"),
+     (("--start", "50", "--end", "10"), "before start"), (("--end", "994"), "outside"),
+     (("--fps", "30", "--matrices"), "for glTF"), (("--fps", "0"), "fps must be a positive number"),
+     (("--frames", "1", "--fps", "30"), "cannot be combined"),
+     (("--rotations", "quat", "--matrices"), "takes no rotations")],
 )
 def test_bake_bad_options(capsys, tmp_path, args, match):
     out = tmp_path / "o.npz"
@@ -142,37 +144,37 @@ def test_bake_is_atomic(capsys, tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["o.npz"]  # no temp file left behind
 
 
-def test_bake_gltf_dispatches_to_bake_to_npz(capsys, tmp_path, monkeypatch):
-    import animkit.io.gltf as gltf
+def test_bake_gltf_options_reach_the_library(capsys, tmp_path, monkeypatch):
+    import animkit.io.bake as bk
 
     calls = {}
 
-    def fake(path, out, animation=None, times=None, fps=None):
-        calls.update(path=path, out=out, animation=animation, times=times, fps=fps)
-        return {"times": np.zeros(3)}
+    def fake(path, options=None, progress=None, **fields):
+        calls.update(path=path, options=options)
+        return {"times": np.zeros(3), "node_world": np.zeros((3, 1, 4, 4))}
 
-    monkeypatch.setattr(gltf, "bake_to_npz", fake)
+    monkeypatch.setattr(bk, "bake", fake)
     src = tmp_path / "m.glb"
     src.write_bytes(b"glTF")
-    code, _, err = run(capsys, "bake", str(src), "--out", str(tmp_path / "o.npz"), "--animation", "2",
-                         "--times", "0,0.5,1")
+    code, _, err = run(capsys, "bake", str(src), "--out", str(tmp_path / "o.npz"), "--matrices", "--animation", "2",
+                       "--times", "0,0.5,1")
     assert code == 0, err
-    assert calls["animation"] == 2 and calls["fps"] is None
-    assert_allclose(calls["times"], [0, 0.5, 1])
+    o = calls["options"]
+    assert o.animation == 2 and o.fps is None and o.matrices
+    assert_allclose(o.times, [0, 0.5, 1])
     code, _, _ = run(capsys, "bake", str(src), "--out", str(tmp_path / "o.npz"), "--animation", "Walk", "--fps", "24")
-    assert calls["animation"] == "Walk" and calls["fps"] == 24
-    code, _, err = run(capsys, "bake", str(src), "--out", str(tmp_path / "o.npz"), "--frames", "0")
-    assert code == 1 and "for BVH" in err
+    assert calls["options"].animation == "Walk" and calls["options"].fps == 24
+    code, _, err = run(capsys, "bake", str(src), "--out", str(tmp_path / "o.npz"), "--times", "0")
+    assert code == 1 and "times" in err and "matrices" in err
 
 
-def test_bake_gltf_missing_function_is_clear(capsys, tmp_path, monkeypatch):
-    import animkit.io.gltf as gltf
-
-    monkeypatch.delattr(gltf, "bake_to_npz")
-    src = tmp_path / "m.gltf"
-    src.write_text("{}")
+def test_bake_gltf_without_skin_is_refused_clearly(capsys, tmp_path):
+    src = DATA / "gltf" / "AnimatedMorphCube" / "glTF-Binary" / "AnimatedMorphCube.glb"
     code, _, err = run(capsys, "bake", str(src), "--out", str(tmp_path / "o.npz"))
-    assert code == 1 and "bake_to_npz is missing" in err
+    assert code == 1 and "has no skin" in err and "matrices" in err
+    assert not (tmp_path / "o.npz").exists()
+    code, _, err = run(capsys, "bake", str(src), "--out", str(tmp_path / "o.npz"), "--matrices")
+    assert code == 0, err
 
 
 def test_bake_gltf_real_file(capsys, tmp_path):
@@ -201,7 +203,7 @@ def test_bake_with_progress_bar(capsys, tmp_path, monkeypatch):
 
     monkeypatch.setattr(Progress, "update", update)
     out = tmp_path / "o.npz"
-    code, _, err = run(capsys, "bake", str(CLIP), "--out", str(out), "--step", "100")
+    code, _, err = run(capsys, "bake", str(CLIP), "--out", str(out), "--matrices", "--step", "100")
     assert code == 0, err
     assert np.load(out)["frames"].tolist() == list(range(0, 994, 100))
     # both stages report progress, and each ends complete
@@ -214,7 +216,7 @@ def test_bake_with_progress_bar(capsys, tmp_path, monkeypatch):
 @pytest.mark.parametrize(
     ("args", "code", "match"),
     [(("--frames", "99999999999999999999999"), 1, "out of range"),
-     (("--start", "x"), 2, "'x' is not a valid integer"),
+     (("--start", "x"), 2, "'x' is not a valid integer"), (("--rotations", "euler"), 2, "'euler' is not one of"),
      (("--frames", "0", "--out", "/nonexistent-dir-r3/o.npz"), 1, "output folder '/nonexistent-dir-r3'")],
 )
 def test_bake_usage_errors_are_one_line(capsys, tmp_path, args, code, match):

@@ -61,7 +61,7 @@ def expected_layout(j: dict[str, Any], n_times: int) -> dict[str, tuple[int, ...
 def bake_cli(tmp_path: Path, path: Path, *opts: str) -> dict[str, np.ndarray]:
     out = tmp_path / f"{path.stem}.npz"
     try:
-        main(["bake", str(path), "--out", str(out), *opts])
+        main(["bake", str(path), "--out", str(out), "--matrices", *opts])
     except SystemExit as e:
         assert not e.code, e.code
     with np.load(out) as z:

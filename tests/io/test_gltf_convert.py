@@ -11,8 +11,9 @@ from numpy.testing import assert_allclose
 
 from _helpers import DATA
 from animkit.cli.main import main
+from animkit.io.bake import bake_file
 from animkit.io.bvh import read_bvh
-from animkit.io.gltf import bake, bake_to_npz, read_gltf
+from animkit.io.gltf import bake, read_gltf
 
 _spec = importlib.util.spec_from_file_location("_gltf_export_helpers", Path(__file__).with_name("test_gltf_export.py"))
 assert _spec is not None and _spec.loader is not None
@@ -88,10 +89,10 @@ def test_convert_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert rc == 1 and "must be .glb or .bvh" in capsys.readouterr().err
 
 
-def test_bake_to_npz_layout(tmp_path: Path) -> None:
+def test_bake_matrices_layout(tmp_path: Path) -> None:
     out = tmp_path / "b.npz"
     src = G / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
-    arrays = bake_to_npz(src, out, times=[0.0, 0.5, 99.0])
+    arrays = bake_file(src, out, matrices=True, times=(0.0, 0.5, 99.0))
     z = np.load(out)
     doc = read_gltf(src)
     assert set(z.files) == set(arrays) and list(z["node_names"]) == doc.node_names

@@ -1,15 +1,9 @@
-"""``animkit info FILE`` (hierarchy, channels, frames, duration) and ``animkit bake FILE --out OUT.npz``.
+"""``animkit info FILE`` (hierarchy, channels, frames, duration) and ``animkit bake FILE --out OUT``.
 
-``bake`` on a BVH file writes (``np.savez``, atomically):
-
-* ``joint_names[J]`` -- hierarchy order as in the file, End Sites excluded;
-* ``joint_parents[J]`` -- parent index, -1 for roots;
-* ``frames[F]`` -- 0-based frame indices; ``times[F]`` -- seconds (``frame * frame_time``);
-* ``joint_world[F, J, 4, 4]`` -- row-major, translation in ``[..., :3, 3]``, file units and axes;
-* ``end_names[E]`` -- ``"<parent joint>_End"`` per End Site; ``end_world[F, E, 4, 4]``.
-
-On ``.gltf`` / ``.glb`` it calls :func:`animkit.io.gltf.bake_to_npz` (options ``--animation``, ``--times``,
-``--fps``).
+``bake`` writes the schema of :mod:`animkit.io.bake` (``docs/dataset.md``): by default ``positions[F, J, 3]``
+float32 in file units at the file's rate, plus what the options ask for; ``--matrices`` keeps the pre-schema
+layout (BVH ``joint_world[F, J, 4, 4]`` / ``end_world``, glTF ``node_world`` and deformed vertices).  The work is
+the library's (:func:`animkit.io.bake.bake_file`); this module parses options and prints.
 """
 
 from __future__ import annotations
@@ -20,87 +14,10 @@ from typing import Any
 import click
 import numpy as np
 
-from ..errors import AnimkitError, InvalidInputError
+from ._bake_opts import bake_options, options_from_cli
 from .splines_cmd import OneLineUsageCommand
 
-_GLTF = (".gltf", ".glb")
 _PROGRESS_BYTES = 2 << 20  # files above this size get a progress bar
-
-
-def _parse_int_list(text: str, what: str) -> list[int]:
-    out = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        try:
-            v = int(part)
-        except ValueError:
-            raise InvalidInputError(f"{what}: {part!r} is not an integer") from None
-        if abs(v) > 2**62:
-            raise InvalidInputError(f"{what}: {part!r} is out of range")
-        out.append(v)
-    if not out:
-        raise InvalidInputError(f"{what} is empty")
-    return out
-
-
-def _parse_float_list(text: str, what: str) -> list[float]:
-    out = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        try:
-            out.append(float(part))
-        except ValueError:
-            raise InvalidInputError(f"{what}: {part!r} is not a number") from None
-    if not out:
-        raise InvalidInputError(f"{what} is empty")
-    return out
-
-
-def select_frames(n_frames: int, frames: str | None, start: int | None, end: int | None, step: int | None) -> np.ndarray:
-    """Frame indices from ``--frames a,b,c`` or ``--start S --end E --step K`` (E inclusive; default all)."""
-    if frames is not None and (start is not None or end is not None or step is not None):
-        raise InvalidInputError("use either --frames or --start/--end/--step, not both")
-    if n_frames == 0:
-        raise InvalidInputError("the file has no frames to bake")
-    if frames is not None:
-        idx = np.array(_parse_int_list(frames, "--frames"), dtype=np.int64)
-        bad = idx[(idx < 0) | (idx >= n_frames)]
-        if bad.size:
-            raise InvalidInputError(f"--frames: frame {int(bad[0])} is outside 0..{n_frames - 1}")
-        return idx
-    s = 0 if start is None else start
-    e = n_frames - 1 if end is None else end
-    k = 1 if step is None else step
-    if k < 1:
-        raise InvalidInputError(f"--step must be >= 1, got {k}")
-    if not 0 <= s < n_frames:
-        raise InvalidInputError(f"--start {s} is outside 0..{n_frames - 1}")
-    if not 0 <= e < n_frames:
-        raise InvalidInputError(f"--end {e} is outside 0..{n_frames - 1}")
-    if e < s:
-        raise InvalidInputError(f"--end {e} is before --start {s}")
-    return np.arange(s, e + 1, k, dtype=np.int64)
-
-
-def bake_bvh(path: str | Path, out: str | Path, frames_idx: Any = None, *, position_mode: str = "add",
-             progress: Any = None) -> dict[str, np.ndarray]:
-    """Bake a BVH file's joint and End Site transforms to ``out`` (.npz; keys in the module docstring).
-
-    ``frames_idx`` selects 0-based frames (default all); ``progress`` is an optional ``callable(done, total)``
-    called during forward kinematics.  Returns the arrays written.
-    """
-    from ..io.bvh import read_bvh
-
-    d = read_bvh(path, position_mode=position_mode)
-    n = d.motion.n_frames
-    idx = np.arange(n) if frames_idx is None else np.asarray(frames_idx, dtype=np.int64)
-    if idx.size and (idx.min() < 0 or idx.max() >= n):
-        raise InvalidInputError(f"frames must lie in 0..{n - 1}")
-    return _bake_data(d, Path(out), idx, progress)
 
 
 def _print_tree(skel: Any, channels: Any = None, end_names: Any = None, end_parents: Any = None) -> None:
@@ -170,108 +87,46 @@ def info(file: Path, no_tree: bool) -> None:
 @click.command("bake", cls=OneLineUsageCommand)
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="Output .npz file (written atomically).")
-@click.option("--frames", default=None, help="BVH: comma-separated 0-based frame indices, e.g. 0,10,20.")
-@click.option("--start", type=int, default=None, help="BVH: first frame (default 0).")
-@click.option("--end", type=int, default=None, help="BVH: last frame, inclusive (default the last).")
-@click.option("--step", type=int, default=None, help="BVH: frame step (default 1).")
-@click.option("--position-mode", type=click.Choice(["add", "replace"]), default="add", show_default=True,
-              help="BVH: position channels add to OFFSET or replace it.")
-@click.option("--animation", default=None, help="glTF: animation index or name (default the first).")
-@click.option("--times", default=None, help="glTF: comma-separated sample times in seconds.")
-@click.option("--fps", type=float, default=None, help="glTF: sample rate from 0 to the end of the animation.")
-@click.option("--quiet", is_flag=True, help="No progress bar.")
-def bake(file: Path, out: Path, frames: str | None, start: int | None, end: int | None, step: int | None,
-         position_mode: str, animation: str | None, times: str | None, fps: float | None, quiet: bool) -> None:
-    """Bake world transforms of every joint (and BVH End Site) of FILE to OUT.npz.
+              help="Output .npz, .csv or .parquet (positions only), written atomically.")
+@bake_options
+@click.option("--quiet", is_flag=True, help="No progress bar, no summary line.")
+def bake(file: Path, out: Path, quiet: bool, **kw: Any) -> None:
+    """Bake FILE (.bvh, .gltf, .glb) to OUT for machine learning (schema animkit.bake/1, docs/dataset.md).
 
-    BVH keys: joint_names, joint_parents, frames, times, joint_world[F,J,4,4], end_names, end_world[F,E,4,4]
-    (row-major, translation in [..., :3, 3], file units).  glTF: see animkit.io.gltf.bake_to_npz.
+    Default keys: schema, joint_names, joint_parents, fps, times, positions[F,J,3] (float32, file units, the
+    file's frame rate).  --matrices writes the pre-schema joint_world[F,J,4,4] / node_world layout instead.
     """
+    from ..io.bake import bake_file, check_output_for
+
+    opts = options_from_cli(kw)
     if not file.exists():
         raise FileNotFoundError(2, "No such file", str(file))
-    if not out.resolve().parent.is_dir():
-        raise InvalidInputError(f"--out: output folder {str(out.parent)!r} does not exist")
-    suffix = file.suffix.lower()
-    if suffix in _GLTF:
-        if frames is not None or start is not None or end is not None or step is not None:
-            raise InvalidInputError("--frames/--start/--end/--step are for BVH; use --times or --fps for glTF")
-        try:
-            from ..io import gltf as gltf_mod
-        except ImportError as err:
-            raise AnimkitError(f"glTF baking is not available: {err}") from err
-        fn = getattr(gltf_mod, "bake_to_npz", None)
-        if fn is None:
-            raise AnimkitError("glTF baking is not available: animkit.io.gltf.bake_to_npz is missing")
-        anim: int | str | None = animation
-        if animation is not None and animation.strip().lstrip("-").isdigit():
-            anim = int(animation)
-        t = None if times is None else np.array(_parse_float_list(times, "--times"))
-        res = fn(file, out, animation=anim, times=t, fps=fps)
-        if not quiet:
-            n = len(res.get("times", [])) if isinstance(res, dict) else "?"
-            click.echo(f"wrote {out} ({n} samples)")
-        return
-    if suffix != ".bvh":
-        raise InvalidInputError(f"bake reads .bvh, .gltf or .glb files, got {file.name!r}")
-    if animation is not None or times is not None or fps is not None:
-        raise InvalidInputError("--animation/--times/--fps are for glTF; use --frames or --start/--end/--step")
-    from ..io.bvh import read_bvh
-
-    # frame count first (cheap header pass is not possible without reading; read once, select, then bake)
+    check_output_for(out, opts)
     big = file.stat().st_size > _PROGRESS_BYTES
     if quiet or not big:
-        d = read_bvh(file, position_mode=position_mode)
-        idx = select_frames(d.motion.n_frames, frames, start, end, step)
-        res = _bake_data(d, out, idx, None)
+        res = bake_file(file, out, opts)
     else:
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                       TimeRemainingColumn(), transient=True) as bar:
-            tr = bar.add_task("reading frames", total=None)
-            d = read_bvh(file, position_mode=position_mode,
-                         progress=lambda done, tot: bar.update(tr, completed=done, total=tot))
-            idx = select_frames(d.motion.n_frames, frames, start, end, step)
-            tf = bar.add_task("forward kinematics", total=len(idx))
-            res = _bake_data(d, out, idx, lambda done, tot: bar.update(tf, completed=done, total=tot))
-    if not quiet:
-        click.echo(f"wrote {out}: {len(res['frames'])} frames x {len(res['joint_names'])} joints, "
-                   f"{len(res['end_names'])} end sites")
+            tasks: dict[str, Any] = {}
 
+            def progress(stage: str, done: int, total: int) -> None:
+                if stage not in tasks:
+                    tasks[stage] = bar.add_task(stage, total=total)
+                bar.update(tasks[stage], completed=done, total=total)
 
-def _bake_data(data: Any, out: Path, idx: np.ndarray, progress: Any, chunk: int = 8192) -> dict[str, np.ndarray]:
-    from .._fileio import atomic_write
-    from ..rig.fk import forward_kinematics
-
-    m = data.motion
-    sk = data.skeleton
-    F, J = len(idx), sk.n_bones
-    E = len(data.end_sites)
-    joint_world = np.empty((F, J, 4, 4))
-    end_world = np.empty((F, E, 4, 4))
-    ep = data.end_parents
-    eo = data.end_offsets
-    for a in range(0, F, chunk):
-        sel = idx[a:a + chunk]
-        t = None if m.translations is None else m.translations[sel]
-        w = forward_kinematics(sk, m.rotations[sel], t).local_from_bone
-        joint_world[a:a + len(sel)] = w
-        if E:
-            ew = w[:, ep]  # a copy (fancy indexing); End Sites rotate with their parent
-            ew[..., :3, 3] = np.einsum("fejk,ek->fej", ew[..., :3, :3], eo) + ew[..., :3, 3]
-            end_world[a:a + len(sel)] = ew
-        if progress is not None:
-            progress(min(F, a + chunk), F)
-    result = {
-        "joint_names": np.array(sk.names, dtype=str),
-        "joint_parents": np.asarray(sk.parents, dtype=np.int64),
-        "frames": idx,
-        "times": idx * m.frame_time,
-        "joint_world": joint_world,
-        "end_names": np.array(data.end_names, dtype=str).reshape(E),
-        "end_world": end_world,
-    }
-    with atomic_write(out, "wb") as fh:
-        np.savez(fh, **result)  # type: ignore[arg-type]
-    return result
+            res = bake_file(file, out, opts, progress=progress)
+    if quiet:
+        return
+    F = len(res["times"])
+    if "joint_world" in res:
+        click.echo(f"wrote {out}: {F} frames x {len(res['joint_names'])} joints, {len(res['end_names'])} end sites")
+    elif "node_world" in res:
+        click.echo(f"wrote {out} ({F} samples)")
+    else:
+        keys = [k for k in ("positions", "rotations", "root_translation", "velocities", "foot_contacts",
+                            "end_positions") if k in res]
+        click.echo(f"wrote {out}: {F} frames x {len(res['joint_names'])} joints at {float(res['fps']):.6g} fps "
+                   f"({', '.join(keys)})")

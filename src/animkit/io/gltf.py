@@ -5,7 +5,8 @@
 * :func:`load_scene` -- what :func:`animkit.load` returns for ``.gltf``/``.glb``: an :class:`animkit.io.Scene`
   with one skeleton per skin, one :class:`SkinnedMesh` per mesh primitive instance, and the animations.
 * :func:`save_glb` -- write a document (or a rig + skinned mesh + clips via :func:`build_document`) to ``.glb``.
-* :func:`bake_to_npz` -- world matrices of every node and deformed vertices of every skinned/morphed primitive.
+* :func:`bake` -- world matrices of every node and deformed vertices of every skinned/morphed primitive at given
+  times (``animkit bake --matrices`` writes them: :mod:`animkit.io.bake`).
 
 Conventions: matrices are numpy row-major acting on column vectors (translation in ``[..., :3, 3]``); quaternions
 (x, y, z, w); seconds.  Skinning follows the spec: ``v' = sum_j w_j World(joint_j) IBM_j v`` and the skinned mesh
@@ -51,7 +52,6 @@ __all__ = [
     "GltfWarning",
     "SkinnedMesh",
     "bake",
-    "bake_to_npz",
     "deformed_vertices",
     "export_glb",
     "load_scene",
@@ -331,7 +331,25 @@ def bake(
     times: ArrayLike | None = None,
     fps: float | None = None,
 ) -> dict[str, np.ndarray]:
-    """The arrays :func:`bake_to_npz` writes, as a dict (see there)."""
+    """World matrices of every node and deformed vertices of every skinned or morphed primitive at ``times``.
+
+    Parameters
+    ----------
+    source : path or GltfDocument
+    animation : int or str, optional
+        Animation index or name (default the first; the rest pose when the file has none).
+    times : array_like (T,), optional
+        Seconds; outside the keys the pose clamps to the end keys.
+    fps : float, optional
+        Sample from 0 to the animation's end at this rate (default 30 when ``times`` is not given).
+
+    Returns
+    -------
+    dict
+        ``times[T]``, ``node_names[N]`` (glTF node order), ``node_world[T, N, 4, 4]`` (row-major, translation in
+        ``[..., :3, 3]``) and ``vertices_n{NODE}_p{PRIM}[T, V, 3]`` per skinned or morphed primitive (world
+        space).  ``animkit bake --matrices`` writes them (:func:`animkit.io.bake.bake_file`).
+    """
     doc = source if isinstance(source, GltfDocument) else read_document(source)
     idx = doc.animation_index(animation)
     if times is not None and fps is not None:
@@ -361,43 +379,6 @@ def bake(
     }
     out.update(deformed_vertices(doc, idx, t))
     return out
-
-
-def bake_to_npz(
-    path: str | os.PathLike[str],
-    out: str | os.PathLike[str],
-    animation: int | str | None = None,
-    times: ArrayLike | None = None,
-    fps: float | None = None,
-) -> dict[str, np.ndarray]:
-    """Bake a glTF animation to an ``.npz`` file (written atomically).
-
-    Parameters
-    ----------
-    path : path
-        ``.gltf`` or ``.glb`` model.
-    out : path
-        The ``.npz`` to write.
-    animation : int or str, optional
-        Animation index or name (default the first; the rest pose when the file has none).
-    times : array_like (T,), optional
-        Seconds; outside the keys the pose clamps to the end keys.
-    fps : float, optional
-        Sample from 0 to the animation's end at this rate (default 30 when ``times`` is not given).
-
-    Returns
-    -------
-    dict
-        What was written: ``times[T]``, ``node_names[N]`` (glTF node order), ``node_world[T, N, 4, 4]`` (row-major,
-        translation in ``[..., :3, 3]``) and ``vertices_n{NODE}_p{PRIM}[T, V, 3]`` per skinned or morphed
-        primitive (world space).
-    """
-    from .._fileio import atomic_write
-
-    arrays = bake(path, animation, times, fps)
-    with atomic_write(out) as fh:
-        np.savez(fh, **arrays)  # type: ignore[arg-type]
-    return arrays
 
 
 def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None) -> None:

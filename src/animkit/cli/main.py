@@ -24,7 +24,8 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "render": ("animkit.cli.render_cmd", "render", "Render a glTF or BVH animation to PNG, GIF or MP4."),
     "splines": ("animkit.cli.splines_cmd", "splines", "Spline property report and plots."),
     "info": ("animkit.cli.rig_cmd", "info", "Print a file's hierarchy, channels, frame count and duration."),
-    "bake": ("animkit.cli.rig_cmd", "bake", "Bake joint world transforms of a BVH or glTF file to .npz."),
+    "bake": ("animkit.cli.rig_cmd", "bake", "Bake a BVH or glTF file to arrays for machine learning (.npz, .csv)."),
+    "batch": ("animkit.cli.batch_cmd", "batch", "Bake folders of motion files on Dask, resumable, optionally packed."),
     "ik": ("animkit.cli.ik_cmd", "ik", "Solve inverse kinematics for bone-tip handles; write the pose."),
     "edit": ("animkit.cli.edit_cmd", "edit", "Open the interactive animation editor in the browser (viser)."),
 }

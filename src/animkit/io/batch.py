@@ -24,6 +24,7 @@ import glob
 import hashlib
 import json
 import logging
+import multiprocessing
 import os
 import socket
 import tempfile
@@ -383,9 +384,22 @@ def _connect(distributed: Any, scheduler: str | None, workers: int | None, timeo
             raise AnimkitError(f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s: "
                                f"{type(err).__name__}: {err}") from None
         return None, client
+    import dask
+
     n = workers or usable_cores()
-    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+    # worker processes forked from a server that has imported the bake once (where the platform has one): the
+    # imports are paid once, not per worker, and a cluster starts in a fraction of a second after the first
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    if method == "forkserver":
+        from .. import backend
+
+        preload = ["distributed", "animkit.io.batch", "animkit.io.bvh"]
+        if backend.numba_available():  # compiled kernels are the workers' choice once they pay (animkit.backend)
+            preload.append("numba")
+        multiprocessing.set_forkserver_preload(preload)
+    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR)
     try:
         client = distributed.Client(cluster, set_as_default=False)
     except BaseException:

@@ -47,9 +47,10 @@ class _LineReader:
         self.last_unterminated = False
         self.bytes_read = 0
 
-    def _fill(self) -> bool:
-        if self._eof:
-            return False
+    def _chunk(self) -> tuple[bytes, bytes] | None:
+        """The next ``_CHUNK`` bytes after the held tail, line endings normalized to ``\\n``, and a trailing
+        ``\\r`` held back (it may be half of a ``\\r\\n``); None at end of file (the tail is then the last,
+        unterminated line)."""
         data = self._fh.read(_CHUNK)
         self.bytes_read += len(data)
         if self._first:
@@ -58,23 +59,42 @@ class _LineReader:
                 data = data[3:]
         if not data:
             self._eof = True
-            if self._tail:
-                self._lines.append(self._tail.rstrip(b"\r"))
-                self._tail = b""
-                self.last_unterminated = True
-            return bool(self._lines)
+            return None
         data = self._tail + data
         hold = b""
         if data.endswith(b"\r"):
             data, hold = data[:-1], b"\r"
         if b"\r" in data:
             data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+        return data, hold
+
+    def _take_tail(self) -> bytes | None:
+        """At end of file: the unterminated last line, if any."""
+        if not self._tail:
+            return None
+        tail, self._tail = self._tail.rstrip(b"\r"), b""
+        self.last_unterminated = True
+        return tail
+
+    def _check_tail(self, n_before: int) -> None:
+        if len(self._tail) > self.max_line:
+            raise InputFileError(f"line longer than {self.max_line} bytes (no line break found)", self.path,
+                                 self.lineno + n_before + 1)
+
+    def _fill(self) -> bool:
+        if self._eof:
+            return False
+        got = self._chunk()
+        if got is None:
+            tail = self._take_tail()
+            if tail is not None:
+                self._lines.append(tail)
+            return bool(self._lines)
+        data, hold = got
         parts = data.split(b"\n")
         self._tail = parts.pop() + hold
         self._lines.extend(parts)
-        if len(self._tail) > self.max_line:
-            raise InputFileError(f"line longer than {self.max_line} bytes (no line break found)", self.path,
-                                 self.lineno + len(self._lines) + 1)
+        self._check_tail(len(self._lines))
         return True
 
     def readline(self) -> bytes | None:
@@ -105,26 +125,14 @@ class _LineReader:
             parts.append(buffered)
             size += len(buffered)
         while size < max(1, target - _CHUNK // 2) and not self._eof:  # one chunk per block at most
-            data = self._fh.read(_CHUNK)
-            self.bytes_read += len(data)
-            if self._first:
-                self._first = False
-                if data.startswith(b"\xef\xbb\xbf"):
-                    data = data[3:]
-            if not data:
-                self._eof = True
-                if self._tail:
-                    parts.append(self._tail.rstrip(b"\r") + b"\n")
-                    self._tail = b""
-                    self.last_unterminated = True
+            got = self._chunk()
+            if got is None:
+                tail = self._take_tail()
+                if tail is not None:
+                    parts.append(tail + b"\n")
                     n += 1
                 break
-            data = self._tail + data
-            hold = b""
-            if data.endswith(b"\r"):
-                data, hold = data[:-1], b"\r"
-            if b"\r" in data:
-                data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+            data, hold = got
             cut = data.rfind(b"\n") + 1
             self._tail = data[cut:] + hold
             if cut:
@@ -132,9 +140,7 @@ class _LineReader:
                 parts.append(part)
                 n += part.count(b"\n")
                 size += cut
-            if len(self._tail) > self.max_line:
-                raise InputFileError(f"line longer than {self.max_line} bytes (no line break found)", self.path,
-                                     self.lineno + n + 1)
+            self._check_tail(n)
         if not parts:
             return None
         self.lineno += n

@@ -184,8 +184,8 @@ def bake_task(src: str, out: str, options: dict[str, Any]) -> Record:
         save_bake(out, arrays, compress=opts.compress)
         rec.update(status="ok", frames=len(arrays["times"]), joints=len(arrays["joint_names"]),
                    fps=float(arrays["fps"]) if "fps" in arrays else None, skeleton=skeleton_digest(arrays))
-    except (AnimkitError, OSError, ValueError, MemoryError) as err:
-        rec["error"] = f"{type(err).__name__}: {err}" if not isinstance(err, AnimkitError) else str(err)
+    except Exception as err:  # any failure of one file is that file's record; the batch goes on
+        rec["error"] = str(err) if isinstance(err, AnimkitError) else f"{type(err).__name__}: {err}"
     rec["seconds"] = round(time.perf_counter() - t0, 6)
     return rec
 
@@ -319,36 +319,16 @@ def run_batch(
     client = cluster = None
     n_workers = 0
     try:
-        cluster, client = _connect(distributed, scheduler, workers, connect_timeout)
-        n_workers = len(client.scheduler_info().get("workers", {})) if scheduler else (workers or usable_cores())
+        if todo:  # a resumed run with nothing left starts no cluster
+            cluster, client = _connect(distributed, scheduler, workers, connect_timeout)
+            n_workers = len(client.scheduler_info().get("workers", {})) if scheduler else (workers or usable_cores())
         if on_start is not None:
             on_start(len(files), len(todo), n_workers)
         for key in records:
             if on_record is not None:
                 on_record(records[key])
-        with open(manifest_path, "a", encoding="utf-8") as log:
-            futures = [client.submit(bake_task, key, str(out_dir / n), opts_dict, pure=False,
-                                     key=f"animkit-bake-{k}-{hashlib.sha1(key.encode()).hexdigest()[:12]}")
-                       for k, (key, n) in enumerate(todo)]
-            outputs = {key: n for key, n in todo}
-            by_future = {f.key: key for f, (key, _) in zip(futures, todo)}
-            try:
-                for fut in distributed.as_completed(futures, loop=client.loop):
-                    key = by_future[fut.key]
-                    try:
-                        rec = fut.result()
-                    except Exception as err:  # a worker died or the task was lost: record it, go on
-                        rec = {"path": key, "output": str(out_dir / outputs[key]), "status": "error",
-                               "error": f"{type(err).__name__}: {err}", "options": digest}
-                    rec["output"] = outputs[key]
-                    records[key] = rec
-                    _append(log, rec)
-                    if on_record is not None:
-                        on_record(rec)
-            except BaseException:
-                with contextlib.suppress(Exception):
-                    client.cancel(futures, force=True)
-                raise
+        if todo:
+            _run_tasks(distributed, client, todo, out_dir, opts_dict, digest, manifest_path, records, on_record)
     finally:
         _close(client, cluster)
         _sweep_temp_files(out_dir, names)
@@ -364,6 +344,35 @@ def run_batch(
         result.pack = pack_path
     result.seconds = time.perf_counter() - t0
     return result
+
+
+def _run_tasks(distributed: Any, client: Any, todo: list[tuple[str, str]], out_dir: Path, opts_dict: dict[str, Any],
+               digest: str, manifest_path: Path, records: dict[str, Record],
+               on_record: Callable[[Record], None] | None) -> None:
+    """Submit one task per input, collect the records as they complete (appending each to the manifest)."""
+    with open(manifest_path, "a", encoding="utf-8") as log:
+        futures = [client.submit(bake_task, key, str(out_dir / n), opts_dict, pure=False,
+                                 key=f"animkit-bake-{k}-{hashlib.sha1(key.encode()).hexdigest()[:12]}")
+                   for k, (key, n) in enumerate(todo)]
+        outputs = {key: n for key, n in todo}
+        by_future = {f.key: key for f, (key, _) in zip(futures, todo)}
+        try:
+            for fut in distributed.as_completed(futures, loop=client.loop):
+                key = by_future[fut.key]
+                try:
+                    rec = fut.result()
+                except Exception as err:  # a worker died or the task was lost: record it, go on
+                    rec = {"path": key, "output": str(out_dir / outputs[key]), "status": "error",
+                           "error": f"{type(err).__name__}: {err}", "options": digest}
+                rec["output"] = outputs[key]
+                records[key] = rec
+                _append(log, rec)
+                if on_record is not None:
+                    on_record(rec)
+        except BaseException:
+            with contextlib.suppress(Exception):
+                client.cancel(futures, force=True)
+            raise
 
 
 def _still_done(rec: Record, src: Path, out: Path, digest: str) -> bool:

@@ -83,7 +83,7 @@ def big_bvh(dst: Path, joints: int = 200, frames: int = 100_000) -> Path:
 _PROBE = r"""
 import json, resource, sys, time, warnings
 warnings.simplefilter("ignore")
-kind, path = sys.argv[1], sys.argv[2]
+kind, path, trace = sys.argv[1], sys.argv[2], sys.argv[3] == "trace"
 if kind == "animkit":
     import animkit, animkit.io.bvh  # imports first: the baseline
     def go():
@@ -98,22 +98,27 @@ else:
         return pybvh.read_bvh_file(path, world_up="+y").frame_count
 import tracemalloc
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+if trace:  # a first call traced from the start (a second call could import numba: the policy switches)
+    tracemalloc.start()
 t0 = time.perf_counter()
 n = go()
 dt = time.perf_counter() - t0
+traced = tracemalloc.get_traced_memory()[1] if trace else 0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-tracemalloc.start()
-go()
-traced = tracemalloc.get_traced_memory()[1]
-tracemalloc.stop()
 print(json.dumps({"seconds": dt, "frames": n, "rss_mib": (peak - base) / 1024.0, "traced_mib": traced / 2**20}))
 """
 
 
 def fresh(kind: str, path: Path) -> dict[str, float]:
-    out = subprocess.run([sys.executable, "-c", _PROBE, kind, str(path)], env=_env(), capture_output=True,
-                         text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    """Seconds of one call in a fresh process, and in another fresh process its peak traced memory."""
+    def probe(mode: str) -> dict[str, float]:
+        out = subprocess.run([sys.executable, "-c", _PROBE, kind, str(path), mode], env=_env(), capture_output=True,
+                             text=True, check=True)
+        return dict(json.loads(out.stdout.strip().splitlines()[-1]))
+
+    timed = probe("time")
+    timed["traced_mib"] = probe("trace")["traced_mib"]
+    return timed
 
 
 def clips_folder(folder: Path, n: int, frames: int) -> list[Path]:

@@ -145,10 +145,10 @@ def test_dask_command_line_cluster_resume_and_same_skeleton(tmp_path: Path, dask
     variations(inp, 1, src=MAX)
     out = tmp_path / "out"
     args = ["batch", str(inp / "*.bvh"), "--out", str(out), "--scheduler", dask_cli_cluster, "--quiet"]
-    code = run(args)
+    code = run(args[:-1])  # with the progress bar
     cap = capsys.readouterr()
     assert code == 0, cap.err
-    assert "4 baked, 0 skipped" in cap.out
+    assert "4 baked, 0 skipped" in cap.out and "1 worker(s) on tcp://" in cap.err
     same_arrays(load_bake(out / f"{walks[1].stem}.npz"), bake(walks[1]))
     # --resume: nothing to do; a touched file is baked again
     assert run([*args, "--resume"]) == 0

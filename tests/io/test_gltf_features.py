@@ -207,7 +207,7 @@ def test_animkit_bake_cli_on_gltf(tmp_path: Path) -> None:
     src = DATA / "gltf" / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
     out = tmp_path / "b.npz"
     try:
-        main(["bake", str(src), "--out", str(out), "--times", "0,0.5,1.0"])
+        main(["bake", str(src), "--out", str(out), "--matrices", "--times", "0,0.5,1.0"])
     except SystemExit as e:
         assert not e.code
     z = np.load(out)

@@ -137,10 +137,10 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Record]:
 
 
 def _append(fh: Any, rec: Record) -> None:
+    # flushed, not fsynced: a line lost to a power cut only makes --resume bake that file again (the outputs
+    # themselves are fsynced by atomic_write), and an fsync per file costs more than baking a short clip
     fh.write(json.dumps(rec, sort_keys=True) + "\n")
     fh.flush()
-    with contextlib.suppress(OSError):
-        os.fsync(fh.fileno())
 
 
 def _sweep_temp_files(out: Path, names: Sequence[str]) -> None:

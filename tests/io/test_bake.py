@@ -271,6 +271,9 @@ def test_gltf_bake_positions_are_the_skin_joints_world_positions() -> None:
     r = w[..., :3, :3] / np.linalg.norm(w[..., :3, :3], axis=-2, keepdims=True)  # drop any scale
     assert_allclose(z["rotations"], r, atol=1e-6)
     assert float(z["fps"]) == 24 and not bake(path, fps=24, end_sites=True)["end_positions"].size
+    m = bake(path, fps=24, dtype="float64", to_meters=True)  # glTF is metres by the spec: nothing to guess
+    assert float(m["scale"]) == 1.0 and str(m["units"]) == "m (from the format)"
+    assert_array_equal(m["positions"], z["positions"])
 
 
 def test_round_trip_through_npz(tmp_path) -> None:

@@ -39,7 +39,8 @@ from ..errors import InputFileError, InvalidInputError, MissingDependencyError
 from ..rig.fk import forward_kinematics
 from ..rig.motion import Motion
 from ..rig.retarget import leg_length
-from ..rig.units import UP_AXES, change_up_axis, meters_per_unit, rotate_motion, scale_motion
+from ..rig.units import UP_AXES, change_up_axis, rotate_motion, scale_motion
+from ..rig.units import meters_per_unit as _meters_per_unit
 from ..transforms.euler import rotation_about_axis
 from ..transforms.quaternion import quat_from_matrix, quat_log
 
@@ -339,14 +340,15 @@ def bake(path: str | os.PathLike[str], options: BakeOptions | None = None, *, pr
     else:
         times = m.times
         fps = m.fps
+    known = 1.0 if _file_kind(p) == "gltf" else None  # glTF lengths are metres by the spec
     return bake_motion(m, opts, times=times, fps=fps, end_parents=src.end_parents, end_offsets=src.end_offsets,
-                       end_names=src.end_names, source=src.name, progress=progress)
+                       end_names=src.end_names, source=src.name, progress=progress, meters_per_unit=known)
 
 
 def bake_motion(motion: Motion, options: BakeOptions | None = None, *, times: Array | None = None,
                 fps: float | None = None, end_parents: Any = None, end_offsets: Any = None,
                 end_names: Any = None, source: str = "", progress: Progress | None = None,
-                **fields: Any) -> dict[str, np.ndarray]:
+                meters_per_unit: float | None = None, **fields: Any) -> dict[str, np.ndarray]:
     """The schema arrays of a :class:`~animkit.rig.motion.Motion` (its frames as they are: selection and
     resampling are the caller's, see :func:`bake`).
 
@@ -364,6 +366,9 @@ def bake_motion(motion: Motion, options: BakeOptions | None = None, *, times: Ar
     source : str
         Stored in ``source``.
     progress : callable(stage, done, total), optional
+    meters_per_unit : float, optional
+        The file format's own unit (glTF: 1.0, metres); ``to_meters`` then uses it instead of guessing from the
+        skeleton (:func:`animkit.rig.units.meters_per_unit`).
     """
     opts = dataclasses.replace(options or BakeOptions(), **fields)
     opts = dataclasses.replace(opts, matrices=False, frames=None, start=None, end=None, step=None, times=None,
@@ -380,7 +385,10 @@ def bake_motion(motion: Motion, options: BakeOptions | None = None, *, times: Ar
     factor = 1.0
     units = "file"
     if opts.to_meters:
-        factor, how = meters_per_unit(m.skeleton, _AXIS[src_up])
+        if meters_per_unit is not None:
+            factor, how = float(meters_per_unit), "the format"
+        else:
+            factor, how = _meters_per_unit(m.skeleton, _AXIS[src_up])
         units = f"m (from {how})"
         m = scale_motion(m, factor)
     elif opts.scale is not None:

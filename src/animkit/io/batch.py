@@ -182,7 +182,8 @@ def bake_task(src: str, out: str, options: dict[str, Any]) -> Record:
         arrays = bake(src, opts)
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         save_bake(out, arrays, compress=opts.compress)
-        rec.update(status="ok", frames=len(arrays["times"]), joints=len(arrays["joint_names"]),
+        rec.update(status="ok", frames=len(arrays["times"]),
+                   joints=len(arrays["joint_names"] if "joint_names" in arrays else arrays["node_names"]),
                    fps=float(arrays["fps"]) if "fps" in arrays else None, skeleton=skeleton_digest(arrays))
     except Exception as err:  # any failure of one file is that file's record; the batch goes on
         rec["error"] = str(err) if isinstance(err, AnimkitError) else f"{type(err).__name__}: {err}"

@@ -6,8 +6,9 @@
   thread each, as many as the usable cores), or an existing cluster given by its scheduler address (then ``OUT``
   must be a folder the workers can write, e.g. a shared file system).  Dask is imported only here, only when
   :func:`run_batch` runs.
-* Each worker writes its output atomically and returns a record; a file that fails is recorded with its error
-  and the others go on.  Records are appended to ``OUT/manifest.jsonl`` as they complete (one JSON object per
+* Inputs go to the workers in groups (:func:`files_per_task`: enough files per Dask task to amortize its cost,
+  about 8 tasks per worker to balance); each output is written atomically and gets a record; a file that fails
+  is recorded with its error and the others go on.  Records are appended to ``OUT/manifest.jsonl`` as they complete (one JSON object per
   line: path, size, mtime_ns, checksum (sha256), output, frames, joints, fps, status, error, seconds, options
   hash, skeleton hash), and the manifest is rewritten in input order at the end.  ``resume=True`` skips every input
   whose last record is ``ok`` with the same options hash, the same size and modification time, and an output that
@@ -329,7 +330,8 @@ def run_batch(
             if on_record is not None:
                 on_record(records[key])
         if todo:
-            _run_tasks(distributed, client, todo, out_dir, opts_dict, digest, manifest_path, records, on_record)
+            _run_tasks(distributed, client, todo, out_dir, opts_dict, digest, manifest_path, records, on_record,
+                       n_workers)
     finally:
         _close(client, cluster)
         _sweep_temp_files(out_dir, names)
@@ -347,29 +349,43 @@ def run_batch(
     return result
 
 
+def files_per_task(n_files: int, n_workers: int) -> int:
+    """Inputs baked by one Dask task: enough to amortize the per-task cost of the scheduler (tens of ms on a busy
+    machine, more than baking a short clip), few enough that every worker still gets about 8 tasks to balance."""
+    return max(1, min(32, n_files // (8 * max(1, n_workers))))
+
+
+def bake_tasks(items: list[tuple[str, str]], options: dict[str, Any]) -> list[Record]:
+    """:func:`bake_task` for each ``(source, output)``; one Dask task."""
+    return [bake_task(src, out, options) for src, out in items]
+
+
 def _run_tasks(distributed: Any, client: Any, todo: list[tuple[str, str]], out_dir: Path, opts_dict: dict[str, Any],
                digest: str, manifest_path: Path, records: dict[str, Record],
-               on_record: Callable[[Record], None] | None) -> None:
-    """Submit one task per input, collect the records as they complete (appending each to the manifest)."""
+               on_record: Callable[[Record], None] | None, n_workers: int) -> None:
+    """Submit the inputs in groups of :func:`files_per_task`, collect the records as the groups complete
+    (appending each to the manifest)."""
+    k = files_per_task(len(todo), n_workers)
+    groups = [todo[i:i + k] for i in range(0, len(todo), k)]
     with open(manifest_path, "a", encoding="utf-8") as log:
-        futures = [client.submit(bake_task, key, str(out_dir / n), opts_dict, pure=False,
-                                 key=f"animkit-bake-{k}-{hashlib.sha1(key.encode()).hexdigest()[:12]}")
-                   for k, (key, n) in enumerate(todo)]
-        outputs = {key: n for key, n in todo}
-        by_future = {f.key: key for f, (key, _) in zip(futures, todo)}
+        futures = [client.submit(bake_tasks, [(key, str(out_dir / n)) for key, n in g], opts_dict, pure=False,
+                                 key=f"animkit-bake-{i}-{hashlib.sha1(g[0][0].encode()).hexdigest()[:12]}")
+                   for i, g in enumerate(groups)]
+        group_of = {f.key: g for f, g in zip(futures, groups)}
         try:
             for fut in distributed.as_completed(futures, loop=client.loop):
-                key = by_future[fut.key]
+                g = group_of[fut.key]
                 try:
-                    rec = fut.result()
+                    recs = fut.result()
                 except Exception as err:  # a worker died or the task was lost: record it, go on
-                    rec = {"path": key, "output": str(out_dir / outputs[key]), "status": "error",
-                           "error": f"{type(err).__name__}: {err}", "options": digest}
-                rec["output"] = outputs[key]
-                records[key] = rec
-                _append(log, rec)
-                if on_record is not None:
-                    on_record(rec)
+                    recs = [{"path": key, "output": n, "status": "error", "error": f"{type(err).__name__}: {err}",
+                             "options": digest} for key, n in g]
+                for (key, n), rec in zip(g, recs):
+                    rec["output"] = n
+                    records[key] = rec
+                    _append(log, rec)
+                    if on_record is not None:
+                        on_record(rec)
         except BaseException:
             with contextlib.suppress(Exception):
                 client.cancel(futures, force=True)
@@ -400,14 +416,17 @@ def _connect(distributed: Any, scheduler: str | None, workers: int | None, timeo
     # worker processes forked from a server that has imported the bake once (where the platform has one): the
     # imports are paid once, not per worker, and a cluster starts in a fraction of a second after the first
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-    if method == "forkserver":
-        from .. import backend
-
-        preload = ["distributed", "animkit.io.batch", "animkit.io.bvh"]
-        if backend.numba_available():  # compiled kernels are the workers' choice once they pay (animkit.backend)
-            preload.append("numba")
-        multiprocessing.set_forkserver_preload(preload)
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+        if method == "forkserver":
+            from distributed.utils import get_mp_context
+
+            from .. import backend
+
+            get_mp_context()  # distributed sets its own preload list once; ours (with distributed first) replaces it
+            preload = ["distributed", "numpy", "animkit.io.batch", "animkit.io.bvh"]
+            if backend.numba_available():  # the compiled kernels, ready before the workers fork
+                preload.append("animkit.io._batch_worker")
+            multiprocessing.get_context("forkserver").set_forkserver_preload(preload)
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                            dashboard_address=None, silence_logs=logging.ERROR)
     try:

@@ -269,3 +269,12 @@ def test_unreachable_scheduler_is_a_clear_error_within_seconds(tmp_path: Path) -
         run_batch([WALK], tmp_path / "o", scheduler=f"tcp://127.0.0.1:{free_port()}", connect_timeout=1.0)
     assert time.perf_counter() - t0 < 15
     assert not list((tmp_path / "o").glob("*.npz"))
+
+
+def test_files_per_task_amortizes_and_still_balances() -> None:
+    from animkit.io.batch import files_per_task
+
+    assert files_per_task(100, 2) == 6  # 17 tasks: about 8 per worker
+    assert files_per_task(5, 2) == 1 and files_per_task(0, 2) == 1
+    assert files_per_task(100_000, 2) == 32  # capped: a lost task loses little, progress stays smooth
+    assert files_per_task(2500, 64) == 4

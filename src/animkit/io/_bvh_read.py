@@ -512,19 +512,18 @@ def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int, sink: _Moti
         if got is None:
             raise _err(f"Frames: {n_frames} but the file ends after {done} frame lines", path, rd.lineno or None)
         block, first_line, n_lines = got
-        newlines = np.flatnonzero(np.frombuffer(block, dtype=np.uint8) == 10)
         need = n_frames - done
         if n_lines > need:  # lines after the announced frames may not be frames: parse them only when needed
-            cut = int(newlines[need - 1]) + 1
+            cut = int(np.flatnonzero(np.frombuffer(block, dtype=np.uint8) == 10)[need - 1]) + 1
             pending = (block[cut:], first_line + need, n_lines - need)
-            block, newlines = block[:cut], newlines[:need]
+            block, n_lines = block[:cut], need
         rows = None
         if kernel is not None:  # the compiled twin takes exact fast-path numbers only; else the numpy path
-            buf = np.empty((newlines.size, C))
+            buf = np.empty((n_lines, C))
             got_rows, status = kernel(np.frombuffer(block, dtype=np.uint8), C, buf)
             if status == 0:
                 rows = buf[:got_rows]
-        if rows is None and block.strip():
+        if rows is None and not _blank(block):
             rows = _parse_rows(block)
             if rows is not None and rows.shape[1] != C:
                 rows = None
@@ -557,11 +556,16 @@ def _warn_extra_lines(block: bytes, first_line: int, path: str, n_frames: int) -
     return False
 
 
+def _blank(block: bytes) -> bool:
+    """Only whitespace (``isspace`` stops at the first other byte; ``strip`` would copy the block)."""
+    return not block or block.isspace()
+
+
 def _parse_rows(block: bytes) -> Array | None:
     """The frame rows (n, C) of ``block`` (whole lines, each ending in ``\\n``; blank lines dropped) by numpy's C
     reader (``np.loadtxt``: correctly rounded numbers, every row the same length), or None when it refuses
     (the caller then locates the culprit and checks the row length)."""
-    if not block.strip():
+    if _blank(block):
         return None
     try:
         with warnings.catch_warnings():

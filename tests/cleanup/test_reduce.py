@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from animkit.animation.paths import bone_path
 from animkit.cleanup import body_height, bone_channel_path, greedy_decimate, motion_from_clip, reduce_motion
 from animkit.errors import InvalidInputError
 from animkit.rig import Skeleton, forward_kinematics
@@ -74,6 +75,96 @@ def test_reduction_never_exceeds_its_bound(case, relax, units):
     assert rep.worst_error == pytest.approx(d.max(), abs=1e-9 * max(1.0, bound))
     assert rep.keys <= rep.dense_keys
     assert rep.keys == sum(ch.n_keys for ch in clip.channels)
+
+
+def test_a_step_key_held_to_the_last_frame_is_measured_there():
+    """Regression: a 2-frame motion whose free root moves in frame 1.  The fitter kept the root translation and
+    the child's rotation as one STEP key each but measured them with a key at the last frame too, so it never
+    saw their error there (0.032 against a bound of 0.027), and the final check returned the clip anyway."""
+    sk = Skeleton.from_arrays(["j0", "j1"], [-1, 0], [[0, 0, 0], [0.0160141, -0.09059244, -0.24913504]],
+                              extents=[[0.00979893, 0.38660591, -0.4412722], [0.29121243, -0.38087275, -0.19214578]],
+                              joint_kinds=["free", "ball"])
+    rot = np.array([[[-0.91283759, 1.22899486, -1.31498833], [0.03381228, 1.26698195, 0.0048172]],
+                    [[-1.03186053, 1.42305401, -1.53935541], [0.02952514, 1.22292832, 0.01215382]]])
+    tr = np.zeros((2, 2, 3))
+    tr[1, 0] = [0.01701128, 0.01594575, -0.00678762]
+    m = Motion.from_arrays(sk, rot, tr, frame_time=1 / 60)
+    bound = 0.03125 * body_height(sk)
+    for relax in (1.0, 3.0):
+        clip, rep = reduce_motion(m, 0.03125, units="height", relax=relax, backend="numpy")
+        d = np.linalg.norm(played_points(m, clip) - dense_points(sk, m.quaternions(), m.translations), axis=-1)
+        assert d.max() <= bound
+        assert rep.worst_error == pytest.approx(d.max(), abs=1e-12)
+        # the root moves 0.024 and its child's rotation adds more at the leaf tip: neither can stay one key
+        assert clip[bone_path("j0", "translation")].n_keys == 2
+
+
+@st.composite
+def tiny_motions(draw):
+    """2-4 frames, translation rows on the root and on some non-roots (up to the size of the bones, so the
+    translated links are longer than their offsets), constant channels, big and small jumps."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**31)))
+    J = draw(st.integers(1, 5))
+    parents = [-1] + [int(rng.integers(0, j)) for j in range(1, J)]
+    offsets = rng.uniform(-1, 1, (J, 3)) * rng.uniform(0.05, 1.0, (J, 1))
+    offsets[0] = 0
+    extents = rng.uniform(-0.5, 0.5, (J, 3)) * (rng.random((J, 1)) < 0.8)
+    sk = Skeleton.from_arrays([f"j{k}" for k in range(J)], parents, offsets, extents,
+                              joint_kinds=["free"] + ["ball"] * (J - 1))
+    F = draw(st.integers(2, 4))
+    step = draw(st.sampled_from([1e-3, 0.05, 0.5]))  # how far a frame moves
+    rot = rng.normal(size=(1, J, 3)) + np.cumsum(rng.normal(scale=step, size=(F, J, 3)), axis=0)
+    rot *= rng.random((1, J, 3)) < 0.8  # some channels constant (zero)
+    tr = np.cumsum(rng.normal(scale=step, size=(F, J, 3)), axis=0)
+    tr[:, 1:] *= rng.random((1, J - 1, 1)) < 0.5  # translation rows on some non-roots
+    tr -= tr[:1] * (rng.random((1, J, 1)) < 0.5)  # some start at 0 (a translation that only moves later)
+    m = Motion.from_arrays(sk, rot, tr, frame_time=1 / draw(st.sampled_from([24.0, 60.0, 120.0])))
+    return m, draw(st.floats(1e-3, 0.1))
+
+
+@given(case=tiny_motions(), relax=st.sampled_from([1.0, 3.0]), units=st.sampled_from(["height", "file"]),
+       kinds=st.sampled_from([("step", "linear", "hermite"), ("step", "linear"), ("hermite",), ("step", "hermite")]))
+@settings(max_examples=150, deadline=None)
+def test_tiny_clips_with_translations_never_exceed_the_bound(case, relax, units, kinds):
+    m, tol = case
+    sk = m.skeleton
+    if units == "height":
+        try:
+            body_height(sk)
+        except InvalidInputError:  # a flat skeleton has no body height: only file units
+            with pytest.raises(InvalidInputError, match="no height"):
+                reduce_motion(m, tol, units=units)
+            return
+    clip, rep = reduce_motion(m, tol, units=units, relax=relax, kinds=kinds, backend="numpy")
+    bound = tol * (body_height(sk) if units == "height" else 1.0)
+    d = np.linalg.norm(played_points(m, clip) - dense_points(sk, m.quaternions(), m.translations), axis=-1)
+    assert d.max() <= bound * (1 + 1e-9) + 1e-12
+    assert rep.worst_error == pytest.approx(d.max(), abs=1e-9 * max(1.0, bound))
+    assert rep.keys == sum(ch.n_keys for ch in clip.channels) <= rep.dense_keys
+    assert all(ch.kind in ("step", "slerp", "linear", "hermite") for ch in clip.channels)
+
+
+@pytest.mark.parametrize("broken", ["first", "always"])
+def test_the_final_check_repairs_a_clip_the_rounds_got_wrong(walk, monkeypatch, broken):
+    """The written clip is verified whatever the forward-kinematics rounds concluded: with the rounds claiming
+    success without looking (once: the float64 repair rounds fix it; always: the channels above the offending
+    points, then every channel, get a key at every frame), the clip still keeps the bound."""
+    import animkit.cleanup.reduce as red
+
+    real = red._fk_rounds
+    calls = []
+
+    def lying(*args, **kwargs):
+        calls.append(1)
+        return True if broken == "always" or len(calls) == 1 else real(*args, **kwargs)
+
+    monkeypatch.setattr(red, "_fk_rounds", lying)
+    m = walk.take(np.arange(60))
+    clip, rep = reduce_motion(m, 0.002, backend="numpy")
+    d = np.linalg.norm(played_points(m, clip) - dense_points(m.skeleton, m.quaternions(), m.translations), axis=-1)
+    assert len(calls) >= 2  # the first clip was out of bound
+    assert d.max() <= 0.002 * rep.body_height and rep.worst_error == pytest.approx(d.max(), abs=1e-12)
+    assert rep.keys < rep.dense_keys if broken == "first" else rep.keys <= rep.dense_keys
 
 
 def test_walk_keeps_at_most_ten_percent_within_one_percent_of_body_height(walk131):

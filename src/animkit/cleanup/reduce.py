@@ -6,7 +6,8 @@ it, in any original frame.  Per-channel value tolerances alone drift -- errors o
 add up at the hand -- so the per-channel tolerances are derived from the bound in space:
 
 1. **Levers.**  A rotation error of angle ``e`` at joint ``j`` moves a point ``k`` below it by at most
-   ``2 sin(e / 2) L[j, k]``, ``L`` the length of the chain from ``j`` to ``k``; a translation error moves its
+   ``2 sin(e / 2) L[j, k]``, ``L`` the length of the chain from ``j`` to ``k`` (a link with a translation
+   channel counts its longest ``|offset + row|`` plus what its fit may stray); a translation error moves its
    subtree by its own size.  Summed down the chain (triangle inequality through the mixed poses) this bounds
    every point's error in every frame: ``B[k, f] = sum_c L[c, k] err_c(f)``.
 2. **Fit.**  Each channel starts with the tolerance that would alone reach the bound at its farthest point
@@ -22,8 +23,10 @@ add up at the hand -- so the per-channel tolerances are derived from the bound i
    (a few rounds; each round recomputes forward kinematics only for the frames whose curves changed).
    ``relax=1`` keeps the lever bound itself (which alone guarantees the tolerance).
 4. **Verify.**  The output :class:`animkit.animation.Clip` is sampled at every original frame, run through
-   forward kinematics and compared with the dense motion; the report gives the worst error (never above the
-   tolerance) and the keys kept.
+   forward kinematics in float64 and compared with the dense motion.  Should a point still be out (the rounds
+   run in float32), the curves are evaluated again from their keys and the rounds repeated in float64; then
+   the channels above the offending points get a key at every frame, then every channel (which reproduces the
+   motion).  A clip beyond the tolerance is never returned; the report gives the worst error and the keys kept.
 
 Long clips are split coarse to fine: the keys found on every fourth frame seed the full-rate pass, which then only
 splits the segments that the skipped frames violate.
@@ -156,12 +159,21 @@ def _points(skel: Any) -> tuple[list[int], list[int]]:
     return list(range(skel.n_bones)), leaves
 
 
-def _levers(skel: Any, ch: _Channels) -> Array:
-    """L (C, K): path length from each channel's joint to each measured point below it (1 for translations)."""
+def _levers(skel: Any, ch: _Channels, slack: float = 0.0) -> Array:
+    """L (C, K): path length from each channel's joint to each measured point below it (1 for translations).
+
+    A link's length is its offset, or for a joint with a translation channel the largest ``|offset + row|`` over
+    the frames plus ``slack`` (how far the fitted translation may stray from the dense one): the bound then holds
+    in every mixed pose of dense and fitted values.
+    """
     joints, leaves = _points(skel)
     K = len(joints) + len(leaves)
     J = skel.n_bones
-    off = np.linalg.norm(np.asarray(skel.offsets, dtype=float), axis=-1)
+    offsets = np.asarray(skel.offsets, dtype=float)
+    off = np.linalg.norm(offsets, axis=-1)
+    for c, j in enumerate(ch.tr_joints):
+        if skel.parents[j] >= 0 and ch.x.shape[1]:
+            off[j] = float(np.linalg.norm(offsets[j] + ch.x[c], axis=-1).max()) + slack
     # dist[a, b]: chain length from joint a down to joint b (inf when a is not an ancestor of b or b itself)
     dist = np.full((J, J), np.inf)
     for b in range(J):
@@ -348,8 +360,9 @@ def _fit_all(v: Array, tol: Array, dt: float, rotation: bool, kinds: Sequence[st
         sel = np.array([c for c in range(C) if best.kind[c] == kind], dtype=np.int64)
         seeded = keys0[sel].copy()
         seeded[:, sub] |= chosen_keys[sel]
-        if kind == "step":
-            k = seeded
+        if kind == "step":  # one key, as the clip writes it (the value held through the last frame)
+            k = np.zeros_like(seeded)
+            k[:, 0] = True
             val = _evaluate("step", v[sel], m[sel], k, dt, rotation)
             err = _chord(val, v[sel], rotation)
         else:
@@ -389,15 +402,19 @@ def _add_keys(fit: _Fit, v: Array, dt: float, rotation: bool, chans: NDArray[np.
         pick = np.array([fit.kind[c] == kind for c in chans.tolist()])
         sel = np.unique(chans[pick])
         keys = fit.keys[sel].copy()
-        if kind == "step":  # a constant channel that must follow the motion after all
+        prev0, nxt0 = _neighbours(keys)
+        was_step = kind == "step"
+        if was_step:  # a constant channel that must follow the motion after all: linear from its first frame
             keys[:, -1] = True
             for c in sel.tolist():
                 fit.kind[c] = "linear"
             kind = "linear"
-        prev0, nxt0 = _neighbours(keys)
         keys[np.searchsorted(sel, chans[pick]), frames[pick]] = True
         prev, nxt = _neighbours(keys)
-        rows, fr = np.nonzero((prev != prev0) | (nxt != nxt0) | keys & ~fit.keys[sel])
+        if was_step:  # a new curve: every frame
+            rows, fr = np.nonzero(np.ones_like(keys))
+        else:
+            rows, fr = np.nonzero((prev != prev0) | (nxt != nxt0) | keys & ~fit.keys[sel])
         m = _tangents(v[sel], dt)
         val = _eval_at(kind, v[sel], m, rows, fr, prev[rows, fr], nxt[rows, fr], dt, rotation)
         fit.keys[sel] = keys
@@ -470,23 +487,53 @@ def motion_from_clip(clip: Any, like: Motion, *, backend: str | None = None) -> 
     return Motion(skel, rot, tr, like.frame_time, like.name)
 
 
-def _fk_points(motion: Motion, quats: Array, translations: Array | None, backend: str | None) -> Array:
-    """Joint origins and leaf-bone tips (F, K, 3) of a quaternion pose (F, J, 4) on ``motion``'s skeleton."""
+def _fk_points(motion: Motion, pose: Array, translations: Array | None, backend: str | None,
+               relative: bool = False) -> Array:
+    """Joint origins and leaf-bone tips (F, K, 3) of a pose (F, J, 4) quaternions or (F, J, 3) pose rows.
+
+    ``relative``: forward kinematics with every root at the origin, its own placement (offset + translation)
+    added afterwards in float64 (float32 poses then lose precision only relative to the body, not to how far
+    the take walks).
+    """
     from ..rig import forward_kinematics
     from ._fk import fk_backend
 
     skel = motion.skeleton
     _, leaves = _points(skel)
-    lfb = np.asarray(forward_kinematics(skel, quats, translations, backend=fk_backend(backend)).local_from_bone)
-    tips = transform_points(lfb[:, leaves], np.asarray(skel.extents, dtype=float)[leaves])
-    return np.concatenate([lfb[..., :3, 3].astype(float), tips], axis=1)
+    roots = np.flatnonzero(np.asarray(skel.parents) < 0)
+    offsets = np.asarray(skel.offsets, dtype=float)
+    place = None
+    if relative:
+        tr64 = np.zeros((pose.shape[0], skel.n_bones, 3)) if translations is None else translations.astype(float)
+        place = offsets[roots] + tr64[:, roots]  # (F, n_roots, 3)
+        tr = np.zeros(tr64.shape, dtype=pose.dtype) if translations is None else translations.copy()
+        tr[:, roots] = -offsets[roots]
+        translations = tr
+    lfb = np.asarray(forward_kinematics(skel, pose, translations, backend=fk_backend(backend)).local_from_bone)
+    tips = transform_points(lfb[:, leaves], np.asarray(skel.extents, dtype=lfb.dtype)[leaves])
+    pts = np.concatenate([lfb[..., :3, 3], tips], axis=1).astype(float)
+    if place is not None:
+        root_of = np.array(_root_of(skel))
+        k_root = np.concatenate([root_of, root_of[leaves]])  # root of every measured point
+        pts += place[:, np.searchsorted(roots, k_root)]
+    return pts
+
+
+def _root_of(skel: Any) -> list[int]:
+    out = []
+    for j in range(skel.n_bones):
+        while skel.parents[j] >= 0:
+            j = int(skel.parents[j])
+        out.append(j)
+    return out
 
 
 def _point_positions(motion: Motion, q_all: Array, ch: _Channels | None, fits: tuple[_Fit, _Fit] | None,
                      backend: str | None, frames: NDArray[np.int64] | None = None, dtype: Any = np.float64
                      ) -> Array:
     """Measured points (F, K, 3) of the dense motion (``fits`` None) or of the fitted channels (``q_all`` the
-    motion's joint quaternions), at every frame or at ``frames``."""
+    motion's joint quaternions), at every frame or at ``frames``; float32 forward kinematics relative to the
+    roots (see :func:`_fk_points`)."""
     sel: Any = slice(None) if frames is None else frames
     q = np.array(q_all[sel], copy=True)
     tr = None if motion.translations is None else np.array(motion.translations[sel], copy=True)
@@ -496,25 +543,103 @@ def _point_positions(motion: Motion, q_all: Array, ch: _Channels | None, fits: t
         if ch.tr_joints:
             tr = np.zeros((*q.shape[:-1], 3)) if tr is None else tr
             tr[:, ch.tr_joints] = fits[1].val[:, sel].transpose(1, 0, 2)
-    return _fk_points(motion, q.astype(dtype), None if tr is None else tr.astype(dtype), backend)
+    f32 = np.dtype(dtype) == np.float32
+    return _fk_points(motion, q.astype(dtype), None if tr is None else tr.astype(dtype), backend, relative=f32)
 
 
-def _measure(motion: Motion, clip: Any, backend: str | None, q_all: Array | None = None,
-             dense: Array | None = None) -> tuple[float, str, int]:
-    """Worst distance (file units) of joints and leaf tips between ``motion`` and what ``clip`` plays on it."""
-    skel = motion.skeleton
-    _, leaves = _points(skel)
-    if q_all is None:
-        q_all = motion.quaternions()
-    if dense is None:
-        dense = _fk_points(motion, q_all, motion.translations, backend)
+def _clip_errors(motion: Motion, clip: Any, dense: Array, q_all: Array, backend: str | None) -> Array:
+    """Distances (F, K) of joints and leaf tips between the dense points and what ``clip`` plays on ``motion``,
+    in float64."""
     q, tr = _clip_pose(clip, motion, q_all, backend)
-    d = np.linalg.norm(_fk_points(motion, q, tr, backend) - dense, axis=-1)
+    return np.asarray(np.linalg.norm(_fk_points(motion, q, tr, backend) - dense, axis=-1))
+
+
+def _worst(skel: Any, d: Array) -> tuple[float, str, int]:
+    """The largest distance of ``d`` (F, K) with its point's name and frame."""
     if d.size == 0:
         return 0.0, "", 0
+    _, leaves = _points(skel)
     f, k = np.unravel_index(int(np.argmax(d)), d.shape)
     names = list(skel.names) + [f"{skel.names[j]}_End" for j in leaves]
     return float(d[f, k]), names[k], int(f)
+
+
+def _measure(motion: Motion, clip: Any, backend: str | None) -> tuple[float, str, int]:
+    """Worst distance (file units) of joints and leaf tips between ``motion`` and what ``clip`` plays on it."""
+    q_all = motion.quaternions()
+    dense = _fk_points(motion, q_all, motion.translations, backend)
+    return _worst(motion.skeleton, _clip_errors(motion, clip, dense, q_all, backend))
+
+
+def _resync(fit: _Fit, v: Array, dt: float, rotation: bool) -> None:
+    """Evaluate every channel's curve again at every frame from its keys and kind (values, residuals), in place."""
+    m = _tangents(v, dt)
+    for kind in sorted(set(fit.kind)):
+        sel = np.array([c for c in range(len(fit.kind)) if fit.kind[c] == kind], dtype=np.int64)
+        if kind == "step":
+            fit.keys[sel] = False
+            fit.keys[sel, 0] = True
+        fit.val[sel] = _evaluate(kind, v[sel], m[sel], fit.keys[sel], dt, rotation)
+        fit.err[sel] = _chord(fit.val[sel], v[sel], rotation)
+    fit.dirty[:] = True
+
+
+def _densify(fit: _Fit, v: Array, which: NDArray[np.int64]) -> None:
+    """Channels ``which`` keyed at every frame (linear: the dense values exactly), in place."""
+    for c in which.tolist():
+        fit.kind[c] = "linear"
+    fit.keys[which] = True
+    fit.val[which] = v[which]
+    fit.err[which] = 0.0
+    fit.dirty[:] = True
+
+
+def _fk_rounds(motion: Motion, q_all: Array, ch: _Channels, fits: tuple[_Fit, _Fit], lever: Array, dense: Array,
+               tol: float, margin: float, dtype: Any, backend: str | None, max_rounds: int) -> bool:
+    """Forward kinematics of the fitted channels; every (frame, point) beyond ``tol - margin`` blames the channel
+    that moves that point most in that frame, which gets a key at the worst such frame of each of its segments;
+    again until none is (True) or no blamed channel can improve, or after ``max_rounds`` (False).  Each round
+    runs forward kinematics only for the frames whose curves changed."""
+    fit_r, fit_t = fits
+    R = len(ch.rot_joints)
+    limit = tol - margin
+    pts = np.empty_like(dense)
+    fit_r.dirty[:] = True
+    for _ in range(max_rounds):
+        dirty = np.flatnonzero(fit_r.dirty | fit_t.dirty)
+        if dirty.size:
+            pts[dirty] = _point_positions(motion, q_all, ch, fits, backend, dirty, dtype)
+        fit_r.dirty[:] = False
+        fit_t.dirty[:] = False
+        e = np.linalg.norm(pts - dense, axis=-1)  # (F, K)
+        fv, kv = np.nonzero(e > limit)
+        if fv.size == 0:
+            return True
+        err = np.concatenate([fit_r.err, fit_t.err], axis=0)  # (C, F)
+        score = lever[:, kv] * err[:, fv]
+        cv = np.argmax(score, axis=0)
+        able = score[cv, np.arange(cv.size)] > 0  # a channel already exact there cannot help
+        if not able.any():
+            return False
+        fv, kv, cv = fv[able], kv[able], cv[able]
+        keys_all = np.concatenate([fit_r.keys, fit_t.keys], axis=0)
+        seg = np.cumsum(keys_all, axis=1)[cv, fv]  # segment of the blamed channel holding each frame
+        order = np.lexsort((-e[fv, kv], seg, cv))  # by channel, segment, worst first
+        _, first = np.unique(np.stack([cv[order], seg[order]], axis=1), axis=0, return_index=True)
+        cv, fv = cv[order][first], fv[order][first]
+        for fit, vals, rotation, pick in ((fit_r, ch.q, True, cv < R), (fit_t, ch.x, False, cv >= R)):
+            _add_keys(fit, vals, ch.dt, rotation, cv[pick] - (0 if rotation else R), fv[pick])
+    return False
+
+
+def _height(skel: Any, up_axis: int, units: str) -> float:
+    """The body height; NaN for a skeleton flat along ``up_axis`` when the tolerance is in file units."""
+    if units == "height":
+        return body_height(skel, up_axis)
+    try:
+        return body_height(skel, up_axis)
+    except InvalidInputError:
+        return float("nan")
 
 
 # ----------------------------------------------------------------------------------------- public
@@ -570,18 +695,25 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
     if motion.n_frames < 1:
         raise InvalidInputError("the motion has no frames")
     skel = motion.skeleton
-    bh = body_height(skel, up_axis)
+    bh = _height(skel, up_axis, units)
     tol = float(tolerance) * (bh if units == "height" else 1.0)
     q_all = motion.quaternions()
     ch = _channels(motion, q_all)
-    lever = _levers(skel, ch)  # (C, K)
+    target = tol * relax
+    lever = _levers(skel, ch, slack=target)  # (C, K)
+    dense = _point_positions(motion, q_all, None, None, backend)
+    scale = max(bh if np.isfinite(bh) else 0.0, float(lever.max(initial=0.0)),
+                float(np.abs(dense).max(initial=0.0)) * 1e-3, tol * 1e-3)
+    if tol < 1e-9 * scale:
+        raise InvalidInputError(f"tolerance {tol:g} file units is below what float64 playback resolves for this "
+                                f"motion (1e-9 of its size {scale:g})")
     R = len(ch.rot_joints)
     reach = lever.max(axis=1) if lever.size else np.zeros(ch.n)
     ctol = np.where(reach > 0, tol / np.where(reach > 0, reach, 1.0), np.inf)
     ctol = np.minimum(ctol, 2.0)  # a chord never exceeds 2
     fit_r = _fit_all(ch.q, ctol[:R], ch.dt, True, kinds)
     fit_t = _fit_all(ch.x, ctol[R:], ch.dt, False, kinds)
-    dense = _point_positions(motion, q_all, None, None, backend)
+    fits = (fit_r, fit_t)
 
     def tighten(factor: Array) -> Array:
         factor = np.where(factor > 1.0, factor * 1.05, 1.0)
@@ -592,56 +724,51 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
     def below(excess: Array) -> Array:  # per channel: the worst excess of the points it moves
         return np.max(np.where(lever > 0, excess[None, :], 1.0), axis=1)
 
+    def lever_bound(limit: float) -> None:  # tighten until the lever sum B is within ``limit``
+        nonlocal ctol
+        for _ in range(400):
+            b = lever.T @ np.concatenate([fit_r.err, fit_t.err], axis=0)  # (K, F)
+            if b.max(initial=0.0) <= limit * (1 - 1e-9):
+                return
+            ctol = tighten(below(np.where(b > limit * (1 - 1e-9), b / limit, 1.0).max(axis=1)))
+
     # the lever sum bounds the error but is pessimistic: allocate against ``relax`` times the bound, then let
     # forward kinematics tighten the channels above the points that still exceed it
-    target = tol * relax
-    bound = 0.0
-    for _ in range(400):
-        b = lever.T @ np.concatenate([fit_r.err, fit_t.err], axis=0)  # (K, F)
-        bound = float(b.max(initial=0.0))
-        if bound <= target * (1 - 1e-9):
+    lever_bound(target)
+    # float32 rounds (three times faster) while their rounding (about 1e-6 of the body, roots placed in float64)
+    # is small against the tolerance; the written clip is verified in float64 below
+    margin32 = max(1e-4 * tol, 4e-6 * scale)
+    dtype: Any = np.float32 if margin32 <= 0.01 * tol else np.float64
+    margin = margin32 if dtype == np.float32 else 1e-9 * tol
+    if not _fk_rounds(motion, q_all, ch, fits, lever, dense, tol, margin, dtype, backend, 200):
+        lever_bound(tol)  # the lever bound at the tolerance itself holds in every frame
+    # verify the clip as written: sampled at every frame by its own curves, forward kinematics in float64; where a
+    # point is still out (rounding of the rounds), key again in float64, then key every frame of the channels above
+    # it, then of every channel (a key at every frame reproduces the motion)
+    clip = _clip_of(motion, ch, fits, name or motion.name or "reduced")
+    d = _clip_errors(motion, clip, dense, q_all, backend)
+    for attempt in range(4):
+        if d.max(initial=0.0) <= tol:
             break
-        ctol = tighten(below(np.where(b > target * (1 - 1e-9), b / target, 1.0).max(axis=1)))
-    pts = np.empty_like(dense)
-    fit_r.dirty[:] = True
-    for _ in range(200):
-        # forward kinematics again only for the frames whose fitted values changed since the last check
-        dirty = np.flatnonzero(fit_r.dirty | fit_t.dirty)
-        if dirty.size:
-            # float32 for the rounds (three times faster); the clip is verified in float64 at the end
-            pts[dirty] = _point_positions(motion, q_all, ch, (fit_r, fit_t), backend, dirty, np.float32)
-        fit_r.dirty[:] = False
-        fit_t.dirty[:] = False
-        e = np.linalg.norm(pts - dense, axis=-1)  # (F, K)
-        if e.max(initial=0.0) <= tol * (1 - 1e-4):  # margin for float32 rounding (~1e-6 of the body)
-            break
-        # every (frame, point) still out of tolerance blames the channel that moves that point most in that
-        # frame; each blamed channel gets a key at the worst such frame of each of its segments
-        fv, kv = np.nonzero(e > tol * (1 - 1e-4))
-        err = np.concatenate([fit_r.err, fit_t.err], axis=0)  # (C, F)
-        cv = np.argmax(lever[:, kv] * err[:, fv], axis=0)
-        keys_all = np.concatenate([fit_r.keys, fit_t.keys], axis=0)
-        seg = np.cumsum(keys_all, axis=1)[cv, fv]  # segment of the blamed channel holding each frame
-        order = np.lexsort((-e[fv, kv], seg, cv))  # by channel, segment, worst first
-        _, first = np.unique(np.stack([cv[order], seg[order]], axis=1), axis=0, return_index=True)
-        cv, fv = cv[order][first], fv[order][first]
-        for fit, vals, rotation, sel in ((fit_r, ch.q, True, cv < R), (fit_t, ch.x, False, cv >= R)):
-            _add_keys(fit, vals, ch.dt, rotation, cv[sel] - (0 if rotation else R), fv[sel])
-    else:  # pragma: no cover - fall back on the lever bound at the tolerance itself, which always holds
-        for _ in range(400):
-            b = lever.T @ np.concatenate([fit_r.err, fit_t.err], axis=0)
-            if b.max(initial=0.0) <= tol * (1 - 1e-9):
-                break
-            ctol = tighten(below(np.where(b > tol * (1 - 1e-9), b / tol, 1.0).max(axis=1)))
+        if attempt < 2:
+            _resync(fit_r, ch.q, ch.dt, True)
+            _resync(fit_t, ch.x, ch.dt, False)
+            _fk_rounds(motion, q_all, ch, fits, lever, dense, tol, 1e-9 * tol, np.float64, backend, 50)
+        else:
+            out = d.max(axis=0) > tol
+            which = np.any(lever[:, out] > 0, axis=1) if attempt == 2 else np.ones(ch.n, dtype=bool)
+            _densify(fit_r, ch.q, np.flatnonzero(which[:R]))
+            _densify(fit_t, ch.x, np.flatnonzero(which[R:]))
+        clip = _clip_of(motion, ch, fits, name or motion.name or "reduced")
+        d = _clip_errors(motion, clip, dense, q_all, backend)
+    worst, where, frame = _worst(skel, d)
+    if worst > tol:  # pragma: no cover - every frame keyed reproduces the motion to rounding, far below tol
+        raise InvalidInputError(f"tolerance {tol:g} cannot be met: the dense clip plays {worst:g} away")
     bound = float((lever.T @ np.concatenate([fit_r.err, fit_t.err], axis=0)).max(initial=0.0))
-    clip = _clip_of(motion, ch, (fit_r, fit_t), name or motion.name or "reduced")
-    worst, where, frame = _measure(motion, clip, backend, q_all, dense)
-    if worst > tol and relax > 1.0:  # pragma: no cover - rounding between the fit and the clip's own curves
-        return reduce_motion(motion, tolerance, units=units, kinds=kinds, up_axis=up_axis, name=name, relax=1.0,
-                             backend=backend)
     kinds_n: dict[str, int] = {k: 0 for k in KINDS}
-    for k in fit_r.kind + fit_t.kind:
-        kinds_n[k] += 1
+    for fit in fits:
+        for c, k in enumerate(fit.kind):
+            kinds_n["step" if fit.keys[c].sum() == 1 else k] += 1  # as the clip writes it
     per = {c.path: c.n_keys for c in clip.channels}
     report = ReduceReport("bounded", tol, int(sum(per.values())), motion.n_frames * ch.n, kinds_n, per, worst, where,
                           frame, bound, bh)
@@ -709,8 +836,8 @@ def greedy_decimate(motion: Motion, tolerance: float = 1e-4, *, up_axis: int = 1
                                    value_type="quat" if rotation else "float"))
                 kinds_n["linear"] += 1
     clip = Clip(name or motion.name or "decimated", motion.duration, out)
-    worst, where, frame = _measure(motion, clip, backend, q_all)
+    worst, where, frame = _measure(motion, clip, backend)
     per = {c.path: c.n_keys for c in clip.channels}
     report = ReduceReport("greedy", float(tolerance), int(sum(per.values())), motion.n_frames * ch.n, kinds_n, per,
-                          worst, where, frame, float("nan"), body_height(skel, up_axis))
+                          worst, where, frame, float("nan"), _height(skel, up_axis, "file"))
     return clip, report

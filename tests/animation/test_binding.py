@@ -251,6 +251,51 @@ def test_bvh_motion_round_trips_through_a_quaternion_clip() -> None:
                     forward_kinematics(m.skeleton, r_ref).parent_from_bone, atol=1e-9)
 
 
+def test_sample_over_a_base_pose() -> None:
+    """``base=``: joints without a channel keep the base's pose and translation rows (a clip played over a
+    motion), driven joints take the clip's, and quaternion channels start nearest the base's first row."""
+    sk = kinds_rig()
+    t, rot, trans = kinds_motion(sk)
+    rot[:, 3, 0] += 2 * np.pi  # a ball joint's angle a turn away from its principal value
+    clip = clip_from_poses(sk, t, rot, trans, rotation="quat", rotation_kind="slerp", joints=["ball"])
+    base_rot = np.full((t.size, 5, 3), 0.25)
+    base_rot[:, 3] = rot[0, 3] + 0.1  # near the turned representation
+    base_tr = np.full((t.size, 5, 3), -0.5)
+    r, tr = bind(clip, sk).sample(t, base=(base_rot, base_tr))
+    assert_allclose(r[:, 3], rot[:, 3], atol=1e-9)  # nearest the base at frame 0, then continuous
+    others = [0, 1, 2, 4]
+    assert_allclose(r[:, others], base_rot[:, others]) and assert_allclose(tr, base_tr)
+    r0, tr0 = bind(clip, sk).sample(t)  # without a base: the rest pose, principal values at frame 0
+    assert_allclose(r0[:, others], 0.0) and assert_allclose(tr0, 0.0)
+    assert_allclose(r0[:, 3, 0], rot[:, 3, 0] - 2 * np.pi, atol=1e-9)
+    # broadcasting base rows (one pose for every time), and None translations
+    r1, tr1 = bind(clip, sk).sample(t[:3], base=(base_rot[0], None))
+    assert_allclose(r1[:, others], base_rot[:3, others]) and assert_allclose(tr1, 0.0)
+    with pytest.raises(InvalidInputError, match="broadcast"):
+        bind(clip, sk).sample(t, base=(np.zeros((2, 5, 3)), None))
+
+
+def test_four_float_rotation_curves_are_normalized_quaternions() -> None:
+    """A bones/<b>/rotation channel may hold quaternion components on a float curve (glTF CUBICSPLINE
+    rotations): its samples are normalized, so it plays the rotation of the normalized curve."""
+    sk = kinds_rig()
+    t = np.linspace(0, 1, 5)
+    q = Rotation.from_rotvec(np.outer(t, [0.3, -1.0, 0.5])).as_quat()
+    tangents = np.gradient(q, t, axis=0)
+    cubic = Clip("c", None, [Channel("bones/ball/rotation", t, 2.0 * q, "hermite", value_type="float",
+                                     tangents=2.0 * tangents)])
+    tt = np.linspace(0, 1, 17)
+    r, _ = bind(cubic, sk).sample(tt)
+    raw = np.asarray(cubic.sample(tt)["bones/ball/rotation"])
+    want = Rotation.from_quat(raw / np.linalg.norm(raw, axis=-1, keepdims=True))
+    got = forward_kinematics(sk, r).parent_from_bone[:, 3, :3, :3]
+    a = np.asarray(sk.axes[3])
+    rest = Rotation.from_quat(sk.rest_rotations[3]).as_matrix()
+    assert_allclose(got, rest @ a @ want.as_matrix() @ a.T, atol=1e-12)  # R_rest A R_joint A^T
+    with pytest.raises(InvalidInputError, match="must hold quat values"):
+        bind(Clip("c", None, [Channel("bones/ball/rotation", t, np.zeros((5, 5)), "linear")]), sk)
+
+
 def test_euler_clip_to_motion_and_frame_times() -> None:
     sk = kinds_rig()
     t, rot, trans = kinds_motion(sk)

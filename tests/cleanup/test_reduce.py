@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from animkit.animation.paths import bone_path
-from animkit.cleanup import body_height, bone_channel_path, greedy_decimate, motion_from_clip, reduce_motion
+from animkit.cleanup import body_height, greedy_decimate, motion_from_clip, reduce_motion
 from animkit.errors import InvalidInputError
 from animkit.rig import Skeleton, forward_kinematics
 from animkit.rig.motion import Motion
@@ -23,7 +23,7 @@ def played_points(motion: Motion, clip) -> np.ndarray:
     q = motion.quaternions()
     tr = None if motion.translations is None else motion.translations.copy()
     for j, nm in enumerate(sk.names):
-        rp, tp = bone_channel_path(nm, "rotation"), bone_channel_path(nm, "translation")
+        rp, tp = bone_path(nm, "rotation"), bone_path(nm, "translation")
         if rp in clip:
             v = np.asarray(s[rp])
             q[:, j] = v / np.linalg.norm(v, axis=-1, keepdims=True)
@@ -190,11 +190,11 @@ def test_kinds_step_linear_hermite():
     rot[:, 2, 2] = 0.6 * np.sin(2 * t)  # smooth: cubic Hermite
     m = Motion.from_arrays(sk, rot, None, frame_time=1 / 60)  # root and c stay at rest: step, one key
     clip, rep = reduce_motion(m, 1e-3, backend="numpy")
-    assert clip[bone_channel_path("root", "rotation")].kind == "step"
-    assert clip[bone_channel_path("c", "rotation")].n_keys == 1
-    a = clip[bone_channel_path("a", "rotation")]
+    assert clip[bone_path("root", "rotation")].kind == "step"
+    assert clip[bone_path("c", "rotation")].n_keys == 1
+    a = clip[bone_path("a", "rotation")]
     assert a.kind == "slerp" and a.n_keys == 2
-    b = clip[bone_channel_path("b", "rotation")]
+    b = clip[bone_path("b", "rotation")]
     assert b.kind == "hermite" and 2 < b.n_keys < 20
     assert rep.kinds == {"step": 2, "linear": 1, "hermite": 1}
     _, rep2 = reduce_motion(m, 1e-3, kinds=["linear"], backend="numpy")

@@ -16,8 +16,10 @@ so that nothing else parses a path.  Here:
   joint value (``euler`` for ball / free joints, or ``rotation`` quaternions; ``angle`` for hinges, ``length``
   for pistons, ``translation`` rows), keyed at every frame or at chosen key times.
 
-Bones without a channel take the rest value (0).  Quaternion channels become Euler angles by
-:func:`animkit.rig.joint_angles_from_local` (continuous along the sampled times).
+Bones without a channel take the rest value (0), or a given base pose's.  Quaternion channels become Euler angles
+by :func:`animkit.rig.joint_angles_from_local` (continuous along the sampled times).  A ``bones/<b>/rotation``
+channel may also hold its quaternion components as 4 floats on a float curve (glTF CUBICSPLINE rotations, e.g.
+the Hermite rotations of :func:`animkit.cleanup.reduce_motion`): its samples are normalized.
 """
 
 from __future__ import annotations
@@ -196,18 +198,31 @@ class ClipBinding:
                 for p, (js, cs) in groups.items()}
 
     # ------------------------------------------------------------------ clip -> poses
-    def sample(self, times: ArrayLike, *, backend: str | None = None) -> tuple[Array, Array]:
+    def sample(self, times: ArrayLike, *, backend: str | None = None,
+               base: tuple[ArrayLike, ArrayLike | None] | None = None) -> tuple[Array, Array]:
         """Pose arrays of the clip at ``times`` (shape ``S``, seconds).
+
+        Parameters
+        ----------
+        times : array_like, shape S
+        backend : str, optional
+            The clip sampler's (see :meth:`animkit.animation.Clip.sample`).
+        base : (rotations, translations), optional
+            Pose rows and Motion translation rows, each broadcastable to ``S + (J, 3)`` (``translations`` may be
+            None), that the joints without a channel keep (default 0, the rest pose): the clip played over a
+            motion, e.g. a reduced clip over the take it came from.  Quaternion channels then start nearest
+            ``rotations`` at the first time.
 
         Returns
         -------
         rotations : ndarray, shape S + (J, 3)
             Pose rows (radians; pistons: length) as :func:`animkit.rig.forward_kinematics` reads them: Euler
-            angles in each joint's order, hinge angle / piston length in component 0; bones without a channel 0.
-            Quaternion channels are converted by :func:`animkit.rig.joint_angles_from_local`, continuous along
-            the first axis of ``times`` (in the order given).
+            angles in each joint's order, hinge angle / piston length in component 0; bones without a channel 0
+            (or ``base``'s).  Quaternion channels are converted by :func:`animkit.rig.joint_angles_from_local`,
+            continuous along the first axis of ``times`` (in the order given).
         translations : ndarray, shape S + (J, 3)
-            Motion translation rows (added to the offsets); 0 for joints without a translation channel.
+            Motion translation rows (added to the offsets); 0 (or ``base``'s) for joints without a translation
+            channel.
         """
         t = as_float_array("times", times)
         S = t.shape
@@ -216,6 +231,19 @@ class ClipBinding:
         N, J = flat.shape[0], self.skeleton.n_bones
         rot = np.zeros((N, J, 3))
         trans = np.zeros((N, J, 3))
+        reference = None
+        if base is not None:
+            rows = [as_float_array(f"base {k}", v) for k, v in zip(("rotations", "translations"), base)
+                    if v is not None]
+            try:
+                full = [np.broadcast_to(r, (*S, J, 3)) for r in rows]
+            except ValueError:
+                raise InvalidInputError(f"base arrays must broadcast to {(*S, J, 3)}, got "
+                                        f"{[r.shape for r in rows]}") from None
+            rot[:] = full[0].reshape(N, J, 3)
+            if len(full) > 1:
+                trans[:] = full[1].reshape(N, J, 3)
+            reference = full[0][0] if S else full[0]  # what quaternion channels start nearest
         plan = self._plan
         for prop in ("euler", "pose"):
             if prop in plan:
@@ -224,12 +252,14 @@ class ClipBinding:
         for prop in ("angle", "length"):
             if prop in plan:
                 js, cs = plan[prop]
+                rot[:, js] = 0.0
                 rot[:, js, 0] = flat[:, cs[:, 0]]
         if "rotation" in plan:
             js, cs = plan["rotation"]
-            m = matrix_from_quat(flat[:, cs].reshape(*S, js.size, 4))
-            rot[:, js] = joint_angles_from_local(self.skeleton, m, frame="joint", joints=js.tolist()
-                                                 ).reshape(N, js.size, 3)
+            m = matrix_from_quat(flat[:, cs].reshape(*S, js.size, 4))  # normalized (4-float curves too)
+            ref = None if reference is None or N == 0 else reference[..., js, :]
+            rot[:, js] = joint_angles_from_local(self.skeleton, m, frame="joint", joints=js.tolist(),
+                                                 reference=ref).reshape(N, js.size, 3)
         if "translation" in plan:
             js, cs = plan["translation"]
             trans[:, js] = flat[:, cs]
@@ -371,7 +401,10 @@ def bind(clip: Clip, skeleton: Skeleton, *, strict: bool = True) -> ClipBinding:
                           f"Euler angles are {bone_path(skeleton.names[j], 'euler')!r})", LegacyPathWarning,
                           stacklevel=2)
             prop = "pose"
-        _expect(PROPERTIES[("bones", prop)], ch)
+        if not (prop == "rotation" and ch.value_type == "float" and tuple(ch.value_shape) == (4,)):
+            _expect(PROPERTIES[("bones", prop)], ch)
+        # else quaternion components on a float curve (glTF CUBICSPLINE rotations, a reduced clip's Hermite
+        # rotations): normalized when sampled
         kind = skeleton.joint_kinds[j]
         allowed = _KINDS_OF.get(prop)
         if allowed is not None and kind not in allowed:

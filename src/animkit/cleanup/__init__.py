@@ -29,7 +29,7 @@ from .filters import (
 )
 from .footskate import FootSkateReport, fix_foot_skate, foot_skate
 from .pipeline import CleanResult, clean
-from .reduce import ReduceReport, bone_channel_path, greedy_decimate, motion_from_clip, reduce_motion
+from .reduce import ReduceReport, greedy_decimate, motion_from_clip, reduce_motion
 from .spikes import Change, ChangeReport, despike, fill_gaps, fill_gaps_array, find_gaps, find_spikes, repair
 
 __all__ = [
@@ -43,7 +43,6 @@ __all__ = [
     "FootSkateReport",
     "ReduceReport",
     "body_height",
-    "bone_channel_path",
     "clean",
     "contact_arrays",
     "despike",

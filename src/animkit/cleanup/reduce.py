@@ -40,9 +40,11 @@ them: component-wise on hemisphere-continuous quaternions, then normalized), whi
 slerp) between the last kept key and the next key reproduces it within ``tolerance`` in every component.  It
 bounds nothing in space; the same report measures its worst joint error.
 
-Clip channels are ``bones/<joint>/rotation`` (the joint rotation as forward kinematics applies it, x y z w) and
-``bones/<joint>/translation`` (offset + translation, as BVH and glTF store them), named by one function,
-:func:`bone_channel_path`.
+Clip channels follow the channel grammar (:func:`animkit.animation.paths.bone_path`): ``bones/<joint>/rotation``
+(the joint rotation as forward kinematics applies it, x y z w; a Hermite one holds the 4 components on a float
+curve, normalized when sampled, as glTF CUBICSPLINE does) and ``bones/<joint>/translation`` (the Motion's
+translation row, added to the offset).  Clips are decoded by the binding layer
+(:meth:`animkit.animation.binding.ClipBinding.sample`), for the final check as for :func:`motion_from_clip`.
 """
 
 from __future__ import annotations
@@ -54,25 +56,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..animation.paths import bone_path
 from ..errors import InvalidInputError
 from ..rig.motion import Motion
 from ..transforms import quat_normalize, quat_slerp, transform_points
 from .body import body_height
 from .filters import hemisphere_continuous
 
-__all__ = ["KINDS", "ReduceReport", "bone_channel_path", "greedy_decimate", "motion_from_clip", "reduce_motion"]
+__all__ = ["KINDS", "ReduceReport", "greedy_decimate", "motion_from_clip", "reduce_motion"]
 
 Array = NDArray[Any]
 BoolArray = NDArray[np.bool_]
 KINDS = ("step", "linear", "hermite")
-
-
-def bone_channel_path(bone: str, prop: str) -> str:
-    """The clip channel path of a bone property (``"rotation"`` or ``"translation"``), from the channel grammar
-    (:func:`animkit.animation.paths.bone_path`)."""
-    from ..animation.paths import bone_path
-
-    return bone_path(bone, prop)
 
 
 @dataclass(frozen=True, eq=False)
@@ -437,7 +432,7 @@ def _clip_of(motion: Motion, ch: _Channels, fits: tuple[_Fit, _Fit], name: str) 
         m = _tangents(vals, ch.dt)
         for c, j in enumerate(joints):
             k = np.flatnonzero(fit.keys[c])
-            path = bone_channel_path(skel.names[j], prop)
+            path = bone_path(skel.names[j], prop)
             kind = fit.kind[c]
             if kind == "step" or k.size == 1:
                 out.append(Channel(path, t[k[:1]], vals[c, k[:1]], "step",
@@ -450,41 +445,28 @@ def _clip_of(motion: Motion, ch: _Channels, fits: tuple[_Fit, _Fit], name: str) 
     return Clip(name, motion.duration, out)
 
 
-def _clip_pose(clip: Any, like: Motion, q_all: Array, backend: str | None) -> tuple[Array, Array | None]:
-    """Joint quaternions (F, J, 4) and translations a clip plays at ``like``'s frames (``q_all``: ``like``'s)."""
+def _clip_rows(clip: Any, like: Motion, backend: str | None) -> tuple[Array, Array | None]:
+    """Pose rows and translation rows (F, J, 3) that ``clip`` plays at ``like``'s frames, through the binding
+    (:meth:`animkit.animation.binding.ClipBinding.sample`); joints without a channel keep ``like``'s values.
+    Translations are None when neither ``like`` nor the clip has any."""
+    from ..animation.binding import bind
     from ._fk import fk_backend
 
-    skel = like.skeleton
-    sample = clip.sample(like.times, backend=fk_backend(backend))
-    q = np.array(q_all, copy=True)
-    tr = None if like.translations is None else np.array(like.translations, copy=True)
-    for j, nm in enumerate(skel.names):
-        rp = bone_channel_path(nm, "rotation")
-        if rp in clip:
-            q[:, j] = quat_normalize(np.asarray(sample[rp], dtype=float))
-        tp = bone_channel_path(nm, "translation")
-        if tp in clip:
-            if tr is None:
-                tr = np.zeros(like.rotations.shape)
-            tr[:, j] = np.asarray(sample[tp], dtype=float)
-    return q, tr
+    bound = bind(clip, like.skeleton)
+    rot, tr = bound.sample(like.times, backend=fk_backend(backend), base=(like.rotations, like.translations))
+    return rot, (tr if like.translations is not None or bound.translated.any() else None)
 
 
 def motion_from_clip(clip: Any, like: Motion, *, backend: str | None = None) -> Motion:
     """The dense motion a reduced clip plays on ``like``'s skeleton, at ``like``'s frames.
 
-    Rotation channels (quaternion or 4-float Hermite, normalized) become each joint's Euler angles (continuous
-    with ``like``'s), translation channels the translation rows; joints without a channel keep ``like``'s values.
-    ``backend`` is the clip sampler's (see :meth:`animkit.animation.Clip.sample`).
+    The clip is decoded by the binding layer (:meth:`animkit.animation.binding.ClipBinding.sample`): rotation
+    channels (quaternions, or 4-float Hermite curves, normalized) become Euler angles continuous over the frames
+    from ``like``'s first frame on, translation channels the translation rows; joints without a channel keep
+    ``like``'s values.  ``backend`` is the clip sampler's (see :meth:`animkit.animation.Clip.sample`).
     """
-    from ..rig.motion import euler_from_quat_per_joint
-
-    skel = like.skeleton
-    q, tr = _clip_pose(clip, like, like.quaternions(), backend)
-    rot = euler_from_quat_per_joint(skel, q, reference=like.rotations)
-    fixed = ~skel.dof_mask.any(axis=-1)
-    rot[:, fixed] = like.rotations[:, fixed]
-    return Motion(skel, rot, tr, like.frame_time, like.name)
+    rot, tr = _clip_rows(clip, like, backend)
+    return Motion(like.skeleton, rot, tr, like.frame_time, like.name)
 
 
 def _fk_points(motion: Motion, pose: Array, translations: Array | None, backend: str | None,
@@ -547,11 +529,11 @@ def _point_positions(motion: Motion, q_all: Array, ch: _Channels | None, fits: t
     return _fk_points(motion, q.astype(dtype), None if tr is None else tr.astype(dtype), backend, relative=f32)
 
 
-def _clip_errors(motion: Motion, clip: Any, dense: Array, q_all: Array, backend: str | None) -> Array:
-    """Distances (F, K) of joints and leaf tips between the dense points and what ``clip`` plays on ``motion``,
-    in float64."""
-    q, tr = _clip_pose(clip, motion, q_all, backend)
-    return np.asarray(np.linalg.norm(_fk_points(motion, q, tr, backend) - dense, axis=-1))
+def _clip_errors(motion: Motion, clip: Any, dense: Array, backend: str | None) -> Array:
+    """Distances (F, K) of joints and leaf tips between the dense points and what ``clip`` plays on ``motion``
+    (:func:`motion_from_clip`), in float64."""
+    rot, tr = _clip_rows(clip, motion, backend)
+    return np.asarray(np.linalg.norm(_fk_points(motion, rot, tr, backend) - dense, axis=-1))
 
 
 def _worst(skel: Any, d: Array) -> tuple[float, str, int]:
@@ -566,9 +548,8 @@ def _worst(skel: Any, d: Array) -> tuple[float, str, int]:
 
 def _measure(motion: Motion, clip: Any, backend: str | None) -> tuple[float, str, int]:
     """Worst distance (file units) of joints and leaf tips between ``motion`` and what ``clip`` plays on it."""
-    q_all = motion.quaternions()
-    dense = _fk_points(motion, q_all, motion.translations, backend)
-    return _worst(motion.skeleton, _clip_errors(motion, clip, dense, q_all, backend))
+    dense = _fk_points(motion, motion.rotations, motion.translations, backend)
+    return _worst(motion.skeleton, _clip_errors(motion, clip, dense, backend))
 
 
 def _resync(fit: _Fit, v: Array, dt: float, rotation: bool) -> None:
@@ -746,7 +727,7 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
     # point is still out (rounding of the rounds), key again in float64, then key every frame of the channels above
     # it, then of every channel (a key at every frame reproduces the motion)
     clip = _clip_of(motion, ch, fits, name or motion.name or "reduced")
-    d = _clip_errors(motion, clip, dense, q_all, backend)
+    d = _clip_errors(motion, clip, dense, backend)
     for attempt in range(4):
         if d.max(initial=0.0) <= tol:
             break
@@ -760,7 +741,7 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
             _densify(fit_r, ch.q, np.flatnonzero(which[:R]))
             _densify(fit_t, ch.x, np.flatnonzero(which[R:]))
         clip = _clip_of(motion, ch, fits, name or motion.name or "reduced")
-        d = _clip_errors(motion, clip, dense, q_all, backend)
+        d = _clip_errors(motion, clip, dense, backend)
     worst, where, frame = _worst(skel, d)
     if worst > tol:  # pragma: no cover - every frame keyed reproduces the motion to rounding, far below tol
         raise InvalidInputError(f"tolerance {tol:g} cannot be met: the dense clip plays {worst:g} away")
@@ -827,7 +808,7 @@ def greedy_decimate(motion: Motion, tolerance: float = 1e-4, *, up_axis: int = 1
         keep = _greedy_keys(vals, float(tolerance), rotation)
         for c, j in enumerate(joints):
             k = np.flatnonzero(keep[c])
-            path = bone_channel_path(skel.names[j], prop)
+            path = bone_path(skel.names[j], prop)
             if k.size == 1:
                 out.append(Channel(path, t[k], vals[c, k], "step", value_type="quat" if rotation else "float"))
                 kinds_n["step"] += 1

@@ -16,10 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from ..animation.paths import bone_path
 from ..errors import MissingDependencyError
 from ..rig.motion import Motion
 from .pipeline import CleanResult
-from .reduce import ReduceReport, bone_channel_path, motion_from_clip
+from .reduce import ReduceReport, motion_from_clip
 
 __all__ = ["clean_rows", "plot_clean", "plot_reduce", "reduce_rows"]
 
@@ -161,7 +162,7 @@ def plot_reduce(motion: Motion, clip: Any, report: ReduceReport, out: str | os.P
     for k, lab in enumerate("xyz"):
         line = ax.plot(times, a[:, k], lw=2.2, alpha=0.35, label=f"{lab} dense")[0]
         ax.plot(times, b[:, k], lw=0.9, color=line.get_color(), label=f"{lab} reduced")
-    path_r = bone_channel_path(names[j], "rotation")
+    path_r = bone_path(names[j], "rotation")
     ch = clip[path_r] if path_r in clip else None
     if ch is not None:
         for t in ch.times:

@@ -6,9 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from animkit.rig import Skeleton
-from animkit.rig.motion import Motion, euler_from_quat_per_joint
-from animkit.transforms import quat_exp, quat_from_axis_angle, quat_multiply
+from animkit.rig import Skeleton, joint_angles_from_local
+from animkit.rig.motion import Motion
+from animkit.transforms import matrix_from_quat, quat_exp, quat_from_axis_angle, quat_multiply
 
 
 def rms_joint_error(a: Motion, b: Motion, height: float) -> float:
@@ -42,7 +42,8 @@ def add_mocap_noise(m: Motion, rng: np.random.Generator, sigma: float, spike_fra
             ang = np.deg2rad(rng.uniform(*spike_deg, size=spike_joints))
             qn[f, js] = quat_multiply(qn[f, js], quat_from_axis_angle(axes, ang))
             truth[f, js] = True
-    return replace(m, rotations=euler_from_quat_per_joint(sk, qn, reference=m.rotations)), truth
+    rot = joint_angles_from_local(sk, matrix_from_quat(qn), frame="joint", reference=m.rotations, chain=False)
+    return replace(m, rotations=rot), truth
 
 
 def gait_points(fps: float = 120.0, height: float = 1.7):

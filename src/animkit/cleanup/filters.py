@@ -47,8 +47,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
-from ..rig.motion import Motion, euler_from_quat_per_joint
-from ..transforms import quat_conjugate, quat_exp, quat_log, quat_multiply, quat_normalize
+from ..rig import joint_angles_from_local
+from ..rig.motion import Motion
+from ..transforms import matrix_from_quat, quat_conjugate, quat_exp, quat_log, quat_multiply, quat_normalize
 
 __all__ = ["DEFAULT_CUTOFF", "FILTERS", "filter_clip", "filter_min_frames", "filter_motion", "filter_rotations",
            "filter_signal", "find_cuts", "hemisphere_continuous"]
@@ -325,10 +326,11 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
         qf = q.copy()
         for a, b in pieces:
             qf[a:b] = filter_rotations(q[a:b], fs, method, fc, order=order, polyorder=polyorder)
-        full[:, sel] = qf
-        eul = euler_from_quat_per_joint(skel, full, reference=motion.rotations)
+        # each frame's angles nearest the input's (the one joint-angle conversion)
+        eul = joint_angles_from_local(skel, matrix_from_quat(qf), frame="joint", joints=sel,
+                                      reference=motion.rotations[:, sel], chain=False)
         for a, b in pieces:  # frames of pieces too short to filter keep their exact values
-            rot[a:b, sel] = eul[a:b, sel]
+            rot[a:b, sel] = eul[a:b]
     tr = motion.translations
     if translations and tr is not None:
         moving = [j for j in tsel if np.any(tr[:, j] != tr[0, j])]

@@ -29,8 +29,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
-from ..rig.motion import Motion, euler_from_quat_per_joint
-from ..transforms import quat_angle_between, quat_normalize
+from ..rig import joint_angles_from_local
+from ..rig.motion import Motion
+from ..transforms import matrix_from_quat, quat_angle_between, quat_normalize
 from .filters import hemisphere_continuous
 
 __all__ = ["Change", "ChangeReport", "despike", "fill_gaps", "fill_gaps_array", "find_gaps", "find_spikes",
@@ -306,7 +307,9 @@ def _repair(motion: Motion, rotation_bad: ArrayLike, translation_bad: ArrayLike 
             ref[:, j] = _interp_reference(motion.rotations[:, j], rb[:, j])
         rows = np.flatnonzero(rb.any(axis=1))  # only the frames that change need new Euler angles
         eul = np.zeros(rot.shape)
-        eul[rows] = euler_from_quat_per_joint(skel, full[rows], reference=ref[rows])
+        eul[np.ix_(rows, cols)] = joint_angles_from_local(skel, matrix_from_quat(full[np.ix_(rows, cols)]),
+                                                          frame="joint", joints=cols.tolist(),
+                                                          reference=ref[np.ix_(rows, cols)], chain=False)
         if q_new is not None:
             q_new[:, cols] = full[:, cols]
         for j in cols.tolist():

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
+from scipy.spatial.transform import Rotation
 
 from animkit.animation.paths import bone_path
 from animkit.cleanup import body_height, greedy_decimate, motion_from_clip, reduce_motion
@@ -102,15 +103,20 @@ def test_a_step_key_held_to_the_last_frame_is_measured_there():
 @st.composite
 def tiny_motions(draw):
     """2-4 frames, translation rows on the root and on some non-roots (up to the size of the bones, so the
-    translated links are longer than their offsets), constant channels, big and small jumps."""
+    translated links are longer than their offsets), constant channels, big and small jumps, plain rigs and
+    rigs with rest rotations and axes."""
     rng = np.random.default_rng(draw(st.integers(0, 2**31)))
     J = draw(st.integers(1, 5))
     parents = [-1] + [int(rng.integers(0, j)) for j in range(1, J)]
     offsets = rng.uniform(-1, 1, (J, 3)) * rng.uniform(0.05, 1.0, (J, 1))
     offsets[0] = 0
     extents = rng.uniform(-0.5, 0.5, (J, 3)) * (rng.random((J, 1)) < 0.8)
+    frames = {}
+    if draw(st.booleans()):  # a rig with rest rotations and joint axes (glTF-like): R_joint in the axes frame
+        frames = {"rest_rotations": Rotation.random(J, rng=rng).as_quat(),
+                  "axes": Rotation.random(J, rng=rng).as_matrix()}
     sk = Skeleton.from_arrays([f"j{k}" for k in range(J)], parents, offsets, extents,
-                              joint_kinds=["free"] + ["ball"] * (J - 1))
+                              joint_kinds=["free"] + ["ball"] * (J - 1), **frames)
     F = draw(st.integers(2, 4))
     step = draw(st.sampled_from([1e-3, 0.05, 0.5]))  # how far a frame moves
     rot = rng.normal(size=(1, J, 3)) + np.cumsum(rng.normal(scale=step, size=(F, J, 3)), axis=0)

@@ -59,7 +59,15 @@ from numpy.typing import NDArray
 from ..animation.paths import bone_path
 from ..errors import InvalidInputError
 from ..rig.motion import Motion
-from ..transforms import quat_normalize, quat_slerp, transform_points
+from ..transforms import (
+    quat_canonical,
+    quat_conjugate,
+    quat_from_matrix,
+    quat_multiply,
+    quat_normalize,
+    quat_slerp,
+    transform_points,
+)
 from .body import body_height
 from .filters import hemisphere_continuous
 
@@ -205,20 +213,28 @@ def _neighbours(keys: BoolArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
 def _eval_at(kind: str, v: Array, m: Array, rows: NDArray[np.int64], frames: NDArray[np.int64],
              prev: NDArray[np.int64], nxt: NDArray[np.int64], dt: float, rotation: bool) -> Array:
     """Curve values (N, D) of channels ``rows`` at ``frames``, between their keys ``prev`` and ``nxt``."""
-    v0, v1 = v[rows, prev], v[rows, nxt]
-    span = (nxt - prev).astype(float)
-    u = np.where(span > 0, (frames - prev) / np.where(span > 0, span, 1.0), 0.0)
+    C, F, D = v.shape
+    i0 = rows * F + prev  # flat (channel, frame) indices: one gather each
+    v0 = np.ascontiguousarray(v).reshape(C * F, D).take(i0, axis=0)
     if kind == "step":
         return v0
+    i1 = rows * F + nxt
+    v1 = np.ascontiguousarray(v).reshape(C * F, D).take(i1, axis=0)
+    span = nxt - prev
+    u = (frames - prev) / np.maximum(span, 1)  # 0 on a key (span 0 only there)
     if kind == "linear":
         if rotation:
             return quat_slerp(v0, v1, u)
         return v0 + u[:, None] * (v1 - v0)
-    h = (span * dt)[:, None]
-    uu = u[:, None]
-    u2, u3 = uu * uu, uu * uu * uu
-    out = ((2 * u3 - 3 * u2 + 1) * v0 + (u3 - 2 * u2 + uu) * h * m[rows, prev] + (-2 * u3 + 3 * u2) * v1
-           + (u3 - u2) * h * m[rows, nxt])
+    # cubic Hermite: h00 v0 + h01 v1 + h (h10 m0 + h11 m1), u in [0, 1] over the key interval h
+    mf = np.ascontiguousarray(m).reshape(C * F, D)
+    u2 = u * u
+    h01 = u2 * (3.0 - 2.0 * u)
+    h = span * dt
+    out = v0 * (1.0 - h01)[:, None]
+    out += v1 * h01[:, None]
+    out += mf.take(i0, axis=0) * (h * u * (u - 1.0) ** 2)[:, None]
+    out += mf.take(i1, axis=0) * (h * u2 * (u - 1.0))[:, None]
     return quat_normalize(out) if rotation else out
 
 
@@ -249,6 +265,7 @@ def _split(kind: str, v: Array, m: Array, keys: BoolArray, tol: Array, dt: float
     insertion only the frames whose neighbouring keys changed are evaluated again.
     """
     keys = keys.copy()
+    v, m = np.ascontiguousarray(v), np.ascontiguousarray(m)  # (fancy-indexed inputs may not be)
     changed = np.zeros(v.shape[1], dtype=bool)
     if fit is None or err is None:
         changed[:] = True
@@ -492,13 +509,42 @@ def _fk_points(motion: Motion, pose: Array, translations: Array | None, backend:
         tr[:, roots] = -offsets[roots]
         translations = tr
     lfb = np.asarray(forward_kinematics(skel, pose, translations, backend=fk_backend(backend)).local_from_bone)
-    tips = transform_points(lfb[:, leaves], np.asarray(skel.extents, dtype=lfb.dtype)[leaves])
-    pts = np.concatenate([lfb[..., :3, 3], tips], axis=1).astype(float)
+    pts = _points_of(skel, lfb)
     if place is not None:
         root_of = np.array(_root_of(skel))
         k_root = np.concatenate([root_of, root_of[leaves]])  # root of every measured point
         pts += place[:, np.searchsorted(roots, k_root)]
     return pts
+
+
+def _points_of(skel: Any, lfb: Array) -> Array:
+    """Measured points (F, K, 3) of bone-to-local transforms (F, J, 4, 4), in float64."""
+    _, leaves = _points(skel)
+    tips = transform_points(lfb[:, leaves], np.asarray(skel.extents, dtype=lfb.dtype)[leaves])
+    return np.concatenate([lfb[..., :3, 3], tips], axis=1).astype(float)
+
+
+def _dense(motion: Motion, backend: str | None) -> tuple[Array, Array]:
+    """The dense motion's joint quaternions (F, J, 4) and measured points (F, K, 3) from one forward-kinematics
+    pass of its pose rows.  On a rig without rest rotations and axes (BVH, and the glTF motions of
+    :func:`animkit.io.motionfile.load_motion`) the joint rotation is the local rotation FK applied,
+    ``q_world[parent]^-1 q_world``; otherwise :meth:`Motion.quaternions`."""
+    from ..rig import forward_kinematics
+    from ._fk import fk_backend
+
+    skel = motion.skeleton
+    fk = forward_kinematics(skel, motion.rotations, motion.translations, backend=fk_backend(backend))
+    lfb = np.asarray(fk.local_from_bone, dtype=float)
+    plain = (np.array_equal(np.asarray(skel.axes), np.broadcast_to(np.eye(3), np.shape(skel.axes)))
+             and np.all(np.asarray(skel.rest_rotations)[:, :3] == 0))
+    if not plain:
+        return motion.quaternions(), _points_of(skel, lfb)
+    qw = quat_from_matrix(lfb[..., :3, :3])  # world rotations; local = parent^-1 world
+    par = np.asarray(skel.parents)
+    child = np.flatnonzero(par >= 0)
+    q = qw.copy()
+    q[:, child] = quat_canonical(quat_multiply(quat_conjugate(qw[:, par[child]]), qw[:, child]))
+    return q, _points_of(skel, lfb)
 
 
 def _root_of(skel: Any) -> list[int]:
@@ -613,6 +659,12 @@ def _fk_rounds(motion: Motion, q_all: Array, ch: _Channels, fits: tuple[_Fit, _F
     return False
 
 
+def _lever_sum(lever: Array, fits: tuple[_Fit, _Fit]) -> Array:
+    """The lever bound ``B`` (K, F): ``sum_c L[c, k] err_c(f)``.  A plain loop in einsum (a BLAS matmul of this
+    small size spins its threads on a busy machine: 0.3 ms at best, 5 ms on average, 50 ms at worst)."""
+    return np.einsum("ck,cf->kf", lever, np.concatenate([fits[0].err, fits[1].err], axis=0))
+
+
 def _height(skel: Any, up_axis: int, units: str) -> float:
     """The body height; NaN for a skeleton flat along ``up_axis`` when the tolerance is in file units."""
     if units == "height":
@@ -678,11 +730,10 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
     skel = motion.skeleton
     bh = _height(skel, up_axis, units)
     tol = float(tolerance) * (bh if units == "height" else 1.0)
-    q_all = motion.quaternions()
+    q_all, dense = _dense(motion, backend)
     ch = _channels(motion, q_all)
     target = tol * relax
     lever = _levers(skel, ch, slack=target)  # (C, K)
-    dense = _point_positions(motion, q_all, None, None, backend)
     scale = max(bh if np.isfinite(bh) else 0.0, float(lever.max(initial=0.0)),
                 float(np.abs(dense).max(initial=0.0)) * 1e-3, tol * 1e-3)
     if tol < 1e-9 * scale:
@@ -708,7 +759,7 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
     def lever_bound(limit: float) -> None:  # tighten until the lever sum B is within ``limit``
         nonlocal ctol
         for _ in range(400):
-            b = lever.T @ np.concatenate([fit_r.err, fit_t.err], axis=0)  # (K, F)
+            b = _lever_sum(lever, fits)  # (K, F)
             if b.max(initial=0.0) <= limit * (1 - 1e-9):
                 return
             ctol = tighten(below(np.where(b > limit * (1 - 1e-9), b / limit, 1.0).max(axis=1)))
@@ -745,7 +796,7 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
     worst, where, frame = _worst(skel, d)
     if worst > tol:  # pragma: no cover - every frame keyed reproduces the motion to rounding, far below tol
         raise InvalidInputError(f"tolerance {tol:g} cannot be met: the dense clip plays {worst:g} away")
-    bound = float((lever.T @ np.concatenate([fit_r.err, fit_t.err], axis=0)).max(initial=0.0))
+    bound = float(_lever_sum(lever, fits).max(initial=0.0))
     kinds_n: dict[str, int] = {k: 0 for k in KINDS}
     for fit in fits:
         for c, k in enumerate(fit.kind):

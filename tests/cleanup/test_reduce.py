@@ -215,6 +215,30 @@ def test_motion_from_clip_plays_the_reduced_clip(walk):
     assert_allclose(played.rotations[0], walk.rotations[0], atol=1e-9)  # a key: exact
 
 
+def test_reduced_clip_of_a_rig_with_rest_rotations_exports_to_gltf(tmp_path):
+    """Hermite rotations (4 floats on a cubic) of a rig with rest rotations and joint axes: the glTF node rotation
+    is R_rest A R_joint A^T, so the written CUBICSPLINE keys and tangents carry those constant factors, and the
+    file plays what the clip plays (to float32 storage)."""
+    from animkit.io.gltf import export_glb, read_gltf
+
+    rng = np.random.default_rng(1)
+    sk = Skeleton.from_arrays(["a", "b", "c"], [-1, 0, 1], [[0, 0, 0], [0, 1, 0], [0, 1, 0]], [[0, 1, 0]] * 3,
+                              rest_rotations=Rotation.random(3, rng=rng).as_quat(),
+                              axes=Rotation.random(3, rng=rng).as_matrix())
+    t = np.arange(120) / 60
+    rot = np.zeros((120, 3, 3))
+    rot[:, 1] = np.stack([np.sin(2 * t), 0.5 * np.cos(3 * t), 0.3 * t], -1)
+    rot[:, 2, 0] = np.sin(5 * t)
+    m = Motion.from_arrays(sk, rot, None, frame_time=1 / 60)
+    clip, rep = reduce_motion(m, 0.001, backend="numpy")
+    assert rep.kinds["hermite"] == 2
+    export_glb(tmp_path / "r.glb", sk, clips=[clip])
+    doc = read_gltf(tmp_path / "r.glb")
+    got = doc.world_matrices(0, m.times)[:, doc.skins[0].joints]
+    want = forward_kinematics(sk, motion_from_clip(clip, m, backend="numpy").rotations).local_from_bone
+    assert_allclose(got, want, atol=1e-6)
+
+
 def test_bad_input(walk):
     for bad in (0.0, -0.01, float("nan"), float("inf")):
         with pytest.raises(InvalidInputError, match="tolerance"):

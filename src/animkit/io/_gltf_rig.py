@@ -206,6 +206,18 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
         return GltfSampler(t, frame(np.asarray(channel.sample(t), dtype=float)), "LINEAR")
     if channel.value_type != "float":
         raise InvalidInputError(f"channel {channel.path!r}: glTF animates numbers only, got {channel.value_type}")
+    if (left is not None or right is not None) and tuple(channel.value_shape) == (4,):
+        # quaternion components on a float curve (a CUBICSPLINE rotation): left * q * right is linear in the
+        # components, so keys and tangents map exactly
+        def comps(q: Array) -> Array:
+            q = np.asarray(q, dtype=float)
+            q = q if left is None else quat_multiply(left, q)
+            return q if right is None else quat_multiply(q, right)
+
+        channel = Channel(channel.path, channel.times, comps(channel.values), channel.kind, value_type="float",
+                          extrapolate=channel.extrapolate,
+                          **{k: comps(v) if k in ("tangents", "in_tangents") else v
+                             for k, v in channel.options.items()})
     width = int(np.prod(channel.value_shape)) if channel.value_shape else 1
     shift = 0.0 if offset is None else np.asarray(offset, dtype=float).reshape(1, width)
     vals = np.asarray(channel.values, dtype=float).reshape(times.size, width) + shift

@@ -30,6 +30,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "reduce": ("animkit.cli.clean_cmd", "reduce", "Reduce keyframes with a bound on joint positions in space."),
     "ik": ("animkit.cli.ik_cmd", "ik", "Solve inverse kinematics for bone-tip handles; write the pose."),
     "edit": ("animkit.cli.edit_cmd", "edit", "Open the interactive animation editor in the browser (viser)."),
+    "retarget": ("animkit.cli.retarget_cmd", "retarget", "Put a motion (BVH, glTF) on another character."),
 }
 
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from _helpers import DATA
+from animkit.characters import BONE_NAMES
 from animkit.cli.main import main
 from animkit.demo.mocap import run_mocap_demo
 from animkit.errors import InvalidInputError
@@ -16,14 +17,15 @@ WALK = DATA / "bvh" / "cmu_02_01.bvh"
 
 def test_mocap_demo_writes_gif_glb_and_summary(tmp_path):
     res = run_mocap_demo(WALK, tmp_path, fps=24, frames=5, size=(96, 72), progress=False, backend="numpy")
-    assert res.n_frames == 5 and res.poses.shape == (5, 21, 3)
+    n_bones = len(BONE_NAMES)  # the humanoid with its ponytail (26 bones)
+    assert res.n_frames == 5 and res.poses.shape == (5, n_bones, 3)
     assert {"glb", "summary"} <= set(res.files) and ("gif" in res.files or "frames" in res.files)
     assert res.files["glb"].name == "mocap.glb"
     doc = read_gltf(res.files["glb"])
     assert [a.name for a in doc.animations] == ["cmu_02_01"] and doc.meshes[0].primitives[0].positions.shape[0] > 1000
     assert doc.animations[0].duration == pytest.approx(68 / 24, abs=1e-6)  # the whole clip, resampled to 24 fps
     text = res.files["summary"].read_text()
-    assert "21 of 21 bones mapped" in text and "thigh_l" in text and "bone directions: median" in text
+    assert "21 of 26 bones mapped" in text and "thigh_l" in text and "bone directions: median" in text
     if "gif" in res.files:
         from PIL import Image
 

@@ -208,12 +208,12 @@ def test_bake_refuses_with_the_size_and_the_rate_that_fits(long_file: Path, tmp_
                                                           capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "o.npz"
     with peak_memory() as peak:
-        code, _, err = run(capsys, "bake", str(long_file), "--out", str(out))
+        code, _, err = run(capsys, "bake", str(long_file), "--out", str(out), "--matrices")
     one_line_error(code, err)
     assert "9,999,991 frames (333333 s at 30 fps)" in err and "GiB (limit 1.0 GiB)" in err and "--fps" in err
     assert peak() < 8 * MIB and not out.exists()
     fits = float(err.split("at most ")[1].split(" fits")[0])
-    code, _, err = run(capsys, "bake", str(long_file), "--out", str(out), "--fps", str(fits))
+    code, _, err = run(capsys, "bake", str(long_file), "--out", str(out), "--matrices", "--fps", str(fits))
     assert code == 0, err
 
 
@@ -221,14 +221,31 @@ def test_bake_at_a_low_rate_is_exact_and_bounded(tmp_path: Path, capsys: pytest.
     """0.01 fps: 3,335 frames (the last at the key, 333,333 s); LINEAR translation = (1, 2, 3) t / END."""
     p = long_gltf(tmp_path / "l.gltf", 40)
     out = tmp_path / "o.npz"
+    run(capsys, "bake", str(p), "--out", str(out), "--matrices", "--fps", "0.0001")  # imports outside the peak
     with peak_memory() as peak:
-        code, _, err = run(capsys, "bake", str(p), "--out", str(out), "--fps", "0.01")
+        code, _, err = run(capsys, "bake", str(p), "--out", str(out), "--matrices", "--fps", "0.01")
     assert code == 0, err
     assert peak() < 64 * MIB
     z = np.load(out)
     t = z["times"]
     assert t.size == 3335 and t[-1] == END and t[-2] == 3333 * 100.0
     assert_allclose(z["node_world"][:, 7, :3, 3], np.outer(t / END, [1.0, 2.0, 3.0]), rtol=1e-6, atol=1e-9)
+
+
+def test_schema_bake_of_a_long_skin_is_refused_with_the_rate_that_fits(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """``animkit bake`` (the dataset schema: the skin's joints, through the glTF -> BVH conversion) on the long
+    skin: refused before allocating, with the --fps that fits; at 0.001 fps it bakes 334 frames."""
+    p = long_skin(tmp_path / "skin.gltf")
+    out = tmp_path / "s.npz"
+    with peak_memory() as peak:
+        code, _, err = run(capsys, "bake", str(p), "--out", str(out))
+    one_line_error(code, err)
+    assert "9,999,991 frames" in err and "GiB" in err and "--fps" in err
+    assert peak() < 8 * MIB and not out.exists()
+    code, _, err = run(capsys, "bake", str(p), "--out", str(out), "--fps", "0.001")
+    assert code == 0, err
+    assert np.load(out)["times"].size == 334
 
 
 def test_bake_function_takes_a_larger_cap(tmp_path: Path) -> None:

@@ -5,7 +5,8 @@
 * :func:`load_scene` -- what :func:`animkit.load` returns for ``.gltf``/``.glb``: an :class:`animkit.io.Scene`
   with one skeleton per skin, one :class:`SkinnedMesh` per mesh primitive instance, and the animations.
 * :func:`save_glb` -- write a document (or a rig + skinned mesh + clips via :func:`build_document`) to ``.glb``.
-* :func:`bake_to_npz` -- world matrices of every node and deformed vertices of every skinned/morphed primitive.
+* :func:`bake` -- world matrices of every node and deformed vertices of every skinned/morphed primitive at given
+  times (``animkit bake --matrices`` writes them: :mod:`animkit.io.bake`).
 
 Loading costs memory in proportion to the file: nothing is sampled over time until asked (``extras["sampled"]``
 samples an animation when it is first looked up).  Calls that sample over a whole animation (:func:`bake`, the
@@ -71,7 +72,6 @@ __all__ = [
     "add_animation",
     "bake",
     "bake_bytes",
-    "bake_to_npz",
     "check_sample_bytes",
     "deformed_vertices",
     "export_glb",
@@ -459,10 +459,27 @@ def bake(
     *,
     max_bytes: int | None = None,
 ) -> dict[str, np.ndarray]:
-    """The arrays :func:`bake_to_npz` writes, as a dict (see there).
+    """World matrices of every node and deformed vertices of every skinned or morphed primitive at ``times``.
 
-    The work runs in chunks of times, so memory peaks near the size of the result; a result over ``max_bytes``
-    (default :data:`MAX_SAMPLE_BYTES`, 1 GiB; see :func:`bake_bytes`) is refused before anything is allocated.
+    Parameters
+    ----------
+    source : path or GltfDocument
+    animation : int or str, optional
+        Animation index or name (default the first; the rest pose when the file has none).
+    times : array_like (T,), optional
+        Seconds; outside the keys the pose clamps to the end keys.
+    fps : float, optional
+        Sample from 0 to the animation's end at this rate (default 30 when ``times`` is not given).
+    max_bytes : int, optional
+        Refuse results larger than this (default :data:`MAX_SAMPLE_BYTES`, 1 GiB; see :func:`bake_bytes`),
+        before anything is allocated.  The work runs in chunks of times, so memory peaks near the result's size.
+
+    Returns
+    -------
+    dict
+        ``times[T]``, ``node_names[N]`` (glTF node order), ``node_world[T, N, 4, 4]`` (row-major, translation in
+        ``[..., :3, 3]``) and ``vertices_n{NODE}_p{PRIM}[T, V, 3]`` per skinned or morphed primitive (world
+        space).  ``animkit bake --matrices`` writes them (:func:`animkit.io.bake.bake_file`).
     """
     doc = source if isinstance(source, GltfDocument) else read_document(source)
     idx = doc.animation_index(animation)
@@ -488,19 +505,22 @@ def bake(
         cap)
     if times is None:
         t = frame_times(anim, fps=rate)
-    per_time = max(1, n_bytes // max(1, n))
-    step = max(1, (32 << 20) // per_time)  # a chunk's working arrays stay near 4 x 32 MB
+    # node TRS and world matrices in chunks of >= 1024 times (sampling has a per-call cost per channel; the TRS,
+    # local and world temporaries are ~5x the world matrices), then the deformed vertices in one call (skinning
+    # writes its (T, V, 3) result directly, blending in chunks of its own): memory peaks near the result
+    n_nodes = max(1, len(doc.nodes))
     world = np.empty((n, len(doc.nodes), 4, 4))
-    verts: dict[str, Array] = {}
-    for a in range(0, max(n, 1), step):  # once for no times: the keys of the empty vertex arrays
-        tt = t[a:a + step]
+    morph_w: dict[int, Array] = {}
+    node_step = max(1024, (16 << 20) // (640 * n_nodes))
+    for a in range(0, max(n, 1), node_step):  # once for no times: the keys of the empty arrays
+        tt = t[a:a + node_step]
         tr, rot, sc, wts = sample_pose(doc, idx, tt)
-        w = world_from_local(doc, local_from_trs(doc, tr, rot, sc))
-        world[a:a + step] = w
-        for key, v in _deformed(doc, w, wts).items():
-            if key not in verts:
-                verts[key] = np.empty((n, *v.shape[1:]))
-            verts[key][a:a + step] = v
+        world[a:a + node_step] = world_from_local(doc, local_from_trs(doc, tr, rot, sc))
+        for node, w in wts.items():
+            if node not in morph_w:
+                morph_w[node] = np.empty((n, w.shape[1]))
+            morph_w[node][a:a + node_step] = w
+    verts = _deformed(doc, world, morph_w)  # skinning makes its (T, V, 3) result directly, in its own chunks
     out: dict[str, np.ndarray] = {
         "times": t,
         "node_names": np.array(doc.node_names, dtype=str),
@@ -508,47 +528,6 @@ def bake(
     }
     out.update(verts)
     return out
-
-
-def bake_to_npz(
-    path: str | os.PathLike[str],
-    out: str | os.PathLike[str],
-    animation: int | str | None = None,
-    times: ArrayLike | None = None,
-    fps: float | None = None,
-    *,
-    max_bytes: int | None = None,
-) -> dict[str, np.ndarray]:
-    """Bake a glTF animation to an ``.npz`` file (written atomically).
-
-    Parameters
-    ----------
-    path : path
-        ``.gltf`` or ``.glb`` model.
-    out : path
-        The ``.npz`` to write.
-    animation : int or str, optional
-        Animation index or name (default the first; the rest pose when the file has none).
-    times : array_like (T,), optional
-        Seconds; outside the keys the pose clamps to the end keys.
-    fps : float, optional
-        Sample from 0 to the animation's end at this rate (default 30 when ``times`` is not given).
-    max_bytes : int, optional
-        Refuse results larger than this (default :data:`MAX_SAMPLE_BYTES`, 1 GiB; see :func:`bake_bytes`).
-
-    Returns
-    -------
-    dict
-        What was written: ``times[T]``, ``node_names[N]`` (glTF node order), ``node_world[T, N, 4, 4]`` (row-major,
-        translation in ``[..., :3, 3]``) and ``vertices_n{NODE}_p{PRIM}[T, V, 3]`` per skinned or morphed
-        primitive (world space).
-    """
-    from .._fileio import atomic_write
-
-    arrays = bake(path, animation, times, fps, max_bytes=max_bytes)
-    with atomic_write(out) as fh:
-        np.savez(fh, **arrays)  # type: ignore[arg-type]
-    return arrays
 
 
 def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None,

@@ -127,7 +127,7 @@ class Motion:
         see :func:`quat_from_euler_per_joint`)."""
         return quat_from_euler_per_joint(self.skeleton, self.rotations)
 
-    def fk(self, frames: ArrayLike | slice | None = None, *, backend: str = "auto") -> FKResult:
+    def fk(self, frames: ArrayLike | slice | None = None, *, backend: str | None = None) -> FKResult:
         """Forward kinematics of all (or the selected) frames; see :func:`animkit.rig.forward_kinematics`."""
         sel: Any = slice(None) if frames is None else frames
         if not isinstance(sel, slice):

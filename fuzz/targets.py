@@ -63,9 +63,7 @@ def _import_animkit() -> None:
 # Crashes already found and reported whose fix belongs to other work: (exception class name, the innermost
 # animkit function in the traceback).  The fuzzer skips them so that it keeps looking for new ones; the stored
 # inputs in tests/data/fuzz still fail their regression test (which runs without this list) until fixed.
-KNOWN_OPEN: dict[tuple[str, str], str] = {
-    ("LinAlgError", "_skeleton_from_skin"): "issue #11, singular matrices on legal files (zero scale)",
-}
+KNOWN_OPEN: dict[tuple[str, str], str] = {}
 
 _TMP: Path | None = None
 

@@ -41,11 +41,7 @@ def test_seeds_are_built_from_repository_files_and_load(target: str) -> None:
 
 # crash inputs whose fix belongs to other work (see tests/data/fuzz/README.md): expected to fail until fixed;
 # when one passes, remove it from here (it then guards the fix)
-OPEN = {
-    "gltf/zero-scale-matrix-riggedsimple.glb": "issue #11, 'Memory and singular matrices on legal files': a node "
-                                               "matrix with a zero column (scale 0, legal) makes _skeleton_from_skin's "
-                                               "np.linalg.solve raise an untyped LinAlgError",
-}
+OPEN: dict[str, str] = {}
 
 
 def _regressions() -> list[Any]:
@@ -68,17 +64,6 @@ def test_there_are_stored_crash_inputs() -> None:
 @pytest.mark.parametrize(("target", "path"), _regressions())
 def test_stored_crash_inputs_stay_fixed(target: str, path: Path) -> None:
     T.check(target, path.read_bytes())  # no known crash skipped here
-
-
-def test_known_open_crashes_are_skipped_only_while_fuzzing() -> None:
-    data = (REGRESSIONS / "gltf" / "zero-scale-matrix-riggedsimple.glb").read_bytes()
-    try:
-        T.check("gltf", data)
-    except Exception as err:  # still open: the fuzz target skips exactly this one
-        assert (type(err).__name__, T._innermost_animkit_function(err)) in T.KNOWN_OPEN
-        T.target_gltf(data)
-    else:  # fixed: drop it from KNOWN_OPEN and OPEN
-        pytest.skip("the zero-scale crash is fixed: remove it from fuzz/targets.py KNOWN_OPEN and OPEN here")
 
 
 def test_the_harness_flags_foreign_exceptions_and_warnings(monkeypatch: pytest.MonkeyPatch) -> None:

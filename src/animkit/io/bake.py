@@ -36,9 +36,9 @@ from numpy.typing import NDArray
 
 from .._fileio import atomic_write
 from ..errors import InputFileError, InvalidInputError, MissingDependencyError
+from ..retarget import leg_length
 from ..rig.fk import forward_kinematics
 from ..rig.motion import Motion
-from ..retarget import leg_length
 from ..rig.units import UP_AXES, change_up_axis, rotate_motion, scale_motion
 from ..rig.units import meters_per_unit as _meters_per_unit
 from ..transforms.euler import rotation_about_axis

@@ -244,7 +244,7 @@ def test_bvh_motion_round_trips_through_a_quaternion_clip() -> None:
     with pytest.raises(InvalidInputError, match="give fps"):
         motion_from_clip(thin, m.skeleton)
     at = motion_from_clip(thin, m.skeleton, fps=10)
-    assert at.n_frames == int(np.floor(m.duration * 10 + 1e-9)) + 1 and at.frame_time == pytest.approx(0.1)
+    assert at.n_frames == int(np.ceil(m.duration * 10 - 1e-9)) + 1 and at.frame_time == pytest.approx(0.1)
     # keys resampled by Motion.sample (slerp): the same rotations as the motion at those times
     r_ref, _ = m.sample(kt)
     assert_allclose(forward_kinematics(m.skeleton, sample_pose(thin, m.skeleton, kt)[0]).parent_from_bone,

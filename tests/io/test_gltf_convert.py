@@ -77,7 +77,7 @@ def test_glb_to_glb_and_back_to_bvh(tmp_path: Path) -> None:
     doc = read_gltf(a)
     assert [x.name for x in doc.animations] == ["Survey", "Walk", "Run"]
     assert run("convert", str(a), str(tmp_path / "fox.bvh"), "--animation", "Walk") == 0
-    assert read_bvh(tmp_path / "fox.bvh").motion.n_frames == 22  # 0.708 s at 30 fps
+    assert read_bvh(tmp_path / "fox.bvh").motion.n_frames == 23  # 0.708 s at 30 fps: 0..21/30 and the end key
 
 
 def test_convert_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -129,7 +129,7 @@ def test_bake_refuses_absurd_sizes() -> None:
 
     with pytest.raises(InvalidInputError, match="fps"):
         bake(RIGGED, fps=-1)
-    with pytest.raises(InvalidInputError, match="too many"):
+    with pytest.raises(InvalidInputError, match="frames"):
         bake(RIGGED, fps=1e8)
     with pytest.raises(InvalidInputError, match="GiB"):
         bake(RIGGED, fps=5e6)

@@ -11,7 +11,7 @@ from _helpers import DATA
 from animkit.errors import InvalidInputError
 from animkit.io.bvh import read_bvh
 from animkit.rig import Skeleton
-from animkit.rig.motion import Motion
+from animkit.rig.motion import Motion, frame_times
 from animkit.rig.retarget import leg_length, retarget
 
 
@@ -42,17 +42,20 @@ def test_motion_arrays(walk):
 def test_resample_half_rate_keeps_even_frames(max131):
     m = max131.motion
     r = m.resample(m.fps / 2)
-    assert r.n_frames == (m.n_frames - 1) // 2 + 1
+    # every second frame, and the end key kept as the last frame (994 frames: 0, 2, ..., 992, then 993)
+    assert m.n_frames % 2 == 0 and r.n_frames == m.n_frames // 2 + 1
     assert_allclose(r.frame_time, 2 * m.frame_time)
-    assert_allclose(r.rotations, m.rotations[::2], atol=1e-9)
-    assert_allclose(r.translations, m.translations[::2], atol=1e-9)
+    assert_allclose(r.rotations[:-1], m.rotations[::2], atol=1e-9)
+    assert_allclose(r.translations[:-1], m.translations[::2], atol=1e-9)
+    assert_allclose(r.rotations[-1], m.rotations[-1], atol=1e-9)
 
 
 def test_resample_slerp_matches_scipy(max131):
     m = max131.motion
     r = m.resample(50.0)
-    t = r.times
-    assert t[-1] <= m.duration + 1e-12
+    t = frame_times(m.duration, 50.0)  # the samples; frame k is labelled k / 50, the last holds the end key
+    assert t.size == r.n_frames and t[-1] == m.duration
+    assert_allclose(r.times[:-1], t[:-1], rtol=1e-12, atol=0)
     sk = m.skeleton
     for j in (0, sk.index("LeftShoulder"), sk.index("RightElbow")):
         order = sk.euler_orders[j]

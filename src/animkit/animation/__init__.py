@@ -7,6 +7,7 @@ Public names: :class:`Channel`, :class:`Clip`, :class:`ClipSample`, :class:`Layo
 :func:`clip_from_poses`, :func:`clip_from_motion`).  See ``docs/animation.md``.
 """
 
+from ..rig.motion import frame_times
 from .binding import (
     ClipBinding,
     bind,
@@ -38,6 +39,7 @@ __all__ = [
     "channel_path",
     "clip_from_motion",
     "clip_from_poses",
+    "frame_times",
     "load_clip",
     "motion_from_clip",
     "parse_path",

@@ -22,7 +22,6 @@ Bones without a channel take the rest value (0).  Quaternion channels become Eul
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -36,6 +35,7 @@ from .._shapes import as_float_array
 from ..errors import AnimkitWarning, InvalidInputError
 from ..rig.angles import joint_angles_from_local, joint_rotations
 from ..rig.motion import Motion
+from ..rig.motion import frame_times as _frame_times
 from ..rig.skeleton import Skeleton
 from ..transforms.quaternion import matrix_from_quat, quat_from_matrix
 from .channel import QUAT_KINDS, Channel
@@ -242,17 +242,11 @@ class ClipBinding:
         return rot.reshape(*S, J, 3), trans.reshape(*S, J, 3)
 
     def frame_times(self, fps: float | None = None) -> Array:
-        """The frame times :meth:`motion` samples: ``k / fps`` over ``[0, duration]``; with ``fps=None`` the
-        bound channels' own key times when they are one uniform grid from 0 (a clip made from a Motion)."""
+        """The frame times :meth:`motion` samples: :func:`animkit.rig.frame_times` of the clip's duration at
+        ``fps`` (the end key kept); with ``fps=None`` the bound channels' own key times when they are one uniform
+        grid from 0 (a clip made from a Motion)."""
         if fps is not None:
-            f = float(fps)
-            if not math.isfinite(f) or f <= 0:
-                raise InvalidInputError(f"fps must be finite and > 0, got {fps!r}")
-            n = math.floor(self.clip.duration * f + 1e-9) + 1
-            if n > 10_000_000:
-                raise InvalidInputError(f"fps={fps!r} over {self.clip.duration:g} s asks for {n} frames (at most "
-                                        "10,000,000)")
-            return np.arange(n) / f
+            return _frame_times(self.clip.duration, fps)
         keys = [self.clip.channels[b.position].times for b in self.channels]
         if not keys:
             raise InvalidInputError(f"clip {self.clip.name!r} has no bone channel: give fps")
@@ -275,7 +269,8 @@ class ClipBinding:
         """
         t = self.frame_times(fps)
         rot, trans = self.sample(t, backend=backend)
-        ft = float(t[1] - t[0]) if t.size > 1 else (1.0 / float(fps) if fps else 1.0 / 30.0)
+        # frame k is labelled k / fps; with fps given the last frame holds the end key (frame_times' rule)
+        ft = 1.0 / float(fps) if fps else (float(t[1] - t[0]) if t.size > 1 else 1.0 / 30.0)
         return Motion.from_arrays(self.skeleton, rot, trans if self.translated.any() else None, frame_time=ft,
                                   name=self.clip.name if name is None else name)
 

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._fileio import atomic_write
 from .._shapes import as_float_array
 from ..errors import InputFileError, InvalidInputError
+from ..rig.motion import frame_times
 from .channel import VALUE_TYPES, Channel
 from .paths import upgrade_channel
 
@@ -300,9 +301,7 @@ class Clip:
         if n > _MAX_FRAMES:
             raise InvalidInputError(f"resample({fps!r}) of a {self.duration:g} s clip asks for {n + 1} frames; "
                                     f"at most {_MAX_FRAMES} are allowed")
-        frames = np.arange(n + 1) / f
-        if self.duration - frames[-1] > 1e-9 * max(1.0, self.duration):
-            frames = np.append(frames, self.duration)
+        frames = frame_times(self.duration, f)
         packed = self.sample_packed(frames)
         vals = self.unpack(packed)
         chans = []

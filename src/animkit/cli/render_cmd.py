@@ -82,10 +82,12 @@ def _select(n_total: int, spec: str | None, default_single: bool) -> np.ndarray:
 
 
 def _frame_times(duration: float, fps: float) -> np.ndarray:
-    n = math.floor(duration * fps + 1e-6) + 1
+    from ..rig import frame_times
+
+    n = math.ceil(duration * fps - 1e-9) + 1
     if n > 200_000:
         raise InvalidInputError(f"{n} frames at {fps:g} fps is too many to render; lower --fps or pick --frames")
-    return np.arange(n) / fps
+    return frame_times(duration, fps)
 
 
 def _bvh(path: Path, fps: float | None, frames: str | None, still: bool, bones: bool, style: str,

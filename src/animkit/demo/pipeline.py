@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from .._fileio import atomic_write
 from ..animation.paths import bone_path, channel_path, parse_path
 from ..errors import InvalidInputError, MissingDependencyError
+from ..rig.motion import frame_times
 
 __all__ = ["DEMO_SPLINES", "DOOR", "DemoResult", "demo_keys", "plot_curves", "run_demo", "write_png"]
 
@@ -486,7 +487,7 @@ def run_demo(
 
         step("keys")
         t0 = time.perf_counter()
-        times = np.arange(n_frames) / fps_v
+        times = frame_times((n_frames - 1) / fps_v, fps_v)  # the one sampling rule: n_frames frames k / fps
         duration = float(times[-1])
         kf = _key_frames(n_frames)
         clip = demo_keys(ch, duration, kind, key_times=np.asarray(kf, dtype=float) / fps_v)

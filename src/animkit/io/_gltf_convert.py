@@ -188,15 +188,18 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
     if ai is None:
         times = np.zeros(1)
     else:
+        from ..rig.motion import frame_times
+
         end = doc.animations[ai].duration
-        n_frames = int(np.floor(end * fps + 1e-9)) + 1
+        n_frames = int(np.ceil(end * fps - 1e-9)) + 1
         # world and local matrices of every node per frame, a few copies: refuse before allocating
         n_bytes = n_frames * max(1, len(doc.nodes)) * 128 * 4
         if n_frames > 10_000_000 or n_bytes > (4 << 30):
             raise InvalidInputError(
                 f"{n_frames} frames at fps={fps:g} x {len(doc.nodes)} nodes would need {n_bytes / 2**30:.1f} GiB; "
                 "use a lower fps")
-        times = np.arange(n_frames) / fps
+        # the one sampling rule: every 1/fps and the end key (the BVH labels frame k at k / fps)
+        times = frame_times(end, fps)
     world_t = world_from_local(doc, local_matrices(doc, ai, times))  # (T, N, 4, 4)
     world_r = world_from_local(doc, doc.rest_local_matrices()[None])[0]
     # depth-first preorder (BVH writes each joint's subtree contiguously)

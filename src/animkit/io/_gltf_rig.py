@@ -143,11 +143,9 @@ def _channel_of(sample_sampler: Any, path: str, s: GltfSampler, rot: bool, rotat
 
 
 def _frame_grid(t0: float, t1: float, fps: float) -> Array:
-    n = int(np.floor((t1 - t0) * fps + 1e-9)) + 1
-    t = t0 + np.arange(n) / fps
-    if t[-1] < t1 - 1e-9:
-        t = np.append(t, t1)
-    return t
+    from ..rig.motion import frame_times
+
+    return frame_times(t1 - t0, fps, start=t0)
 
 
 def _bone_rotations(skel: Any, bone: int, angles: Array) -> Array:

@@ -285,19 +285,15 @@ def load_scene(
 
 
 def frame_times(anim: GltfAnimation | None, fps: float = 30.0) -> Array:
-    """Frame times 0, 1/fps, ... up to and including the animation's last key (just [0] without animation)."""
+    """Frame times 0, 1/fps, ... up to and including the animation's last key (just [0] without animation):
+    :func:`animkit.rig.frame_times` of the animation's duration."""
+    from ..rig.motion import frame_times as _frame_times
+
     if fps <= 0 or not np.isfinite(fps):
         raise InvalidInputError(f"fps must be positive and finite, got {fps}")
     if anim is None:
         return np.zeros(1)
-    end = anim.duration
-    n = int(np.floor(end * fps + 1e-9)) + 1
-    if n > 10_000_000:
-        raise InvalidInputError(f"{n} frames at fps={fps} is too many")
-    t = np.arange(n) / fps
-    if t[-1] < end - 1e-9:
-        t = np.append(t, end)
-    return t
+    return _frame_times(anim.duration, fps)
 
 
 def deformed_vertices(doc: GltfDocument, animation: int | str | None, times: ArrayLike) -> dict[str, Array]:

@@ -14,6 +14,7 @@ from .fk import (
     numba_available,
     parent_from_bone_transforms,
 )
+from .motion import frame_times
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "bind_pose",
     "chain_transforms",
     "forward_kinematics",
+    "frame_times",
     "joint_angles_from_local",
     "joint_rotations",
     "lecture_axes",

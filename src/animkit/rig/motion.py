@@ -21,10 +21,57 @@ from .angles import joint_angles_from_local, joint_euler_from_matrix, joint_rota
 from .fk import FKResult, forward_kinematics
 from .skeleton import Skeleton
 
-__all__ = ["Motion", "euler_from_quat_per_joint", "joint_euler_from_matrix", "matrix_from_joint_euler",
+__all__ = ["Motion", "euler_from_quat_per_joint", "frame_times", "joint_euler_from_matrix", "matrix_from_joint_euler",
            "quat_from_euler_per_joint"]
 
 Array = NDArray[np.floating[Any]]
+MAX_FRAMES = 10_000_000
+
+
+def frame_times(duration: float, fps: float, *, start: float = 0.0) -> NDArray[np.float64]:
+    """The one rule for sampling ``[start, start + duration]`` at ``fps``: every frame, and the end key kept.
+
+    Times ``start + k / fps`` for ``k = 0 .. floor(duration * fps + 1e-9)``, plus ``start + duration`` itself when
+    it is not on that grid (a 0.7083 s clip at 30 fps gives 23 times: 0, 1/30, ..., 21/30 and 0.7083).  Every
+    sampler in animkit (``render``, ``convert``, baking, ``Clip.resample``, the demo and the editor) uses it, so
+    the same clip at the same rate gives the same frames everywhere.  A format with a uniform frame time (BVH,
+    :class:`Motion`) stores the same samples labelled ``k / fps``: its last frame holds the end key.
+
+    Parameters
+    ----------
+    duration : float
+        Seconds, >= 0 (0 gives the single time ``start``).
+    fps : float
+        Frames per second, > 0.
+    start : float
+        Time of the first frame.
+
+    Returns
+    -------
+    (n,) float64
+        Strictly increasing seconds; ``n = ceil(duration * fps - 1e-9) + 1``.
+
+    Raises
+    ------
+    InvalidInputError
+        A non-finite or negative duration, an fps that is not positive, or more than 10,000,000 frames.
+    """
+    try:
+        d, f, t0 = float(duration), float(fps), float(start)
+    except (TypeError, ValueError) as err:
+        raise InvalidInputError(f"duration, fps and start must be numbers, got {duration!r}, {fps!r}, {start!r}"
+                                ) from err
+    if not (np.isfinite(f) and f > 0):
+        raise InvalidInputError(f"fps must be finite and > 0, got {fps!r}")
+    if not (np.isfinite(d) and d >= 0) or not np.isfinite(t0):
+        raise InvalidInputError(f"duration must be finite and >= 0 (and start finite), got {duration!r}, {start!r}")
+    n = int(np.floor(d * f + 1e-9)) + 1
+    if n > MAX_FRAMES:
+        raise InvalidInputError(f"{d:g} s at {f:g} fps asks for {n} frames; at most {MAX_FRAMES} are allowed")
+    t = np.arange(n) / f
+    if d - t[-1] > 1e-9 * max(1.0, d):
+        t = np.append(t, d)
+    return t0 + t
 
 
 def quat_from_euler_per_joint(skeleton: Skeleton, rotations: ArrayLike) -> Array:
@@ -183,14 +230,13 @@ class Motion:
     def resample(self, fps: float) -> Motion:
         """The same motion sampled at ``fps`` frames per second over the same duration (see :meth:`sample`).
 
-        The new frame count is ``floor(duration * fps + 1e-9) + 1``; the last source frame is kept only when it
-        falls on the new grid.
+        The frames are :func:`frame_times` of the duration: the last source frame (the end key) is kept, as the
+        last new frame, also when the duration is not a multiple of ``1 / fps``.
         """
         f = float(fps)
         if not np.isfinite(f) or f <= 0:
             raise InvalidInputError(f"fps must be a positive number, got {fps!r}")
-        n = int(np.floor(self.duration * f + 1e-9)) + 1
-        rot, tr = self.sample(np.arange(n) / f)
+        rot, tr = self.sample(frame_times(self.duration, f))
         return replace(self, rotations=rot, translations=tr, frame_time=1.0 / f)
 
     def __repr__(self) -> str:

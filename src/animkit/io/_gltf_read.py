@@ -31,6 +31,7 @@ from ._gltf_types import (
     GltfDocument,
     GltfMesh,
     GltfNode,
+    GltfPointerChannel,
     GltfPrimitive,
     GltfSampler,
     GltfSkin,
@@ -353,6 +354,7 @@ RULES: dict[str, tuple[set[str], set[tuple[int, bool]]]] = {
     "JOINTS": ({"VEC4"}, {(5121, False), (5123, False)}),
     "WEIGHTS": ({"VEC4"}, _F | _UNORM),
     "TEXCOORD": ({"VEC2"}, _F | _UNORM),
+    "COLOR": ({"VEC3", "VEC4"}, _F | _UNORM),
     "indices": ({"SCALAR"}, {(5121, False), (5123, False), (5125, False)}),
     "input": ({"SCALAR"}, _F),
     "translation": ({"VEC3"}, _F),
@@ -360,6 +362,7 @@ RULES: dict[str, tuple[set[str], set[tuple[int, bool]]]] = {
     "rotation": ({"VEC4"}, _F | _UNORM | _SNORM),
     "weights": ({"SCALAR"}, _F | _UNORM | _SNORM),
     "inverseBindMatrices": ({"MAT4"}, _F),
+    "pointer": ({"SCALAR", "VEC2", "VEC3", "VEC4"}, _F),  # KHR_animation_pointer to float properties
 }
 
 
@@ -379,7 +382,8 @@ def read_accessor(ctx: _Ctx, ia: int, semantic: str | None = None, finite: bool 
     if count < 1:
         raise ctx.err("count must be >= 1", f"{ptr}/count")
     if semantic is not None:
-        base = semantic.split("_")[0] if semantic.split("_")[0] in ("JOINTS", "WEIGHTS", "TEXCOORD") else semantic
+        base = (semantic.split("_")[0] if semantic.split("_")[0] in ("JOINTS", "WEIGHTS", "TEXCOORD", "COLOR")
+                else semantic)
         if base in RULES:
             types, comps = RULES[base]
             if atype not in types or (ctype, normalized) not in comps:
@@ -691,7 +695,15 @@ def read_meshes(ctx: _Ctx) -> list[GltfMesh]:
             nv = pos.shape[0]
             normals = acc("NORMAL")
             tex = acc("TEXCOORD_0")
-            for name, a in (("NORMAL", normals), ("TEXCOORD_0", tex)):
+            # the other vertex attributes a material may use (kept for writing): TEXCOORD_1.., COLOR_n, TANGENT
+            others: dict[str, np.ndarray] = {}
+            for sem in attrs:
+                if isinstance(sem, str) and (sem == "TANGENT" or re.fullmatch(r"COLOR_\d+", sem) or (
+                        re.fullmatch(r"TEXCOORD_\d+", sem) and sem != "TEXCOORD_0")):
+                    a_ = acc(sem)
+                    if a_ is not None:
+                        others[sem] = a_
+            for name, a in (("NORMAL", normals), ("TEXCOORD_0", tex), *others.items()):
                 if a is not None and a.shape[0] != nv:
                     raise ctx.err(f"{name} has {a.shape[0]} elements, POSITION has {nv}", f"{pp}/attributes")
             # JOINTS_n / WEIGHTS_n sets side by side
@@ -746,7 +758,7 @@ def read_meshes(ctx: _Ctx) -> list[GltfMesh]:
                 if a is not None and a.flags.writeable:
                     a.flags.writeable = False
             prims.append(GltfPrimitive(pos, normals, tris, joints, weights, mp, mn, mode,
-                                       _index(ctx, p, "material", pp, "materials"), indices, tex))
+                                       _index(ctx, p, "material", pp, "materials"), indices, tex, others))
         nt = {pr.n_targets for pr in prims}
         if len(nt) > 1:
             raise ctx.err(f"all primitives of a mesh need the same number of morph targets, got {sorted(nt)}", ptr)
@@ -823,7 +835,10 @@ def read_skins(ctx: _Ctx, meshes: list[GltfMesh], nodes: list[GltfNode]) -> list
 _PATHS = {"translation": 3, "rotation": 4, "scale": 3, "weights": -1}
 
 
-def read_animations(ctx: _Ctx, nodes: list[GltfNode], meshes: list[GltfMesh]) -> list[GltfAnimation]:
+def read_animations(ctx: _Ctx, nodes: list[GltfNode], meshes: list[GltfMesh],
+                    counts: dict[str, int] | None = None) -> list[GltfAnimation]:
+    from ._gltf_props import POINTER, resolve_pointer
+
     out = []
     for ia, a in enumerate(_list(ctx, "animations")):
         ptr = f"/animations/{ia}"
@@ -832,6 +847,7 @@ def read_animations(ctx: _Ctx, nodes: list[GltfNode], meshes: list[GltfMesh]) ->
         # which path each sampler serves (its output layout depends on it)
         uses: dict[int, tuple[str, int]] = {}
         channels = []
+        pointers: list[GltfPointerChannel] = []
         for ic, c in enumerate(raw_c):
             cp = f"{ptr}/channels/{ic}"
             si = _get(ctx, c, "sampler", cp, "int", required=True)
@@ -840,9 +856,28 @@ def read_animations(ctx: _Ctx, nodes: list[GltfNode], meshes: list[GltfMesh]) ->
             tgt = _get(ctx, c, "target", cp, "dict", required=True)
             path = _get(ctx, tgt, "path", f"{cp}/target", "str", required=True)
             node = _get(ctx, tgt, "node", f"{cp}/target", "int")
-            if path not in _PATHS:
-                if path == "pointer":
-                    continue  # KHR_animation_pointer: not modelled
+            if path == "pointer":  # KHR_animation_pointer
+                tp = f"{cp}/target/extensions/{POINTER}"
+                ext = _get(ctx, _get(ctx, tgt, "extensions", f"{cp}/target", "dict", {}), POINTER,
+                           f"{cp}/target/extensions", "dict", required=True)
+                pointer = _get(ctx, ext, "pointer", tp, "str")
+                if pointer is None:
+                    ctx.warn("an animation pointer without 'pointer'; channel skipped", tp)
+                    continue
+                kind, idx, node_path, width = resolve_pointer(ctx, pointer, f"{tp}/pointer", len(nodes),
+                                                              counts or {})
+                if kind == "unknown":
+                    ctx.warn(f"animation pointer {pointer!r} is not one animkit reads; channel skipped", tp)
+                    continue
+                if kind == "pointer":
+                    if si in uses and uses[si] != ("pointer", width):
+                        raise ctx.err(f"sampler {si} drives both {uses[si][0]} and {pointer}", cp)
+                    uses[si] = ("pointer", width)
+                    pointers.append(GltfPointerChannel(si, pointer))
+                    continue
+                assert node_path is not None
+                path, node = node_path, idx  # a node TRS / weights pointer: an ordinary channel
+            elif path not in _PATHS:
                 raise ctx.err(f"path must be one of {list(_PATHS)}, got {path!r}", f"{cp}/target/path")
             if node is None:
                 continue  # allowed by the spec (extensions); nothing to animate
@@ -913,7 +948,7 @@ def read_animations(ctx: _Ctx, nodes: list[GltfNode], meshes: list[GltfMesh]) ->
                 v_.flags.writeable = False
                 samplers.append(GltfSampler(t, v_, interp))
         out.append(GltfAnimation(_get(ctx, a, "name", ptr, "str", f"animation_{ia}"), tuple(channels),
-                                 tuple(samplers)))
+                                 tuple(samplers), tuple(pointers)))
     return out
 
 
@@ -978,7 +1013,11 @@ def _read_document(
     nodes, parents, order = read_nodes(ctx)
     meshes = read_meshes(ctx)
     skins = read_skins(ctx, meshes, nodes)
-    anims = read_animations(ctx, nodes, meshes)
+    from ._gltf_props import read_properties
+
+    props = read_properties(ctx, nodes, base)
+    counts = {k: len(props[k]) for k in ("materials", "cameras", "lights")}
+    anims = read_animations(ctx, nodes, meshes, counts)
     scenes = []
     for i, sc in enumerate(_list(ctx, "scenes")):
         roots = _get(ctx, sc, "nodes", f"/scenes/{i}", "list", [])
@@ -990,4 +1029,4 @@ def _read_document(
         scenes.append(tuple(int(r) for r in roots))
     scene = _index(ctx, doc, "scene", "", "scenes")
     return GltfDocument(tuple(nodes), tuple(meshes), tuple(skins), tuple(anims), tuple(scenes), scene, order,
-                        parents, path, doc)
+                        parents, path, doc, **props)

@@ -18,6 +18,7 @@ Channel paths follow the grammar of :mod:`animkit.animation.paths` (names escape
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -30,10 +31,14 @@ from ..errors import AnimkitError, InvalidInputError
 from ..transforms import matrix_from_quat, quat_conjugate, quat_from_matrix, quat_multiply, quat_normalize
 from ._gltf_types import (
     GltfAnimation,
+    GltfCamera,
     GltfChannel,
     GltfDocument,
+    GltfLight,
+    GltfMaterial,
     GltfMesh,
     GltfNode,
+    GltfPointerChannel,
     GltfPrimitive,
     GltfSampler,
     GltfSkin,
@@ -102,8 +107,51 @@ def clips_from_document(doc: GltfDocument, joints: Mapping[int, JointRest] | Non
             except AnimkitError as err:  # keep the rest of the clip
                 warnings.warn(f"animation {a.name!r}: channel on node {nd.name!r} ({c.path}) skipped: {err}",
                               GltfWarning, stacklevel=2)
+        for pc in a.pointer_channels:
+            ppath = _path_of_pointer(doc, pc.pointer)
+            if ppath is None or ppath in seen:  # a property outside the grammar: kept in the document only
+                continue
+            seen.add(ppath)
+            chans.append(_float_channel(ppath, a.samplers[pc.sampler]))
         clips.append(Clip(a.name, a.duration, chans))
     return clips
+
+
+def _path_of_pointer(doc: GltfDocument, pointer: str) -> str | None:
+    """The grammar's path (``materials/<name>/color`` ...) of a pointer, or None for other properties."""
+    from ._gltf_props import POINTER_PROPERTIES, pointer_of
+
+    for (family, prop) in POINTER_PROPERTIES:
+        items = {"materials": doc.materials, "lights": doc.lights, "cameras": doc.cameras}[family]
+        head = pointer_of(family, 0, prop).split("/0/", 1)
+        if pointer.startswith(head[0] + "/") and pointer.endswith("/" + head[1]):
+            idx = pointer[len(head[0]) + 1: len(pointer) - len(head[1]) - 1]
+            if idx.isdigit() and int(idx) < len(items):
+                return channel_path(family, _unique_name(items, int(idx)), prop)
+    return None
+
+
+def _unique_name(items: Sequence[Any], i: int) -> str:
+    """``items[i].name``, or ``<name>.<i>`` when an earlier item has the same name (or ``<family>_<i>``)."""
+    name = items[i].name or f"item_{i}"
+    if any((x.name or f"item_{k}") == name for k, x in enumerate(items[:i])):
+        return f"{name}.{i}"
+    return name
+
+
+def _float_channel(path: str, s: GltfSampler) -> Channel:
+    """A float Channel reproducing a glTF sampler exactly (width-1 samplers give scalar values)."""
+    def shape(v: Any) -> Array:
+        a = np.asarray(v, dtype=float)
+        return a[:, 0] if a.shape[1] == 1 else a
+
+    if s.interpolation == "STEP":
+        return Channel(path, s.input, shape(s.output), "step", value_type="float")
+    if s.interpolation == "LINEAR":
+        return Channel(path, s.input, shape(s.output), "linear", value_type="float")
+    assert s.in_tangents is not None and s.out_tangents is not None
+    return Channel(path, s.input, shape(s.output), "hermite", value_type="float", tangents=shape(s.out_tangents),
+                   in_tangents=shape(s.in_tangents))
 
 
 def _channel_of(sample_sampler: Any, path: str, s: GltfSampler, rot: bool, rotation_fps: float,
@@ -258,7 +306,7 @@ def _mesh_arrays(mesh: Any) -> dict[str, Any]:
     """positions / normals / triangles / joints / weights of a SkinnedMesh-like object or a mapping."""
     get = mesh.get if isinstance(mesh, dict) else (lambda k, d=None: getattr(mesh, k, d))
     out = {k: get(k) for k in ("positions", "normals", "triangles", "joints", "weights", "morph_positions",
-                               "morph_normals", "morph_weights", "name")}
+                               "morph_normals", "morph_weights", "name", "material")}
     if out["positions"] is None:
         out["positions"] = get("vertices")
     w = out["weights"]
@@ -319,6 +367,9 @@ def document_from_rig(
     *,
     cubic: str = "exact",
     fps: float = 30.0,
+    materials: Sequence[GltfMaterial] = (),
+    cameras: Sequence[Any] = (),
+    lights: Sequence[Any] = (),
 ) -> GltfDocument:
     """A :class:`GltfDocument` holding a rig, skinned meshes and clips, ready for :func:`animkit.io.gltf.save_glb`.
 
@@ -339,6 +390,13 @@ def document_from_rig(
         tangents per key; glTF scales tangents by the key interval), or are baked to LINEAR keys at ``fps``.
     fps : float
         Rate for baked channels (Euler rotations, squad/B-spline quaternions, ``cubic="bake"``).
+    materials : sequence of GltfMaterial
+        Materials; a mesh names its own with a ``material`` key / attribute (index or name).
+    cameras, lights : sequence of GltfCamera / GltfLight, or of (item, world_from_item (4, 4)) pairs
+        Each placed on its own root node named after it (a camera looks and a light shines down the node's -Z).
+        Clip channels ``cameras/<name>/yfov|zoom``, ``lights/<name>/intensity|color`` and
+        ``materials/<name>/color|emissive`` become ``KHR_animation_pointer`` channels (``zoom`` z is written as
+        ``yfov = 2 atan(tan(yfov0 / 2) / z)``, baked at ``fps``; an RGB ``color`` gets the material's alpha).
     """
     if cubic not in ("exact", "bake"):
         raise InvalidInputError(f"cubic must be 'exact' or 'bake', got {cubic!r}")
@@ -380,6 +438,15 @@ def document_from_rig(
             4 if tris is not None else 0,
         )
         name = str(a["name"] or f"mesh_{mi}")
+        mat = a.get("material")
+        if mat is not None:
+            names = [m.name for m in materials]
+            if isinstance(mat, str) and mat in names:
+                mat = names.index(mat)
+            if not isinstance(mat, (int, np.integer)) or not 0 <= int(mat) < len(materials):
+                raise InvalidInputError(f"mesh {name!r}: material {mat!r} is not one of the {len(materials)} "
+                                        f"materials {names}")
+            prim = replace(prim, material=int(mat))
         mw = None if a["morph_weights"] is None else np.asarray(a["morph_weights"], dtype=float)
         gmeshes.append(GltfMesh(name, (prim,), mw))
         skin_index = None
@@ -398,26 +465,88 @@ def document_from_rig(
     if skeleton is not None and not skins:
         # a rig without a skinned mesh still gets its skin, so that the file reads back as a skeleton
         skins.append(_rest_skin(nodes, parents, joints, roots))
+    cams, cam_nodes = _placed(cameras, GltfCamera, "cameras")
+    lits, lit_nodes = _placed(lights, GltfLight, "lights")
+    for i, node in enumerate(cam_nodes):
+        nodes.append(replace(node, camera=i))
+        parents.append(-1)
+    for i, node in enumerate(lit_nodes):
+        nodes.append(replace(node, light=i))
+        parents.append(-1)
     # children from parents
     kids: list[list[int]] = [[] for _ in nodes]
     for i, p in enumerate(parents):
         if p >= 0:
             kids[p].append(i)
-    nodes = [GltfNode(n.name, n.parent, tuple(kids[i]), n.translation, n.rotation, n.scale, n.matrix, n.mesh,
-                      n.skin, n.weights) for i, n in enumerate(nodes)]
+    nodes = [replace(n, children=tuple(kids[i])) for i, n in enumerate(nodes)]
     node_of: dict[str, int] = {}
     for i, n in enumerate(nodes):
         node_of.setdefault(n.name, i)
-    anims = [_animation(clip, skeleton, base, nodes, node_of, cubic, fps) for clip in clips]
+    props = {"materials": tuple(materials), "cameras": cams, "lights": lits}
+    anims = [_animation(clip, skeleton, base, nodes, node_of, cubic, fps, props) for clip in clips]
     par = np.array(parents, dtype=np.int64)
     order = np.array(_order(par), dtype=np.int64)
     roots_all = tuple(int(i) for i in np.nonzero(par < 0)[0])
-    return GltfDocument(tuple(nodes), tuple(gmeshes), tuple(skins), tuple(anims), (roots_all,), 0, order, par)
+    return GltfDocument(tuple(nodes), tuple(gmeshes), tuple(skins), tuple(anims), (roots_all,), 0, order, par,
+                        materials=tuple(materials), cameras=cams, lights=lits)
+
+
+def _placed(items: Sequence[Any], kind: type[Any], what: str) -> tuple[tuple[Any, ...], list[GltfNode]]:
+    """Cameras or lights given bare or as (item, world_from_item) pairs: the items and their root nodes."""
+    from ._gltf_read import _decompose
+
+    out, nodes = [], []
+    for k, it in enumerate(items):
+        m = np.eye(4)
+        if isinstance(it, tuple) and len(it) == 2:
+            it, m = it[0], np.asarray(it[1], dtype=float)
+        if not isinstance(it, kind):
+            raise InvalidInputError(f"{what}[{k}] must be a {kind.__name__} or a ({kind.__name__}, (4, 4) "
+                                    f"matrix) pair, got {type(it).__name__}")
+        if m.shape != (4, 4) or not np.isfinite(m).all():
+            raise InvalidInputError(f"{what}[{k}]: the placement must be a finite (4, 4) matrix, got {m.shape}")
+        t, q, s = _decompose(m)
+        out.append(it)
+        nodes.append(GltfNode(it.name or f"{what[:-1]}_{k}", -1, (), t, q, s))
+    return tuple(out), nodes
+
+
+def _pointer_sampler(ch: Channel, family: str, prop: str, index: int, props: dict[str, Any], cubic: str,
+                     fps: float) -> tuple[str, GltfSampler]:
+    """The pointer and sampler of a material / light / camera channel (see :func:`document_from_rig`)."""
+    from ._gltf_props import pointer_of
+
+    if family == "cameras" and prop == "zoom":
+        cam = props["cameras"][index]
+        if cam.type != "perspective":
+            raise InvalidInputError(f"channel {ch.path!r}: zoom needs a perspective camera")
+        times = np.asarray(ch.times, dtype=float)
+        t = np.unique(np.concatenate([times, _frame_grid(float(times[0]), float(times[-1]), fps)]))
+        z = np.asarray(ch.sample(t), dtype=float).reshape(t.size)
+        if np.any(z <= 0):
+            raise InvalidInputError(f"channel {ch.path!r}: zoom must stay > 0, got {float(z.min()):g}")
+        yfov = 2.0 * np.arctan(np.tan(0.5 * cam.yfov) / z)
+        interp = "LINEAR" if t.size > 1 else "STEP"
+        return pointer_of("cameras", index, "yfov"), GltfSampler(t, yfov[:, None], interp)
+    s = _sampler_for(ch, cubic, fps)
+    if family == "materials" and prop == "color" and s.output.shape[1] == 3:  # RGB: keep the material's alpha
+        alpha = float(props["materials"][index].base_color[3])
+
+        def pad(v: Array, a: float) -> Array:
+            return np.concatenate([v, np.full((v.shape[0], 1), a)], axis=1)
+
+        s = GltfSampler(s.input, pad(s.output, alpha), s.interpolation,
+                        None if s.in_tangents is None else pad(s.in_tangents, 0.0),
+                        None if s.out_tangents is None else pad(s.out_tangents, 0.0))
+    return pointer_of(family, index, prop), s
 
 
 def _animation(clip: Clip, skeleton: Any, base: int, nodes: list[GltfNode], node_of: dict[str, int], cubic: str,
-               fps: float) -> GltfAnimation:
+               fps: float, props: dict[str, Any] | None = None) -> GltfAnimation:
     """The glTF animation of one clip: a sampler and a channel per clip channel (paths: the module docstring)."""
+    props = props or {"materials": (), "cameras": (), "lights": ()}
+    pointers: list[GltfPointerChannel] = []
+    seen_ptr: dict[str, str] = {}
     # the binding validates the bone channels (bones, value shapes, joint kinds) and reads legacy forms
     bound = {b.position: b.prop for b in bind(clip, skeleton).channels} if skeleton is not None else {}
     samplers: list[GltfSampler] = []
@@ -425,9 +554,23 @@ def _animation(clip: Clip, skeleton: Any, base: int, nodes: list[GltfNode], node
     targets: dict[tuple[int, str], str] = {}
     for i, ch in enumerate(clip.channels):
         cp = parse_path(ch.path, strict=False)
+        if cp is not None and cp.family in ("materials", "cameras", "lights"):
+            items = props[cp.family]
+            names = [_unique_name(items, k) for k in range(len(items))]
+            if cp.name not in names:
+                raise InvalidInputError(f"clip {clip.name!r}: channel {ch.path!r} names no {cp.family[:-1]} of the "
+                                        f"document (it has {names})")
+            pointer, sampler = _pointer_sampler(ch, cp.family, cp.prop, names.index(cp.name), props, cubic, fps)
+            if pointer in seen_ptr:
+                raise InvalidInputError(f"clip {clip.name!r}: channels {seen_ptr[pointer]!r} and {ch.path!r} both "
+                                        f"animate {pointer}")
+            seen_ptr[pointer] = ch.path
+            samplers.append(sampler)
+            pointers.append(GltfPointerChannel(len(samplers) - 1, pointer))
+            continue
         if cp is None or cp.family not in ("bones", "nodes"):
-            raise InvalidInputError(f"clip {clip.name!r}: channel path {ch.path!r} is not bones/<name>/<property> or "
-                                    "nodes/<name>/<property>")
+            raise InvalidInputError(f"clip {clip.name!r}: channel path {ch.path!r} is not bones/<name>/<property>, "
+                                    "nodes/<name>/<property> or a material, camera or light property")
         if cp.family == "nodes":
             node = node_of.get(cp.name)
             if node is None:
@@ -466,7 +609,7 @@ def _animation(clip: Clip, skeleton: Any, base: int, nodes: list[GltfNode], node
         targets[(node, prop)] = ch.path
         samplers.append(sampler)
         chans.append(GltfChannel(len(samplers) - 1, node, prop))
-    return GltfAnimation(clip.name, tuple(chans), tuple(samplers))
+    return GltfAnimation(clip.name, tuple(chans), tuple(samplers), tuple(pointers))
 
 
 def _order(parents: NDArray[np.int64]) -> list[int]:

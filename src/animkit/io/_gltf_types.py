@@ -17,13 +17,19 @@ from numpy.typing import NDArray
 
 __all__ = [
     "GltfAnimation",
+    "GltfCamera",
     "GltfChannel",
     "GltfDocument",
+    "GltfImage",
+    "GltfLight",
+    "GltfMaterial",
     "GltfMesh",
     "GltfNode",
+    "GltfPointerChannel",
     "GltfPrimitive",
     "GltfSampler",
     "GltfSkin",
+    "GltfTexture",
 ]
 
 Array = NDArray[np.float64]
@@ -42,6 +48,8 @@ class GltfNode:
     ``translation`` (3,), ``rotation`` (4,) unit (x, y, z, w), ``scale`` (3,).  When the file gives a ``matrix``,
     ``matrix`` holds it (row-major) and TRS hold its decomposition (exact for TRS matrices); the matrix is what
     the local transform uses.  ``parent`` is -1 for roots.  ``weights`` are the node's default morph weights.
+    ``camera`` indexes ``GltfDocument.cameras``, ``light`` ``GltfDocument.lights`` (KHR_lights_punctual);
+    ``extras`` is the node's ``extras`` JSON value (None when absent), written back as it was.
     """
 
     name: str
@@ -54,6 +62,9 @@ class GltfNode:
     mesh: int | None = None
     skin: int | None = None
     weights: Array | None = None
+    camera: int | None = None
+    light: int | None = None
+    extras: Any = None
 
     def local_matrix(self) -> Array:
         """The rest local transform ``parent_from_node`` (4, 4)."""
@@ -70,7 +81,9 @@ class GltfPrimitive:
 
     positions (V, 3); normals (V, 3) or None; triangles (F, 3) int64 or None (non-indexed triangle lists get
     ``arange``); joints (V, K) int64 and weights (V, K) float64 with every JOINTS_n/WEIGHTS_n set side by side
-    (K = 4 * n_sets), or None; morph_positions / morph_normals (M, V, 3) deltas or None; material index.
+    (K = 4 * n_sets), or None; morph_positions / morph_normals (M, V, 3) deltas or None; material index;
+    texcoords (V, 2) (TEXCOORD_0); ``attributes``: the other vertex attributes a material may read
+    (``TEXCOORD_1``.., ``COLOR_n`` (V, 3 | 4), ``TANGENT`` (V, 4)) as float64, written back as float32.
     """
 
     positions: Array
@@ -84,6 +97,7 @@ class GltfPrimitive:
     material: int | None = None
     indices: IntArray | None = None
     texcoords: Array | None = None
+    attributes: dict[str, Array] = field(default_factory=dict)
 
     @property
     def n_targets(self) -> int:
@@ -136,12 +150,31 @@ class GltfChannel:
 
 
 @dataclass(frozen=True)
+class GltfPointerChannel:
+    """A ``KHR_animation_pointer`` channel: ``sampler`` drives the JSON ``pointer`` of a non-node property.
+
+    Pointers read (and written): ``/materials/{m}/pbrMetallicRoughness/baseColorFactor`` (4),
+    ``/materials/{m}/emissiveFactor`` (3), ``/extensions/KHR_lights_punctual/lights/{l}/color`` (3) and
+    ``.../intensity`` (1), ``/cameras/{c}/perspective/yfov`` (1), and any other pointer to a float property (kept
+    for round trips; the width is the sampler's).  Pointers to node TRS and morph weights are read as ordinary
+    :class:`GltfChannel` s.
+    """
+
+    sampler: int
+    pointer: str
+
+
+@dataclass(frozen=True)
 class GltfAnimation:
-    """A glTF animation; ``duration`` is the last key time over all samplers (clips start at time 0)."""
+    """A glTF animation; ``duration`` is the last key time over all samplers (clips start at time 0).
+
+    ``pointer_channels`` are its ``KHR_animation_pointer`` channels on materials, lights and cameras.
+    """
 
     name: str
     channels: tuple[GltfChannel, ...]
     samplers: tuple[GltfSampler, ...]
+    pointer_channels: tuple[GltfPointerChannel, ...] = ()
 
     @property
     def start(self) -> float:
@@ -150,6 +183,74 @@ class GltfAnimation:
     @property
     def duration(self) -> float:
         return float(max((s.input[-1] for s in self.samplers), default=0.0))
+
+
+@dataclass(frozen=True)
+class GltfMaterial:
+    """A material: its name, the two animatable factors, and its whole JSON object (kept for writing).
+
+    ``base_color`` (4,) linear RGBA (``pbrMetallicRoughness.baseColorFactor``, default 1), ``emissive`` (3,)
+    (``emissiveFactor``, default 0).  ``json`` is the material as the file has it (texture references index
+    ``GltfDocument.textures``; material extensions such as ``KHR_materials_emissive_strength`` included); the
+    writer writes it with the two factors replaced by the fields.
+    """
+
+    name: str
+    base_color: Array = field(default_factory=lambda: np.ones(4))
+    emissive: Array = field(default_factory=lambda: np.zeros(3))
+    json: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class GltfTexture:
+    """A texture: ``source`` image and ``sampler`` (indices into ``images`` / ``texture_samplers``) and its JSON."""
+
+    name: str
+    source: int | None = None
+    sampler: int | None = None
+    json: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class GltfImage:
+    """An image's bytes (from a buffer view, a ``data:`` URI or a file beside the model) and MIME type."""
+
+    name: str
+    mime_type: str
+    data: bytes
+    json: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class GltfCamera:
+    """A camera: ``type`` "perspective" (``yfov`` radians, ``aspect_ratio`` or None, ``znear``, ``zfar`` or None
+    for infinite) or "orthographic" (``xmag``, ``ymag``, ``znear``, ``zfar``).  It looks down its node's -Z."""
+
+    name: str
+    type: str = "perspective"
+    yfov: float = 0.8
+    aspect_ratio: float | None = None
+    znear: float = 0.01
+    zfar: float | None = None
+    xmag: float = 1.0
+    ymag: float = 1.0
+    extras: Any = None
+
+
+@dataclass(frozen=True)
+class GltfLight:
+    """A ``KHR_lights_punctual`` light: ``type`` "directional" | "point" | "spot", linear RGB ``color`` (3,),
+    ``intensity`` (candela for point / spot, lux for directional), ``range`` (None: infinite), spot cone angles
+    in radians.  It shines down its node's -Z."""
+
+    name: str
+    type: str = "directional"
+    color: Array = field(default_factory=lambda: np.ones(3))
+    intensity: float = 1.0
+    range: float | None = None
+    inner_cone_angle: float = 0.0
+    outer_cone_angle: float = float(np.pi / 4)
+    extras: Any = None
 
 
 @dataclass(frozen=True)
@@ -172,6 +273,14 @@ class GltfDocument:
         The file read.
     json : dict
         The raw JSON (for round trips and fields animkit does not model).
+    materials, textures, images, texture_samplers, cameras, lights : tuple
+        :class:`GltfMaterial`, :class:`GltfTexture`, :class:`GltfImage`, sampler JSON objects,
+        :class:`GltfCamera` and ``KHR_lights_punctual`` :class:`GltfLight` s, in file order; written back by
+        :func:`animkit.io.gltf.save_glb`.
+    extensions_required : tuple of str
+        The kept extensions the file marked as required (written back as required).
+    extras : object
+        The root ``extras`` (None when absent).
     """
 
     nodes: tuple[GltfNode, ...]
@@ -184,6 +293,14 @@ class GltfDocument:
     parents: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     path: Path | None = None
     json: dict[str, Any] = field(default_factory=dict)
+    materials: tuple[GltfMaterial, ...] = ()
+    textures: tuple[GltfTexture, ...] = ()
+    images: tuple[GltfImage, ...] = ()
+    texture_samplers: tuple[dict[str, Any], ...] = ()
+    cameras: tuple[GltfCamera, ...] = ()
+    lights: tuple[GltfLight, ...] = ()
+    extensions_required: tuple[str, ...] = ()
+    extras: Any = None
 
     @property
     def node_names(self) -> list[str]:

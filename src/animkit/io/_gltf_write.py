@@ -229,6 +229,12 @@ def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
             n["skin"] = nd.skin
         if nd.weights is not None and nd.mesh is not None:
             n["weights"] = [float(x) for x in nd.weights]
+        if nd.camera is not None and nd.camera < len(doc.cameras):
+            n["camera"] = nd.camera
+        if nd.light is not None and nd.light < len(doc.lights):
+            n["extensions"] = {"KHR_lights_punctual": {"light": nd.light}}
+        if nd.extras is not None:
+            n["extras"] = nd.extras
         nodes_json.append(n)
     # children lists follow the parents array (prepare_for_export may have moved nodes)
     kids: list[list[int]] = [[] for _ in doc.nodes]
@@ -251,6 +257,9 @@ def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
                 attrs["NORMAL"] = b.accessor(_unit32(pr.normals, (0.0, 0.0, 1.0)), "VEC3", ARRAY_BUFFER)
             if pr.texcoords is not None:
                 attrs["TEXCOORD_0"] = b.accessor(pr.texcoords.astype(np.float32), "VEC2", ARRAY_BUFFER)
+            for sem, arr in pr.attributes.items():
+                a32 = np.asarray(arr, dtype=np.float32)
+                attrs[sem] = b.accessor(a32, f"VEC{a32.shape[1]}", ARRAY_BUFFER)
             if pr.joints is not None and pr.weights is not None and mi in skinned_meshes:
                 j, w = exact_weights(pr.joints, pr.weights)
                 for s in range(j.shape[1] // 4):
@@ -276,6 +285,8 @@ def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
                 prim["targets"] = targets
             if prim["mode"] == 4:
                 prim.pop("mode")
+            if pr.material is not None and pr.material < len(doc.materials):
+                prim["material"] = pr.material
             prims.append(prim)
         mj: dict[str, Any] = {"name": m.name, "primitives": prims}
         if m.weights is not None:
@@ -292,6 +303,16 @@ def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
     anims_json = []
     for a in doc.animations:
         anims_json.append(_animation_json(b, doc, a))
+    from ._gltf_props import POINTER, lights_json, properties_json
+
+    props, used = properties_json(doc, lambda data: b.view(bytes(data)))
+    if any(a.pointer_channels for a in doc.animations):
+        used.add(POINTER)
+    root_ext: dict[str, Any] = dict(extensions or {})
+    lights = lights_json(doc)
+    if lights is not None:
+        root_ext["KHR_lights_punctual"] = lights
+    used |= set(root_ext)
     out: dict[str, Any] = {"asset": {"version": "2.0", "generator": generator or f"animkit {__version__}"}}
     scenes = doc.scenes or (tuple(int(i) for i in np.nonzero(doc.parents < 0)[0]),)
     out["scene"] = doc.scene if doc.scene is not None else 0
@@ -303,20 +324,29 @@ def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
         out["skins"] = skins_json
     if anims_json:
         out["animations"] = anims_json
-    if extensions:
-        out["extensionsUsed"] = sorted(extensions)
-        out["extensions"] = dict(extensions)
+    out.update(props)
+    if used:
+        out["extensionsUsed"] = sorted(used)
+    required = sorted(set(doc.extensions_required) & used)
+    if required:
+        out["extensionsRequired"] = required
+    if root_ext:
+        out["extensions"] = root_ext
+    if doc.extras is not None:
+        out["extras"] = doc.extras
     if b.accessors:
         out["accessors"] = b.accessors
+    if b.views:
         out["bufferViews"] = b.views
         out["buffers"] = [{"byteLength": len(b.blob)}]
     return _pack(out, bytes(b.blob))
 
 
 def _animation_json(b: _Builder, doc: GltfDocument, a: GltfAnimation) -> dict[str, Any]:
-    used = sorted({c.sampler for c in a.channels})
+    used = sorted({c.sampler for c in a.channels} | {c.sampler for c in a.pointer_channels})
     remap = {s: i for i, s in enumerate(used)}
     paths = {c.sampler: c.path for c in a.channels}
+    paths.update({c.sampler: "pointer" for c in a.pointer_channels})
     samplers = []
     for si in used:
         s: GltfSampler = a.samplers[si]
@@ -332,11 +362,13 @@ def _animation_json(b: _Builder, doc: GltfDocument, a: GltfAnimation) -> dict[st
             flat = blocks.reshape(-1, vals.shape[1])
         else:
             flat = vals
-        atype = {3: "VEC3", 4: "VEC4"}.get(flat.shape[1], "SCALAR") if path != "weights" else "SCALAR"
+        atype = {2: "VEC2", 3: "VEC3", 4: "VEC4"}.get(flat.shape[1], "SCALAR") if path != "weights" else "SCALAR"
         arr = flat.reshape(-1, 1) if atype == "SCALAR" else flat
         outp = b.accessor(arr.astype(np.float32), atype)
         samplers.append({"input": inp, "output": outp, "interpolation": s.interpolation})
     chans = [{"sampler": remap[c.sampler], "target": {"node": c.node, "path": c.path}} for c in a.channels]
+    chans += [{"sampler": remap[c.sampler], "target": {"path": "pointer", "extensions": {
+        "KHR_animation_pointer": {"pointer": c.pointer}}}} for c in a.pointer_channels]
     return {"name": a.name, "channels": chans, "samplers": samplers}
 
 

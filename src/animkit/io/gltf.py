@@ -29,25 +29,37 @@ from ._gltf_read import DEFAULT_MAX_DEPTH, GltfWarning, read_document
 from ._gltf_rig import JointRest, clips_from_document
 from ._gltf_types import (
     GltfAnimation,
+    GltfCamera,
     GltfChannel,
     GltfDocument,
+    GltfImage,
+    GltfLight,
+    GltfMaterial,
     GltfMesh,
     GltfNode,
+    GltfPointerChannel,
     GltfPrimitive,
     GltfSampler,
     GltfSkin,
+    GltfTexture,
 )
 from .scene import Scene
 
 __all__ = [
     "GltfAnimation",
+    "GltfCamera",
     "GltfChannel",
     "GltfDocument",
+    "GltfImage",
+    "GltfLight",
+    "GltfMaterial",
     "GltfMesh",
     "GltfNode",
+    "GltfPointerChannel",
     "GltfPrimitive",
     "GltfSampler",
     "GltfSkin",
+    "GltfTexture",
     "GltfWarning",
     "SkinnedMesh",
     "bake",
@@ -414,7 +426,9 @@ def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator:
     The output passes the Khronos glTF-Validator with no errors or warnings: skinned mesh nodes are moved to the
     scene root without transform (their vertices do not move: the spec ignores that transform), skin weights are
     written with float32 sums of exactly 1 and unused slots at joint 0 / weight 0, every POSITION and animation
-    input accessor has min/max, views are 4-byte aligned.  Materials, textures and cameras are not written.
+    input accessor has min/max, views are 4-byte aligned.  Materials, textures, images (embedded), samplers,
+    cameras, ``KHR_lights_punctual`` lights, ``KHR_animation_pointer`` channels, node names and extras are written
+    as the document has them.
     ``extensions``: root-level extension objects by name (declared in ``extensionsUsed``).
     """
     from ._gltf_write import write_glb
@@ -431,6 +445,9 @@ def export_glb(
     cubic: str = "exact",
     fps: float = 30.0,
     spring_bones: Any = None,
+    materials: Any = (),
+    cameras: Any = (),
+    lights: Any = (),
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -454,6 +471,12 @@ def export_glb(
     spring_bones : animkit.dynamics.SpringBones, optional
         Spring chains and colliders on ``skeleton``, written as the ``VRMC_springBone`` 1.0 extension (see
         :mod:`animkit.io._gltf_vrm`).
+    materials : sequence of GltfMaterial
+        Materials; a mesh picks one with its ``material`` key (index or name).
+    cameras, lights : sequence of GltfCamera / GltfLight or (item, world_from_item (4, 4)) pairs
+        Placed on root nodes of their names; clip channels ``cameras/<n>/yfov|zoom``,
+        ``lights/<n>/intensity|color`` and ``materials/<n>/color|emissive`` are written as
+        ``KHR_animation_pointer`` channels (see :func:`animkit.io._gltf_rig.document_from_rig`).
     """
     from ._gltf_rig import document_from_rig
 
@@ -461,7 +484,8 @@ def export_glb(
         meshes = [meshes]
     if not isinstance(clips, (list, tuple)):
         clips = [clips]
-    doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps)
+    doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps, materials=materials, cameras=cameras,
+                            lights=lights)
     doc, ext = _spring_extension(doc, skeleton, spring_bones)
     save_glb(path, doc, extensions=ext)
     return doc

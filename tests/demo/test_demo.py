@@ -106,6 +106,27 @@ def test_glb_reimports_with_the_same_rig_and_duration(result):
     assert len(skinned) == 1 and skinned[0].positions.shape[0] > 2000
 
 
+def test_glb_holds_the_keyed_light_camera_zoom_and_colour(result):
+    """The clip's cameras/main/zoom, lights/key/intensity and materials/knob/color are KHR_animation_pointer
+    tracks of demo.glb (zoom as the camera's yfov), read back as the keyed curves."""
+    from animkit.demo.pipeline import KNOB_COLOR, LIGHT, ZOOM
+
+    scene = animkit.load(result.files["glb"])
+    doc = scene.extras["document"]
+    assert [c.name for c in doc.cameras] == ["main"] and [lt.name for lt in doc.lights] == ["key"]
+    assert {m.name for m in doc.materials} == {"skin", "door", "knob"}
+    by = {c.path: c for c in scene.clips[0].channels}
+    keyed = {c.path: c for c in result.extras["clip"].channels}
+    t = np.linspace(0, scene.clips[0].duration, 9)
+    assert np.allclose(by["lights/key/intensity"].sample(t), keyed[LIGHT].sample(t), atol=1e-5)
+    assert np.allclose(by["materials/knob/color"].sample(t)[:, :3], keyed[KNOB_COLOR].sample(t), atol=1e-3)
+    yfov0 = doc.cameras[0].yfov
+    # baked at the demo's frames (linear between them): exact at every frame
+    f = result.times
+    zoom = np.tan(yfov0 / 2) / np.tan(by["cameras/main/yfov"].sample(f) / 2)
+    assert np.allclose(zoom, keyed[ZOOM].sample(f), atol=1e-5)
+
+
 def test_limits_are_respected_in_every_frame(result):
     from animkit.characters import default_character
 

@@ -65,10 +65,13 @@ HEAT_BONE = "forearm_l"
 _KEY_U = (0.0, 0.28, 0.52, 0.76, 1.0)
 _ZOOM = (1.0, 1 / 0.96, 1 / 0.84, 1 / 0.8, 1 / 0.92)  # magnification (the camera distance divides by it)
 _LIGHT = (0.55, 0.85, 1.05, 1.15, 0.75)
+# the knob's colour: gold, lit up green while the hand turns it, back to gold
+_KNOB = ((0.85, 0.7, 0.2), (0.85, 0.7, 0.2), (0.95, 0.8, 0.3), (0.35, 0.85, 0.35), (0.85, 0.7, 0.2))
 
 _D = math.pi / 180.0
 ZOOM = channel_path("cameras", "main", "zoom")
 LIGHT = channel_path("lights", "key", "intensity")
+KNOB_COLOR = channel_path("materials", "knob", "color")
 TARGET = channel_path("handles", HAND, "target")
 _MAX_FRAME_BYTES = 1 << 30  # every frame is held for the GIF writer: bound the memory
 
@@ -264,7 +267,7 @@ def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_
     Channels (times in seconds, ``key_times`` default: five keys spread over ``[0, duration]``), made by
     :func:`animkit.animation.bone_channels`: ``bones/<bone>/euler`` (3,) and ``bones/<hinge>/angle`` radians for
     the keyed bones, ``bones/hips/translation`` (3,) (the keyed shift from the rest offset), ``cameras/main/zoom``
-    (magnification), ``lights/key/intensity``, and
+    (magnification), ``lights/key/intensity``, ``materials/knob/color`` (linear RGB), and
     ``handles/hand_r/target`` (3,) world-space IK target (from the hand's rest position to the doorknob, a turn
     of the knob, back on the knob).  Every channel uses ``spline`` except the handle path, which uses
     Catmull-Rom when ``spline`` does not interpolate its keys (B-spline): the hand has to reach the knob.
@@ -285,6 +288,7 @@ def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_
     chans += bone_channels(sk, "hips", kt, None, np.asarray(_HIPS), kind=kind, **opts)
     chans.append(Channel(ZOOM, kt, np.asarray(_ZOOM), kind, **opts))
     chans.append(Channel(LIGHT, kt, np.asarray(_LIGHT), kind, **opts))
+    chans.append(Channel(KNOB_COLOR, kt, np.asarray(_KNOB), kind, **opts))
     # the handle path: hand's start position -> above the knob -> knob -> knob turned down -> knob
     tip0 = forward_kinematics(sk, pose0, backend="numpy").tips[sk.index(HAND)]
     knob = np.asarray(DOOR["knob"])
@@ -548,7 +552,7 @@ def run_demo(
 
         step("glTF export")
         t0 = time.perf_counter()
-        files["glb"], files["clip"] = _export(out, ch, poses, trans, times, fps_v, clip, door, knob)
+        files["glb"], files["clip"] = _export(out, ch, poses, trans, times, fps_v, clip, door, knob, cam)
         timed("glb", t0)
 
         step("plots")
@@ -616,24 +620,40 @@ def run_demo(
 
 
 def _export(out: Path, ch: Any, poses: Array, trans: Array, times: Array, fps: float, clip: Any, door: Any,
-            knob: Any) -> tuple[Path, Path]:
-    """glb (rig + skinned mesh + door + baked animation) and the keyed clip as JSON."""
-    from ..animation import clip_from_poses, save_clip
-    from ..io.gltf import export_glb
+            knob: Any, cam: Any) -> tuple[Path, Path]:
+    """glb (rig + skinned mesh + door and knob with their materials + the camera and key light + the baked
+    animation with the keyed zoom, light and knob colour as KHR_animation_pointer tracks) and the clip as JSON."""
+    from ..animation import Clip, clip_from_poses, save_clip
+    from ..io.gltf import GltfCamera, GltfLight, GltfMaterial, export_glb
     from ..skinning import vertex_normals
 
     sk = ch.skeleton
-    # every frame a key: bones/<b>/euler (ball), .../angle (hinge), bones/hips/translation
+    # every frame a key: bones/<b>/euler (ball), .../angle (hinge), bones/hips/translation; the keyed camera
+    # zoom (written as the camera's yfov), light intensity and knob colour as they were keyed
     baked = clip_from_poses(sk, times, poses, trans, kind="linear", name="demo")
-    dpos = np.concatenate([np.asarray(door.positions)[0], np.asarray(knob.positions)[0]])
-    dtri = np.concatenate([np.asarray(door.triangles), np.asarray(knob.triangles) + door.n_vertices])
+    keyed = [c for c in clip.channels if c.path in (ZOOM, LIGHT, KNOB_COLOR)]
+    baked = Clip("demo", baked.duration, list(baked.channels) + keyed)
+    dpos, kpos = np.asarray(door.positions)[0], np.asarray(knob.positions)[0]
+    dtri, ktri = np.asarray(door.triangles), np.asarray(knob.triangles)
     meshes = [
         {"name": "humanoid", "positions": ch.positions, "normals": ch.normals, "triangles": ch.triangles,
-         "weights": ch.weights},
-        {"name": "door", "positions": dpos, "normals": vertex_normals(dpos, dtri), "triangles": dtri},
+         "weights": ch.weights, "material": "skin"},
+        {"name": "door", "positions": dpos, "normals": vertex_normals(dpos, dtri), "triangles": dtri,
+         "material": "door"},
+        {"name": "knob", "positions": kpos, "normals": vertex_normals(kpos, ktri), "triangles": ktri,
+         "material": "knob"},
     ]
+    materials = [GltfMaterial("skin", np.array([0.80, 0.64, 0.52, 1.0])),
+                 GltfMaterial("door", np.array([0.55, 0.38, 0.22, 1.0])),
+                 GltfMaterial("knob", np.array([*_KNOB[0], 1.0]))]
+    # the fitted camera of the render (before its keyed zoom), and the key light shining the way it looks (the
+    # renderer's light sits over the camera's shoulder)
+    world_from_camera = np.linalg.inv(cam.camera_from_world())
+    camera = GltfCamera("main", yfov=float(cam.fov_y), znear=float(cam.near), zfar=float(cam.far))
+    light = GltfLight("key", "directional", intensity=1.0)
     glb = out / "demo.glb"
-    export_glb(glb, sk, meshes, [baked], fps=fps)
+    export_glb(glb, sk, meshes, [baked], fps=fps, materials=materials, cameras=[(camera, world_from_camera)],
+               lights=[(light, world_from_camera)])
     cpath = out / "demo_keys.clip.json"
     save_clip(clip, cpath)
     return glb, cpath

@@ -144,8 +144,16 @@ def test_ik_bvh_out_matches_json_tips_on_rolled_hinged_rig(tmp_path):
     res = json.loads((tmp_path / "r.json").read_text())
     d = read_bvh(tmp_path / "r.bvh")
     tr = None if d.motion.translations is None else d.motion.translations[0]
-    tips = forward_kinematics(d.skeleton, d.motion.rotations[0], tr).tips
-    assert_allclose(tips, [res["tips"][n] for n in d.skeleton.names], atol=1e-5)
+    fk = forward_kinematics(d.skeleton, d.motion.rotations[0], tr)
+    # one frame: every joint's translation is constant, so it is in its OFFSET (no position channels off the
+    # root, the form every BVH reader agrees on); a bone ends where its first child starts (the piston's slide
+    # included), the leaves at their End Sites
+    kids = d.skeleton.children
+    tip_of = {n: fk.positions[kids[j][0]] if kids[j] else fk.tips[j] for j, n in enumerate(d.skeleton.names)}
+    assert_allclose(tip_of["hand"], res["tips"]["hand"], atol=1e-5)
+    assert_allclose(tip_of["slide"], res["tips"]["slide"], atol=1e-5)
+    assert_allclose(fk.positions[d.skeleton.index("hand")], res["tips"]["slide"], atol=1e-5)
+    assert all(len(c) == 3 for c in d.channels[1:])  # rotations only off the root
 
 
 def test_ik_result_is_a_start_pose_with_free_root_translations(tmp_path, capsys):

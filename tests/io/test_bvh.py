@@ -538,10 +538,16 @@ def test_write_lecture_rig_with_axes_hinges_pistons_keeps_world_transforms(tmp_p
     ref = forward_kinematics(skel, pose)
     got = forward_kinematics(back.skeleton, back.motion.rotations, back.motion.translations)
     assert_allclose(got.positions, ref.positions, atol=1e-5)
-    assert_allclose(got.tips, ref.tips, atol=1e-5)  # End Sites at the leaves' extents
+    leaves = [j for j in range(skel.n_bones) if not skel.children[j]]
+    assert_allclose(got.tips[:, leaves], ref.tips[:, leaves], atol=1e-5)  # End Sites at the leaves' extents
     assert_allclose(got.local_from_bone[..., :3, :3], ref.local_from_bone[..., :3, :3], atol=1e-6)
-    # the piston slides: its joint carries position channels; write(read(write)) is byte-identical
+    # the piston slides: its joint carries position channels, with OFFSET 0 so that readers that add and
+    # readers that replace agree (its parent's segment then reads as ending at the parent's origin)
     assert back.channels[2][:3] == ("Xposition", "Yposition", "Zposition")
+    assert_allclose(back.skeleton.offsets[2], 0.0)
+    replaced = read_bvh(out, position_mode="replace")
+    got_r = forward_kinematics(replaced.skeleton, replaced.motion.rotations, replaced.motion.translations)
+    assert_allclose(got_r.local_from_bone, got.local_from_bone, atol=1e-12)
     again = tmp_path / "again.bvh"
     write_bvh(again, back)
     assert again.read_bytes() == out.read_bytes()

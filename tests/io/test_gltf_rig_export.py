@@ -181,6 +181,9 @@ def test_bad_channel_paths_refused(tmp_path: Path) -> None:
     with pytest.raises(InvalidInputError, match="names no bone"):
         export_glb(tmp_path / "x.glb", arm(), [], [bad])
     bad = Clip("x", None, [Channel("lights/key/intensity", [0.0, 1.0], [1.0, 2.0])])
+    with pytest.raises(InvalidInputError, match="names no light"):  # without lights=[GltfLight("key")]
+        export_glb(tmp_path / "x.glb", arm(), [], [bad])
+    bad = Clip("x", None, [Channel("handles/fore/target", [0.0, 1.0], [[0.0, 0, 0], [1.0, 0, 0]])])
     with pytest.raises(InvalidInputError, match="bones/<name>"):
         export_glb(tmp_path / "x.glb", arm(), [], [bad])
     assert not (tmp_path / "x.glb").exists()

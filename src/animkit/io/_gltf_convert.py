@@ -1,8 +1,9 @@
 """Conversions between BVH motion (:class:`animkit.rig.Motion`) and glTF documents.
 
-* :func:`document_from_motion` -- a BVH skeleton + motion as glTF: one node per joint (translation = OFFSET, plus
-  the position channels as a translation track), rotation tracks (LINEAR slerp, one key per frame) of each
-  joint's local rotation, and optionally a bone mesh (an octahedron from each joint to its tip, rigidly skinned).
+* :func:`document_from_motion` -- a BVH skeleton + motion as glTF, through the binding and the rig writer: one
+  node per joint (translation = OFFSET, plus the position channels as a translation track), joint rotations as FK
+  poses them (LINEAR slerp, one key per frame), a tip joint per End Site, and optionally a bone mesh (an
+  octahedron from each joint to its tip, rigidly skinned).
 * :func:`motion_from_document` -- a glTF skin's joints as a BVH skeleton and an animation sampled at a frame rate.
   BVH has no rest rotations: each joint's channels hold its full local rotation (rest included, order ZYX), its
   OFFSET is the rest local translation; nodes between joints (and above the root, e.g. a Z-up matrix) are folded
@@ -19,30 +20,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InvalidInputError
-from ..transforms import matrix_from_euler, matrix_from_quat, quat_from_matrix, quat_normalize
 from ._gltf_read import GltfWarning
 from ._gltf_types import (
-    GltfAnimation,
-    GltfChannel,
     GltfDocument,
-    GltfMesh,
-    GltfNode,
-    GltfPrimitive,
-    GltfSampler,
-    GltfSkin,
 )
 
 __all__ = ["bone_mesh", "document_from_motion", "motion_from_document"]
 
 Array = NDArray[np.float64]
-
-
-def _rest_world(parents: NDArray[np.int64], local: Array) -> Array:
-    world = local.copy()
-    for j, p in enumerate(parents):  # parents precede children
-        if p >= 0:
-            world[j] = world[p] @ local[j]
-    return world
 
 
 def bone_mesh(world_from_bone: Array, extents: Array, width: float = 0.12) -> tuple[Array, NDArray[np.int64],
@@ -81,87 +66,35 @@ def bone_mesh(world_from_bone: Array, extents: Array, width: float = 0.12) -> tu
 
 
 def document_from_motion(motion: Any, *, with_mesh: bool = True, name: str | None = None) -> GltfDocument:
-    """glTF document of a :class:`animkit.rig.Motion` (skeleton + per-frame Euler rotations and translations).
+    """glTF document of a :class:`animkit.rig.Motion` (skeleton + per-frame joint values and translations).
 
-    Frame k is keyed at ``k * frame_time``; rotations are each joint's full local rotation
-    ``R_rest A R(euler) A^T`` as unit quaternions (sign-continuous, LINEAR = slerp between frames, exactly the
-    motion's own interpolation); joints whose translations are all zero get no translation track.
+    The motion goes through the binding (:func:`animkit.animation.clip_from_motion`, ``rotation="quat"``) and the
+    rig writer (:func:`animkit.io._gltf_rig.document_from_rig`): frame k is keyed at ``k * frame_time``; ball /
+    free joints get their joint-rotation quaternions (LINEAR = slerp between frames, the motion's own
+    interpolation), hinges their angle and pistons their slide as FK poses them (any axis, any Euler order), and
+    joints whose translations move a translation track.  Leaves get a tip joint at their extent (BVH End Sites),
+    and the skin is named ``name`` (default the motion's name).
     """
-    skel = motion.skeleton
-    nj = skel.n_bones
-    par = np.asarray(skel.parents, dtype=np.int64)
-    roots = [j for j in range(nj) if par[j] < 0]
-    base = 1 if len(roots) > 1 else 0
-    nodes: list[GltfNode] = []
-    parents: list[int] = []
-    if base:
-        nodes.append(GltfNode("Armature", -1, (), np.zeros(3), np.array([0.0, 0, 0, 1]), np.ones(3)))
-        parents.append(-1)
-    rest_q = quat_normalize(np.asarray(skel.rest_rotations, dtype=float))
-    axes = np.asarray(skel.axes, dtype=float)
-    for j in range(nj):
-        p = int(par[j]) + base if par[j] >= 0 else (0 if base else -1)
-        nodes.append(GltfNode(skel.names[j], p, (), np.asarray(skel.offsets[j], dtype=float), rest_q[j],
-                              np.ones(3)))
-        parents.append(p)
-    times = np.arange(motion.n_frames) * float(motion.frame_time)
-    rot = np.asarray(motion.rotations, dtype=float)  # (F, J, 3)
-    r = np.empty((motion.n_frames, nj, 3, 3))
-    for order in set(skel.euler_orders):
-        idx = [j for j, o in enumerate(skel.euler_orders) if o == order]
-        r[:, idx] = matrix_from_euler(rot[:, idx], order)
-    local_r = matrix_from_quat(rest_q)[None] @ axes[None] @ r @ np.swapaxes(axes, -1, -2)[None]
-    q = quat_from_matrix(local_r)  # (F, J, 4)
-    # sign continuity along time so slerp between neighbouring frames takes the short way
-    flips = np.sum(q[1:] * q[:-1], axis=-1) < 0
-    sign = np.concatenate([np.ones((1, nj)), np.cumprod(np.where(flips, -1.0, 1.0), axis=0)])
-    q = q * sign[..., None]
-    samplers: list[GltfSampler] = []
-    channels: list[GltfChannel] = []
-    interp = "LINEAR" if times.size > 1 else "STEP"
-    tr = motion.translations
-    for j in range(nj):
-        if tr is not None and np.any(tr[:, j] != 0):
-            samplers.append(GltfSampler(times, tr[:, j] + skel.offsets[j], interp))
-            channels.append(GltfChannel(len(samplers) - 1, j + base, "translation"))
-        if skel.joint_kinds[j] != "fixed":
-            samplers.append(GltfSampler(times, q[:, j], interp))
-            channels.append(GltfChannel(len(samplers) - 1, j + base, "rotation"))
-    meshes: tuple[GltfMesh, ...] = ()
-    skins: tuple[GltfSkin, ...] = ()
-    if with_mesh:
-        from ._gltf_anim import trs_matrices
+    from ..animation.binding import clip_from_motion
+    from ..rig.fk import forward_kinematics
+    from ._gltf_rig import document_from_rig
 
-        local = trs_matrices(np.asarray(skel.offsets, dtype=float), rest_q, np.ones((nj, 3)))
-        world = _rest_world(par, local)
-        ext = np.asarray(skel.extents, dtype=float)
-        pos, tris, owner = bone_mesh(world, ext, 0.12)
+    skel = motion.skeleton
+    label = name or motion.name or "motion"
+    clip = clip_from_motion(motion, rotation="quat", kind="linear", name=label) if motion.n_frames else None
+    meshes = []
+    if with_mesh:
+        world = np.asarray(forward_kinematics(skel, skel.zero_pose()).local_from_bone, dtype=float)
+        pos, tris, owner = bone_mesh(world, np.asarray(skel.extents, dtype=float), 0.12)
         if pos.shape[0]:
             joints = np.zeros((owner.size, 4), dtype=np.int64)
             joints[:, 0] = owner
             weights = np.zeros((owner.size, 4))
             weights[:, 0] = 1.0
-            meshes = (GltfMesh("bones", (GltfPrimitive(pos, None, tris, joints, weights),)),)
-            ibm: Array = np.asarray(np.linalg.inv(world), dtype=np.float64)
-            skins = (GltfSkin("skin", np.arange(base, base + nj, dtype=np.int64), ibm,
-                              None),)
-            nodes.append(GltfNode("bones", -1, (), np.zeros(3), np.array([0.0, 0, 0, 1]), np.ones(3), None, 0, 0))
-            parents.append(-1)
-    kids: list[list[int]] = [[] for _ in nodes]
-    for i, p in enumerate(parents):
-        if p >= 0:
-            kids[p].append(i)
-    nodes = [GltfNode(n.name, n.parent, tuple(kids[i]), n.translation, n.rotation, n.scale, n.matrix, n.mesh,
-                      n.skin, n.weights) for i, n in enumerate(nodes)]
-    pa = np.array(parents, dtype=np.int64)
-    order = [i for i, p in enumerate(parents) if p < 0]
-    head = 0
-    while head < len(order):
-        order.extend(kids[order[head]])
-        head += 1
-    anim = GltfAnimation(name or motion.name or "motion", tuple(channels), tuple(samplers))
-    return GltfDocument(tuple(nodes), meshes, skins, (anim,), (tuple(i for i in range(len(nodes)) if pa[i] < 0),),
-                        0, np.array(order, dtype=np.int64), pa)
+            meshes.append({"name": "bones", "positions": pos, "triangles": tris, "joints": joints,
+                           "weights": weights})
+    fps = 1.0 / float(motion.frame_time) if motion.frame_time > 0 else 30.0
+    return document_from_rig(skel, meshes, [clip] if clip is not None else [], fps=fps, name=label)
 
 
 def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | str | None = None,

@@ -347,7 +347,8 @@ def _check_mesh_arrays(a: dict[str, Any], index: int) -> None:
 
 
 
-def _rest_skin(nodes: list[GltfNode], parents: list[int], joints: Any, roots: list[int]) -> GltfSkin:
+def _rest_skin(nodes: list[GltfNode], parents: list[int], joints: Any, roots: list[int],
+               name: str = "skin") -> GltfSkin:
     """The skin of the rig's joint nodes with bind pose = rest pose (inverse rest world transforms)."""
     from ._gltf_anim import trs_matrices
 
@@ -358,7 +359,7 @@ def _rest_skin(nodes: list[GltfNode], parents: list[int], joints: Any, roots: li
         if p >= 0:
             world[i] = world[p] @ local[i]
     ibm: Array = np.asarray(np.linalg.inv(world[joints]), dtype=np.float64)
-    return GltfSkin("skin", joints, ibm, int(joints[0]) if len(roots) == 1 else 0)
+    return GltfSkin(name, joints, ibm, int(joints[0]) if len(roots) == 1 else 0)
 
 def document_from_rig(
     skeleton: Any = None,
@@ -370,6 +371,8 @@ def document_from_rig(
     materials: Sequence[GltfMaterial] = (),
     cameras: Sequence[Any] = (),
     lights: Sequence[Any] = (),
+    name: str | None = None,
+    tips: bool = True,
 ) -> GltfDocument:
     """A :class:`GltfDocument` holding a rig, skinned meshes and clips, ready for :func:`animkit.io.gltf.save_glb`.
 
@@ -397,9 +400,16 @@ def document_from_rig(
         Clip channels ``cameras/<name>/yfov|zoom``, ``lights/<name>/intensity|color`` and
         ``materials/<name>/color|emissive`` become ``KHR_animation_pointer`` channels (``zoom`` z is written as
         ``yfov = 2 atan(tan(yfov0 / 2) / z)``, baked at ``fps``; an RGB ``color`` gets the material's alpha).
+    name : str, optional
+        The skin's name (what Blender names the armature; default ``"armature"``).
+    tips : bool
+        Give every leaf bone with a length a tip joint ``<bone>_end`` at its extent (a skin joint without
+        weights, marked ``extras.animkit_tip``), so that bone displays (Blender, three.js's SkeletonHelper) show
+        the leaf segments; :func:`animkit.io.gltf.load_scene` folds tips back into the leaves' extents.
     """
     if cubic not in ("exact", "bake"):
         raise InvalidInputError(f"cubic must be 'exact' or 'bake', got {cubic!r}")
+    skin_name = name or "armature"
     if not (fps > 0 and np.isfinite(fps)):
         raise InvalidInputError(f"fps must be positive, got {fps}")
     nodes: list[GltfNode] = []
@@ -421,6 +431,24 @@ def document_from_rig(
                                   rest_q[b], np.ones(3)))
             parents.append(parent_node)
         joints = np.arange(base, base + j, dtype=np.int64)
+        if tips:
+            taken = set(skeleton.names)
+            ext = np.asarray(skeleton.extents, dtype=float)
+            scale = max(float(np.abs(np.asarray(skeleton.offsets)).max(initial=0.0)),
+                        float(np.abs(ext).max(initial=0.0)), 1e-300)
+            extra = []
+            for b in range(j):
+                if skeleton.children[b] or np.linalg.norm(ext[b]) <= 1e-9 * scale:
+                    continue
+                tip, k = f"{skeleton.names[b]}_end", 1
+                while tip in taken:
+                    tip, k = f"{skeleton.names[b]}_end.{k}", k + 1
+                taken.add(tip)
+                nodes.append(GltfNode(tip, b + base, (), ext[b].copy(), np.array([0.0, 0, 0, 1]), np.ones(3),
+                                      extras={"animkit_tip": True}))
+                parents.append(b + base)
+                extra.append(len(nodes) - 1)
+            joints = np.concatenate([joints, np.array(extra, dtype=np.int64)])
     gmeshes: list[GltfMesh] = []
     for mi, m in enumerate(meshes):
         a = _mesh_arrays(m)
@@ -461,10 +489,10 @@ def document_from_rig(
                               skin_index, mw))
         parents.append(-1)
         if skinned and not skins:
-            skins.append(_rest_skin(nodes, parents, joints, roots))
+            skins.append(_rest_skin(nodes, parents, joints, roots, skin_name))
     if skeleton is not None and not skins:
         # a rig without a skinned mesh still gets its skin, so that the file reads back as a skeleton
-        skins.append(_rest_skin(nodes, parents, joints, roots))
+        skins.append(_rest_skin(nodes, parents, joints, roots, skin_name))
     cams, cam_nodes = _placed(cameras, GltfCamera, "cameras")
     lits, lit_nodes = _placed(lights, GltfLight, "lights")
     for i, node in enumerate(cam_nodes):

@@ -689,11 +689,18 @@ def bvh_from_motion(motion: Motion, *, channels: Sequence[Sequence[str]] | None 
     """A :class:`BVHData` layout for ``motion`` (for writing motions that did not come from a BVH file).
 
     Default channels: each joint's rotations in its Euler order (only the axes of its ``dof_mask``; fixed joints
-    none), with ``Xposition Yposition Zposition`` first on roots and on any joint with non-zero translations.
+    none), with ``Xposition Yposition Zposition`` first on roots and on any joint whose translation moves.  With
+    the default channels the motion is first put in the form every BVH reader agrees on: a joint that carries
+    position channels has OFFSET 0 (the channels hold offset + translation), a joint whose translation is
+    constant has it folded into its OFFSET, so ``position_mode="add"`` and ``"replace"`` read the same joints.
     Default End Sites: one per leaf joint at its ``extent``.
     """
     if channels is None and _needs_plain(motion.skeleton):
         motion = _plain_motion(motion)
+    if channels is None:  # the form every reader agrees on (no position channels beside a non-zero OFFSET)
+        from ._bvh_portable import portable_motion
+
+        motion = portable_motion(motion)
     skel = motion.skeleton
     if channels is None:
         chans = []

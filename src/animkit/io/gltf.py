@@ -163,6 +163,19 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
 
     if world is None:
         world = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    # tip joints (animkit's leaf-bone ends: leaf nodes marked extras.animkit_tip under another joint) are not
+    # bones: they give their parent bone its extent
+    tip_of: dict[int, int] = {}
+    all_joints = {int(j) for j in skin.joints}
+    for j in skin.joints.tolist():
+        nd = doc.nodes[j]
+        if (isinstance(nd.extras, dict) and nd.extras.get("animkit_tip") is True and not nd.children
+                and int(doc.parents[j]) in all_joints):
+            tip_of[int(doc.parents[j])] = j
+    if tip_of:
+        tips = set(tip_of.values())
+        skin = GltfSkin(skin.name, np.array([j for j in skin.joints.tolist() if j not in tips], dtype=np.int64),
+                        skin.inverse_bind_matrices, skin.skeleton)
     joint_set = {int(j): k for k, j in enumerate(skin.joints)}
     # keep the skin's joint order when it already lists parents first (the usual case); else depth-first order
     def joint_parent(node: int) -> int:
@@ -207,7 +220,19 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
     sc = np.linalg.norm(a, axis=1, keepdims=True)
     offsets = parent_from_node[:, :3, 3]
     rots = quat_from_matrix(a / np.where(sc > 0, sc, 1.0))
-    skel = Skeleton.from_arrays(names, parents, offsets, rest_rotations=rots)
+    extents = None
+    if tip_of:
+        bone_nodes = skin.joints[order]
+        ext = np.zeros((len(names), 3))
+        for b in range(len(names) - 1, -1, -1):  # first child's offset, as Skeleton.from_arrays does
+            if parents[b] >= 0:
+                ext[parents[b]] = offsets[b]
+        for b, node in enumerate(bone_nodes.tolist()):
+            if node in tip_of:
+                t = np.linalg.solve(world[node], world[tip_of[node]])[:3, 3]
+                ext[b] = t
+        extents = ext
+    skel = Skeleton.from_arrays(names, parents, offsets, extents, rest_rotations=rots)
     return skel, order
 
 
@@ -448,6 +473,7 @@ def export_glb(
     materials: Any = (),
     cameras: Any = (),
     lights: Any = (),
+    name: str | None = None,
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -477,6 +503,9 @@ def export_glb(
         Placed on root nodes of their names; clip channels ``cameras/<n>/yfov|zoom``,
         ``lights/<n>/intensity|color`` and ``materials/<n>/color|emissive`` are written as
         ``KHR_animation_pointer`` channels (see :func:`animkit.io._gltf_rig.document_from_rig`).
+    name : str, optional
+        The skin's name (Blender names the armature after it; default ``"armature"``).  Leaf bones get tip joints
+        ``<bone>_end`` at their extents, so that bone displays show every segment.
     """
     from ._gltf_rig import document_from_rig
 
@@ -485,7 +514,7 @@ def export_glb(
     if not isinstance(clips, (list, tuple)):
         clips = [clips]
     doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps, materials=materials, cameras=cameras,
-                            lights=lights)
+                            lights=lights, name=name)
     doc, ext = _spring_extension(doc, skeleton, spring_bones)
     save_glb(path, doc, extensions=ext)
     return doc

@@ -93,7 +93,6 @@ def _frame_times(duration: float, fps: float) -> np.ndarray:
 def _bvh(path: Path, fps: float | None, frames: str | None, still: bool, bones: bool, style: str,
          weights: str | None) -> RenderSource:
     from .. import load
-    from ..render import Lines, capsule_mesh
     from ..rig import forward_kinematics
 
     if weights is not None:
@@ -112,23 +111,52 @@ def _bvh(path: Path, fps: float | None, frames: str | None, still: bool, bones: 
         trans = None if motion.translations is None else np.asarray(motion.translations)[idx]
         fk = forward_kinematics(skel, np.asarray(motion.rotations)[idx], trans)
     segments = np.stack([np.asarray(fk.positions), np.asarray(fk.tips)], axis=-2)  # (F, J, 2, 3)
-    lengths = np.linalg.norm(np.asarray(skel.extents), axis=-1)
-    keep = lengths > 1e-9 * max(1.0, float(lengths.max(initial=0.0)))
-    segments = segments[:, keep]
     src = RenderSource(fps=out_fps, times=times)
-    if segments.shape[1] == 0:
+    # BVH has no capsule radii: they follow the bones' lengths (a metre-scale file and a CMU-unit one look alike)
+    _add_bones(src, segments, None, style, bones, path)
+    src.description = (f"BVH {path.name}: {skel.n_bones} joints, {motion.n_frames} frames at {src_fps:g} fps "
+                       f"-> {_frames(idx.size)} at {out_fps:.4g} fps ({style})")
+    return src
+
+
+def _add_bones(src: RenderSource, segments: np.ndarray, radii: np.ndarray | None, style: str, bones: bool,
+               path: Path) -> None:
+    """Capsules (or sticks) around bone segments (F, S, 2, 3); radii (S,) or None: 0.12 x the median length.
+
+    Radii are capped at a quarter of each bone's length, so a rig whose radii are in other units than its
+    lengths (or defaults) still reads as limbs, not one blob.
+    """
+    from ..render import Lines, capsule_mesh
+
+    lengths = np.linalg.norm(segments[0, :, 1] - segments[0, :, 0], axis=-1)
+    keep = lengths > 1e-9 * max(1.0, float(lengths.max(initial=0.0)))
+    if not keep.any():
         raise InputFileError("the skeleton has no bone with a length to draw", path)
-    radii = np.asarray(skel.radii, dtype=float)[keep]
-    typical = float(np.median(lengths[keep]))
-    radii = np.where(radii > 0, radii, 0.12 * typical)
+    segments, lengths = segments[:, keep], lengths[keep]
+    typical = float(np.median(lengths))
+    r = np.full(lengths.shape, 0.12 * typical) if radii is None else np.asarray(radii, dtype=float)[keep]
+    r = np.where(r > 0, np.minimum(r, 0.25 * np.maximum(lengths, typical)), 0.12 * typical)
     if style == "capsules":
-        src.meshes.append(capsule_mesh(segments, radii, BODY_COLOR, n_around=12, n_cap=3))
+        src.meshes.append(capsule_mesh(segments, r, BODY_COLOR, n_around=12, n_cap=3))
         if bones:
             src.lines.append(Lines(segments, BONE_COLOR, width=2.5, on_top=True))
     else:
         src.lines.append(Lines(segments, BONE_COLOR if not bones else (0.9, 0.2, 0.1), width=4.0))
-    src.description = (f"BVH {path.name}: {skel.n_bones} joints, {motion.n_frames} frames at {src_fps:g} fps "
-                       f"-> {_frames(idx.size)} at {out_fps:.4g} fps ({style})")
+
+
+def _rig(path: Path, still: bool, bones: bool, style: str, weights: str | None) -> RenderSource:
+    """A JSON rig: its rest pose, capsules with the rig's radii (capped by the bone lengths)."""
+    from .. import load
+    from ..rig import forward_kinematics
+
+    if weights is not None:
+        raise InvalidInputError("--weights needs a skinned mesh; a JSON rig has none (use a glTF file)")
+    skel = load(path).skeleton
+    fk = forward_kinematics(skel, skel.zero_pose()[None])
+    segments = np.stack([np.asarray(fk.positions), np.asarray(fk.tips)], axis=-2)
+    src = RenderSource(fps=30.0, times=np.zeros(1))
+    _add_bones(src, segments, np.asarray(skel.radii, dtype=float), style, bones, path)
+    src.description = f"rig {path.name}: {skel.n_bones} bones, rest pose ({style})"
     return src
 
 
@@ -199,18 +227,25 @@ def _gltf(path: Path, fps: float | None, frames: str | None, still: bool, bones:
                 color = _weight_colors(vw)
             src.meshes.append(Mesh(pos, pr.triangles, color))
             n_tris += len(pr.triangles)
-    if bones:
-        joints = sorted({j for sk in doc.skins for j in sk.joints.tolist()})
+    skeleton_only = not src.meshes
+    if bones or skeleton_only:
+        # bones join each joint to its parent joint (skin joints; a file without skins: every node)
+        joints = sorted({j for sk in doc.skins for j in sk.joints.tolist()}) or list(range(len(doc.nodes)))
         joint_set = set(joints)
         pairs = [(doc.nodes[j].parent, j) for j in joints if doc.nodes[j].parent in joint_set]
         if pairs:
             par = np.array([p for p, _ in pairs])
             chi = np.array([c for _, c in pairs])
             seg = np.stack([world[:, par][..., :3, 3], world[:, chi][..., :3, 3]], axis=-2)
-            src.lines.append(Lines(seg, BONE_COLOR, width=2.5, on_top=True))
+            if skeleton_only:  # nothing else to see: the skeleton as capsules (or sticks), like a BVH file
+                _add_bones(src, seg, None, style, bones, path)
+            else:
+                src.lines.append(Lines(seg, BONE_COLOR, width=2.5, on_top=True))
     if not src.meshes and not src.lines:
-        raise InputFileError("nothing to draw: no triangle meshes (and no skin joints with --bones)", path)
+        raise InputFileError("nothing to draw: no triangle meshes and no joints with a length", path)
     what = f"{n_tris} triangles" + (f", weights of {weights}" if weights else "")
+    if skeleton_only:
+        what = f"no mesh, the skeleton ({style})"
     anim_name = "rest pose" if anim is None else f"animation {anim.name or a_idx!r}"
     src.description = f"glTF {path.name}: {what}, {anim_name} -> {_frames(times.size)} at {out_fps:g} fps"
     return src
@@ -228,7 +263,10 @@ def load_drawables(path: str | Path, *, fps: float | None = None, frames: str | 
         return _bvh(p, fps, frames, still, bones, style, weights)
     if suffix in (".gltf", ".glb"):
         return _gltf(p, fps, frames, still, bones, style, weights, animation)
-    raise InputFileError(f"animkit render reads .gltf, .glb and .bvh files, got {suffix or 'no suffix'!r}", p)
+    if suffix == ".json":
+        return _rig(p, still, bones, style, weights)
+    raise InputFileError(f"animkit render reads .gltf, .glb, .bvh and .json (rig) files, got "
+                         f"{suffix or 'no suffix'!r}", p)
 
 
 @click.command("render", cls=OneLineUsageCommand)

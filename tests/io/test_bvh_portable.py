@@ -17,7 +17,6 @@ from numpy.testing import assert_allclose
 from _helpers import DATA, SHARED
 from animkit.animation import frame_times
 from animkit.cli.main import main
-from animkit.cli.rig_cmd import bake_bvh
 from animkit.io._bvh_portable import portable_motion
 from animkit.io.bvh import read_bvh, write_bvh
 from animkit.io.gltf import bake, load_scene, read_gltf
@@ -37,10 +36,15 @@ def run(*args: str) -> int:
     return 0
 
 
+def joints_of(path: Path, position_mode: str) -> np.ndarray:
+    """Joint world transforms (F, J, 4, 4) of a BVH file read with ``position_mode`` (what ``bake`` writes)."""
+    d = read_bvh(path, position_mode=position_mode)
+    return np.asarray(forward_kinematics(d.skeleton, d.motion.rotations, d.motion.translations).local_from_bone)
+
+
 def both_conventions(path: Path, tmp_path: Path) -> np.ndarray:
     """Joint world transforms (F, J, 4, 4) of a BVH file, checked equal under add and replace."""
-    add = bake_bvh(path, tmp_path / "add.npz", position_mode="add")["joint_world"]
-    rep = bake_bvh(path, tmp_path / "rep.npz", position_mode="replace")["joint_world"]
+    add, rep = joints_of(path, "add"), joints_of(path, "replace")
     scale = float(np.abs(add[..., :3, 3]).max())
     assert_allclose(rep, add, atol=1e-12 * scale)
     return add
@@ -73,8 +77,7 @@ def test_the_naive_layout_is_convention_dependent(tmp_path: Path, rng: np.random
     d = bvh_from_motion(m, channels=[("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation",
                                       "Xrotation")] * 2)
     write_bvh(tmp_path / "naive.bvh", BVHData(sk, m, d.channels, d.end_sites, sk.names))
-    add = bake_bvh(tmp_path / "naive.bvh", tmp_path / "a.npz", position_mode="add")["joint_world"]
-    rep = bake_bvh(tmp_path / "naive.bvh", tmp_path / "r.npz", position_mode="replace")["joint_world"]
+    add, rep = joints_of(tmp_path / "naive.bvh", "add"), joints_of(tmp_path / "naive.bvh", "replace")
     assert np.abs(add - rep).max() > 0.5
     write_bvh(tmp_path / "portable.bvh", m)
     both_conventions(tmp_path / "portable.bvh", tmp_path)
@@ -147,12 +150,12 @@ def test_bvh_to_glb_keeps_every_end_site_as_a_tip_joint(tmp_path: Path) -> None:
     # every End Site is a joint of the glb at its place in every frame
     t = src.motion.times[:40]
     world = bake(doc, 0, times=t)["node_world"]
-    from animkit.cli.rig_cmd import _bake_data
-
-    ref = _bake_data(src, tmp_path / "x.npz", np.arange(40), None)
+    fk = forward_kinematics(src.skeleton, src.motion.rotations[:40], src.motion.translations[:40])
+    ew = fk.local_from_bone[:, src.end_parents]
+    ref = np.einsum("fejk,ek->fej", ew[..., :3, :3], src.end_offsets) + ew[..., :3, 3]
     node = {n.name: i for i, n in enumerate(doc.nodes)}
     ends = [node[f"{src.skeleton.names[p]}_end"] for p, _ in src.end_sites]
-    assert_allclose(world[:, ends][..., :3, 3], ref["end_world"][..., :3, 3], atol=1e-4)
+    assert_allclose(world[:, ends][..., :3, 3], ref, atol=1e-4)
     # read back: the tips are extents again, not bones
     sk = load_scene(out).skeletons[0]
     assert sk.names == src.skeleton.names

@@ -103,6 +103,23 @@ def bake_bvh(path: str | Path, out: str | Path, frames_idx: Any = None, *, posit
     return _bake_data(d, Path(out), idx, progress)
 
 
+def _num(x: float) -> str:
+    """``x`` with 4 significant digits; ``-0`` prints as ``0``."""
+    s = f"{float(x):.4g}"
+    return "0" if s in ("-0", "-0.0") else s
+
+
+def _tree_order(skel: Any) -> list[int]:
+    """Bones depth-first (each subtree printed under its root), whatever order the skeleton stores them in."""
+    out: list[int] = []
+    todo = list(reversed(skel.roots))
+    while todo:
+        j = todo.pop()
+        out.append(j)
+        todo.extend(reversed(skel.children[j]))
+    return out
+
+
 def _print_tree(skel: Any, channels: Any = None, end_names: Any = None, end_parents: Any = None) -> None:
     depth = skel.depths
     ends: dict[int, list[str]] = {}
@@ -110,7 +127,7 @@ def _print_tree(skel: Any, channels: Any = None, end_names: Any = None, end_pare
         for n, p in zip(end_names, end_parents):
             ends.setdefault(int(p), []).append(n)
     cap = 24
-    for j in range(skel.n_bones):
+    for j in _tree_order(skel):
         d = int(depth[j])
         ind = "  " * min(d, cap) + (f"[{d}] " if d > cap else "")
         info = skel.joint_kinds[j]
@@ -125,7 +142,7 @@ def _print_tree(skel: Any, channels: Any = None, end_names: Any = None, end_pare
             if lim:
                 info += " limits " + " ".join(lim)
         off = np.asarray(skel.offsets[j])
-        click.echo(f"{ind}{skel.names[j]}  [{info}]  offset ({off[0]:.4g}, {off[1]:.4g}, {off[2]:.4g})")
+        click.echo(f"{ind}{skel.names[j]}  [{info}]  offset ({_num(off[0])}, {_num(off[1])}, {_num(off[2])})")
         for e in ends.get(j, []):
             click.echo("  " * min(d + 1, cap) + f"{e}  [end site]")
 
@@ -155,16 +172,45 @@ def info(file: Path, no_tree: bool) -> None:
     from .. import load
 
     scene = load(file)
-    click.echo(f"{file}: {scene.format}, {len(scene.skeletons)} skeleton(s), {len(scene.clips)} clip(s), "
-               f"{len(scene.meshes)} mesh(es)")
+    head = f"{file}: {scene.format}, {len(scene.skeletons)} skeleton(s), {len(scene.clips)} clip(s)"
+    doc = scene.extras.get("document")
+    if doc is not None:  # glTF: meshes and their primitives apart, and what else the file holds
+        n_prim = sum(len(m.primitives) for m in doc.meshes)
+        head += f", {len(doc.meshes)} mesh(es) ({n_prim} primitive(s))"
+        extra = [f"{len(v)} {k}" for k, v in (("material(s)", doc.materials), ("texture(s)", doc.textures),
+                                               ("image(s)", doc.images), ("camera(s)", doc.cameras),
+                                               ("light(s)", doc.lights)) if v]
+        if extra:
+            head += ", " + ", ".join(extra)
+    elif scene.meshes:
+        head += f", {len(scene.meshes)} mesh(es)"
+    click.echo(head)
     for k, sk in enumerate(scene.skeletons):
         click.echo(f"skeleton {k}: {sk.n_bones} joints, {len(sk.roots)} root(s), {sk.n_dofs} DoFs")
         if not no_tree:
             _print_tree(sk)
     for c in scene.clips:
-        n_ch = len(getattr(c, "channels", ()))
-        click.echo(f"clip {getattr(c, 'name', '?')!r}: duration {float(getattr(c, 'duration', 0.0)):.4f} s, "
-                   f"{n_ch} channels")
+        _print_clip(c, tree=not no_tree and scene.format == "clip")
+
+
+def _print_clip(clip: Any, tree: bool) -> None:
+    """One line per clip: duration, channels, keys and key rate; the channels of lights, cameras and materials
+    (glTF KHR_animation_pointer, or a clip file's "keyframe anything" paths) by name; every channel with
+    ``tree``."""
+    from ..animation.paths import parse_path
+
+    chans = list(getattr(clip, "channels", ()))
+    keys = [int(ch.n_keys) for ch in chans]
+    rates = [(ch.n_keys - 1) / (float(ch.times[-1]) - float(ch.times[0])) for ch in chans
+             if ch.n_keys > 1 and float(ch.times[-1]) > float(ch.times[0])]
+    rate = f", {_num(float(np.median(rates)))} keys/s" if rates else ""
+    per = f" ({_num(sum(keys) / len(keys))}/channel{rate})" if keys else ""
+    click.echo(f"clip {clip.name!r}: duration {float(clip.duration):.4f} s, {len(chans)} channels, "
+               f"{sum(keys)} keys{per}")
+    for ch in chans:
+        cp = parse_path(ch.path, strict=False)
+        if tree or (cp is not None and cp.family in ("lights", "cameras", "materials")):
+            click.echo(f"  {ch.path}  [{ch.kind}, {ch.n_keys} keys, {float(ch.times[0]):.4g}..{float(ch.times[-1]):.4g} s]")
 
 
 @click.command("bake", cls=OneLineUsageCommand)

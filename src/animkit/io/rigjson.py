@@ -13,8 +13,11 @@ Format::
   (default 0); ``radius`` capsule radius (default 0.5); ``joint`` one of ball / hinge / piston / fixed (default
   ball); ``axis`` (hinge / piston) ``"x"``, ``"y"``, ``"z"`` or a 3-vector in the bone's axes frame (default x);
   ``limits`` optional, degrees (pistons: length), as ``{"x": [lo, hi], ...}`` or, for hinge / piston, ``[lo, hi]``.
-* Optional top-level ``"format": "animkit-rig"`` and ``"version": 1`` are written and checked when present.
-  Unknown keys are reported with a warning (they are probably typos).
+* Optional top-level ``"format": "animkit.rig"`` and ``"version": 1`` are written and checked when present
+  (the formats' one naming scheme: ``animkit.rig``, ``animkit.clip``; the older ``"animkit-rig"`` is still
+  read).  Unknown keys are reported with a warning (they are probably typos).
+* :func:`load_scene` (what :func:`animkit.load` calls for ``.json``) also reads an animkit clip file
+  (``"format": "animkit.clip"``, see :func:`animkit.animation.load_clip`) into a Scene with that clip.
 
 Errors are :class:`~animkit.errors.InputFileError` with a JSON pointer (``/bones/2/extent``) or, for JSON
 syntax errors, line and column.
@@ -32,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from .._fileio import atomic_write
+from ..animation.clip import CLIP_FORMAT
 from ..errors import AnimkitWarning, InputFileError, InvalidInputError
 from ..rig.skeleton import Skeleton, lecture_axes
 from .scene import Scene
@@ -40,6 +44,8 @@ __all__ = ["dump_rig_json", "load_rig_json", "load_scene", "parse_rig_json", "sa
 
 _BONE_KEYS = {"name", "parent", "extent", "roll", "radius", "joint", "axis", "limits"}
 _TOP_KEYS = {"base", "bones", "format", "version", "name"}
+RIG_FORMAT = "animkit.rig"
+RIG_FORMATS = (RIG_FORMAT, "animkit-rig")  # the name written, and the older one still read
 _MAX_BYTES = 64 << 20
 
 
@@ -101,8 +107,10 @@ def _from_doc(doc: Any, path: Any) -> Skeleton:
     for k in doc:
         if k not in _TOP_KEYS:
             warnings.warn(f"{path}: unknown top-level key {k!r} ignored", AnimkitWarning, stacklevel=4)
-    if "format" in doc and doc["format"] != "animkit-rig":
-        raise _fail(f"format must be 'animkit-rig', got {doc['format']!r}", path, "/format")
+    if "format" in doc and doc["format"] not in RIG_FORMATS:
+        hint = " (a clip file: read it with animkit.animation.load_clip or animkit.load)" if doc[
+            "format"] == CLIP_FORMAT else ""
+        raise _fail(f"format must be {RIG_FORMAT!r}, got {doc['format']!r}{hint}", path, "/format")
     if "version" in doc and doc["version"] != 1:
         raise _fail(f"unsupported version {doc['version']!r} (this reader knows 1)", path, "/version")
     base = _vec3(doc.get("base", [0, 0, 0]), path, "/base", "base")
@@ -231,7 +239,7 @@ def dump_rig_json(skeleton: Skeleton) -> dict[str, Any]:
         if lim:
             b["limits"] = lim
         bones.append(b)
-    return {"format": "animkit-rig", "version": 1, "base": [float(x) for x in base], "bones": bones}
+    return {"format": RIG_FORMAT, "version": 1, "base": [float(x) for x in base], "bones": bones}
 
 
 def save_rig_json(path: str | os.PathLike[str], skeleton: Skeleton) -> None:
@@ -246,5 +254,20 @@ def load_scene(path: str | os.PathLike[str], **options: Any) -> Scene:
     """Read a JSON rig into a :class:`Scene` with one skeleton (no options)."""
     if options:
         raise InvalidInputError(f"JSON rigs take no load options, got {', '.join(sorted(options))}")
+    if _format_of(Path(path)) == CLIP_FORMAT:
+        from ..animation.clip import load_clip
+
+        return Scene(clips=[load_clip(path)], source=Path(path), format="clip")
     sk = load_rig_json(path)
     return Scene(skeletons=[sk], source=Path(path), format="json-rig")
+
+
+def _format_of(p: Path) -> Any:
+    """The top-level ``"format"`` of a JSON file (None when it has none or is not a small JSON object)."""
+    try:
+        if p.stat().st_size > _MAX_BYTES:
+            return None
+        doc = json.loads(p.read_bytes().decode("utf-8-sig"))
+    except (OSError, ValueError):
+        return None  # the rig reader reports it with line and column
+    return doc.get("format") if isinstance(doc, dict) else None

@@ -1,4 +1,5 @@
-"""``animkit convert IN OUT``: BVH -> glb, glb/gltf -> glb, glb/gltf -> BVH (where the file has a skin)."""
+"""``animkit convert IN OUT``: BVH -> glb, glb/gltf -> glb, glb/gltf -> BVH (where the file has a skin), JSON rig ->
+glb / BVH (its rest pose)."""
 
 from __future__ import annotations
 
@@ -13,17 +14,23 @@ from .splines_cmd import OneLineUsageCommand
 @click.argument("src", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.argument("dst", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--animation", default=None, help="glTF animation name or index (glTF -> BVH; default the first).")
-@click.option("--fps", type=float, default=30.0, show_default=True, help="Frame rate of BVH output.")
+@click.option("--fps", type=float, default=None,
+              help="Frame rate: glTF -> BVH samples at it (default 30); BVH -> glb resamples to it (default: the "
+                   "file's own frames). Either way the end key is kept.")
 @click.option("--skin", type=int, default=0, show_default=True, help="Skin whose joints become the BVH skeleton.")
 @click.option("--no-mesh", is_flag=True, help="BVH -> glb: write the skeleton without the octahedral bone mesh.")
-def convert(src: Path, dst: Path, animation: str | None, fps: float, skin: int, no_mesh: bool) -> None:
-    """Convert SRC to DST; the formats follow the suffixes (.bvh, .gltf, .glb).
+def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin: int, no_mesh: bool) -> None:
+    """Convert SRC to DST; the formats follow the suffixes (.bvh, .gltf, .glb, .json rig).
 
     \b
     BVH  -> glb : one node per joint, a rotation track per joint (and translation tracks for position
-                  channels), plus a bone mesh skinned to the joints (unless --no-mesh).
-    glTF -> glb : the node graph, meshes, skins and animations (materials and textures are not kept).
-    glTF -> BVH : the joints of --skin, --animation sampled at --fps (channels ZYX, full local rotations).
+                  channels), a tip joint per End Site, plus a bone mesh skinned to the joints (unless
+                  --no-mesh); --fps resamples.
+    glTF -> glb : the node graph, meshes, skins, animations, materials, textures, images, cameras and
+                  lights (other extensions are dropped with a warning naming them).
+    glTF -> BVH : the joints of --skin, --animation sampled at --fps (channels ZYX, full local rotations;
+                  position channels only where OFFSET is 0, so every BVH reader agrees).
+    rig  -> glb / BVH : the JSON rig's rest pose.
     """
     from ..errors import InvalidInputError
     from ..io import gltf
@@ -34,16 +41,31 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float, skin: int, 
         raise InvalidInputError(f"output must be .glb or .bvh, got {dst.name!r}")
     if not dst.resolve().parent.is_dir():
         raise InvalidInputError(f"output folder {str(dst.parent)!r} does not exist")
+    if fps is not None and not (fps > 0 and fps <= 10_000):
+        raise InvalidInputError(f"--fps must be in (0, 10000], got {fps!r}")
     if s == ".bvh":
         from ..io.bvh import read_bvh, write_bvh
 
         data = read_bvh(src)
+        motion = data.motion if fps is None else data.motion.resample(fps)
         if d == ".bvh":
-            write_bvh(dst, data)
+            write_bvh(dst, data if fps is None else motion)
         else:
-            doc = document_from_motion(data.motion, with_mesh=not no_mesh, name=src.stem)
+            doc = document_from_motion(motion, with_mesh=not no_mesh, name=src.stem)
             gltf.save_glb(dst, doc)
-        n, what = data.skeleton.n_bones, f"{data.motion.n_frames} frames"
+        n, what = data.skeleton.n_bones, f"{motion.n_frames} frames"
+    elif s == ".json":
+        from .. import load
+        from ..io.bvh import write_bvh
+        from ..rig.motion import Motion
+
+        sk = load(src).skeleton
+        rest = Motion.from_arrays(sk, sk.zero_pose()[None], frame_time=1.0 / (fps or 30.0), name=src.stem)
+        if d == ".bvh":
+            write_bvh(dst, rest)
+        else:
+            gltf.save_glb(dst, document_from_motion(rest, with_mesh=not no_mesh, name=src.stem))
+        n, what = sk.n_bones, "rest pose"
     elif s in (".glb", ".gltf"):
         doc = gltf.read_gltf(src)
         if d == ".glb":
@@ -52,9 +74,10 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float, skin: int, 
         else:
             from ..io.bvh import write_bvh
 
-            motion = motion_from_document(doc, skin=skin, animation=animation, fps=fps)
+            rate = 30.0 if fps is None else fps
+            motion = motion_from_document(doc, skin=skin, animation=animation, fps=rate)
             write_bvh(dst, motion)
-            n, what = motion.skeleton.n_bones, f"{motion.n_frames} frames at {fps:g} fps"
+            n, what = motion.skeleton.n_bones, f"{motion.n_frames} frames at {rate:g} fps"
     else:
-        raise InvalidInputError(f"input must be .bvh, .gltf or .glb, got {src.name!r}")
+        raise InvalidInputError(f"input must be .bvh, .gltf, .glb or a .json rig, got {src.name!r}")
     click.echo(f"wrote {dst} ({n} joints/nodes, {what})")

@@ -6,9 +6,16 @@ the start pose as ``{"pose": {"BONE": [x, y, z]}}`` (or the bare mapping), degre
 hinges and pistons (pistons in length units), plus free-root ``"translations"`` if given; the output of this
 command is a valid start pose.
 
+``--frame N`` starts from frame N of the file's motion (BVH frames; glTF: the first clip at N / 30 s) instead.
+``--chain-root BONE`` lets only the bones from BONE down to the handles' bones move, ``--pin BONE`` (repeatable)
+holds a bone at its start values (both through ``animkit.ik.solve(..., active=mask)``); ``--tau`` and
+``--threshold`` set the gradient method's step size and stopping threshold.
+
 ``--out`` ``.json`` writes ``{"pose": {...}, "tips": {"BONE": [x, y, z]}, "loss", "steps", "status", "error",
-"method"}`` (plus ``"translations"`` for free roots); ``.glb`` / ``.bvh`` writes the posed rig with the io writers.
-Every file is written atomically.  The command prints loss, steps and status.
+"method"}`` (plus ``"translations"`` for free roots); ``.glb`` / ``.bvh`` writes the posed rig with the io writers
+(a glTF character keeps its mesh, materials and everything else: its joints are set to the pose,
+:func:`animkit.io.gltf.posed_document`).  Every file is written atomically.  The command prints loss, steps and
+status.
 """
 
 from __future__ import annotations
@@ -120,6 +127,50 @@ def translations_from_json(skel: Any, doc: Any, path: str) -> np.ndarray | None:
     return out
 
 
+def _frame_pose(scene: Any, frame: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Pose and translations (J, 3) of frame ``frame`` of a scene's motion (BVH) or first clip (at frame / 30 s)."""
+    from ..animation import frame_times, sample_pose
+
+    skel = scene.skeleton
+    if scene.motion is not None:
+        m = scene.motion
+        if not 0 <= frame < m.n_frames:
+            raise InvalidInputError(f"--frame {frame} is outside 0..{m.n_frames - 1}")
+        return np.asarray(m.rotations[frame]), None if m.translations is None else np.asarray(m.translations[frame])
+    if not scene.clips:
+        raise InvalidInputError("--frame needs a file with a motion or an animation")
+    clip = scene.clips[0]
+    t = frame_times(clip.duration, 30.0)
+    if not 0 <= frame < t.size:
+        raise InvalidInputError(f"--frame {frame} is outside 0..{t.size - 1} (the first clip at 30 fps)")
+    pose, tr = sample_pose(clip, skel, t[frame], strict=False)
+    return np.asarray(pose), np.asarray(tr)
+
+
+def _active_mask(skel: Any, handle_bones: list[str], chain_root: str | None, pins: tuple[str, ...]
+                 ) -> np.ndarray | None:
+    """The bones IK may move: from ``chain_root`` down to the handles' bones, minus the pinned ones."""
+    if chain_root is None and not pins:
+        return None
+    names = list(skel.names)
+    for b in (*([chain_root] if chain_root else []), *pins):
+        if b not in names:
+            raise InvalidInputError(f"no bone {b!r} in the rig (bones: {', '.join(names[:12])})")
+    active = np.ones(skel.n_bones, dtype=bool)
+    if chain_root is not None:
+        root = names.index(chain_root)
+        active[:] = False
+        for hb in handle_bones:
+            chain = list(reversed(skel.chain(hb)))  # root .. bone
+            if root not in chain:
+                raise InvalidInputError(f"--chain-root {chain_root!r} is not above handle bone {hb!r}")
+            for j in chain[chain.index(root):]:
+                active[j] = True
+    for b in pins:
+        active[names.index(b)] = False
+    return active
+
+
 @click.command("ik", cls=OneLineUsageCommand)
 @click.argument("rig_file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--handle", "handles", multiple=True, required=True,
@@ -130,10 +181,17 @@ def translations_from_json(skel: Any, doc: Any, path: str) -> np.ndarray | None:
               help="Start pose JSON ({\"pose\": {BONE: [x, y, z] degrees}}).")
 @click.option("--steps", type=int, default=None, help="Step budget (solver default if omitted).")
 @click.option("--tol", type=float, default=None, help="Position tolerance in rig units (default 1e-6 x rig size).")
+@click.option("--frame", type=int, default=None, help="Start from this frame of the file's motion (0-based).")
+@click.option("--chain-root", "chain_root", default=None, metavar="BONE",
+              help="Move only the bones from BONE down to the handles' bones.")
+@click.option("--pin", "pins", multiple=True, metavar="BONE", help="Hold BONE at its start values (repeatable).")
+@click.option("--tau", type=float, default=None, help="Gradient method: step size.")
+@click.option("--threshold", type=float, default=None, help="Gradient method: stop when the loss falls below it.")
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="RESULT.json, or .glb / .bvh for the posed rig.")
 def ik(rig_file: Path, handles: tuple[str, ...], method: str, pose_file: Path | None, steps: int | None,
-       tol: float | None, out: Path) -> None:
+       tol: float | None, frame: int | None, chain_root: str | None, pins: tuple[str, ...], tau: float | None,
+       threshold: float | None, out: Path) -> None:
     """Solve IK on RIG_FILE for the given handles and write the result."""
     import animkit
 
@@ -167,10 +225,22 @@ def ik(rig_file: Path, handles: tuple[str, ...], method: str, pose_file: Path | 
             raise InputFileError(err.msg, pose_file, err.lineno, err.colno) from err
         start = pose_from_json(skel, doc, str(pose_file))
         start_t = translations_from_json(skel, doc, str(pose_file))
+    if frame is not None:
+        if pose_file is not None:
+            raise InvalidInputError("give either --pose or --frame, not both")
+        start, start_t = _frame_pose(scene, frame)
     opts: dict[str, Any] = {}
     if steps is not None:
         opts["steps"] = steps
-    res = ikmod.solve(skel, spec, start, method=method, translations=start_t, tol=tol, **opts)
+    for key, val in (("tau", tau), ("threshold", threshold)):
+        if val is not None:
+            if method != "gradient":
+                raise InvalidInputError(f"--{key} is an option of --method gradient, not {method}")
+            if not (math.isfinite(val) and val > 0):
+                raise InvalidInputError(f"--{key} must be a positive number, got {val!r}")
+            opts[key] = val
+    active = _active_mask(skel, list(spec), chain_root, pins)
+    res = ikmod.solve(skel, spec, start, method=method, translations=start_t, tol=tol, active=active, **opts)
     if suffix == ".json":
         doc_out: dict[str, Any] = {
             "pose": pose_to_json(skel, res.pose),
@@ -190,12 +260,18 @@ def ik(rig_file: Path, handles: tuple[str, ...], method: str, pose_file: Path | 
 
         write_bvh(out, Motion.from_arrays(skel, res.pose[None], None if res.translations is None
                                           else res.translations[None], name=rig_file.stem))
+    elif scene.format == "gltf":
+        from ..io.gltf import posed_document, save_glb
+
+        # the character itself (mesh, materials, ...) with its joints set to the solved pose
+        save_glb(out, posed_document(scene, res.pose, res.translations))
     else:
         from ..animation import clip_from_poses
         from ..io.gltf import export_glb
 
         # the solved pose held for one frame: bones/<b>/euler, .../angle, .../length (the binding's channels)
-        clip = clip_from_poses(skel, [0.0, 1.0 / 30.0], np.stack([res.pose, res.pose]), name="ik")
-        export_glb(out, skel, clips=[clip])
+        tr = None if res.translations is None else np.stack([res.translations, res.translations])
+        clip = clip_from_poses(skel, [0.0, 1.0 / 30.0], np.stack([res.pose, res.pose]), tr, name="ik")
+        export_glb(out, skel, clips=[clip], name=rig_file.stem)
     click.echo(f"loss {float(res.loss):.6g}  steps {int(res.steps)}  status {res.status.name}  "
                f"error {float(res.error):.3g}")

@@ -230,6 +230,7 @@ def solve(
     tol: float | None = None,
     rot_tol: float | None = None,
     record_history: bool = False,
+    active: ArrayLike | None = None,
     **options: Any,
 ) -> IKResult:
     """Solve inverse kinematics: move the handles' bone tips onto their targets.
@@ -259,6 +260,10 @@ def solve(
         Orientation tolerance (Frobenius norm of ``R - R_target``), default 1e-6.
     record_history : bool
         Keep the best-so-far loss after every step in ``result.history``.
+    active : array_like of bool, (J,) or (J, 3), optional
+        Which bones (or which of each bone's three pose values) the solver may move, as ikpy's
+        ``active_links_mask``; the others hold their start values (``pose``).  Combined with the skeleton's own
+        ``dof_mask``.  Default: every DoF.
     **options
         Solver options: ``steps`` (or ``max_steps``), ``restarts``, ``seed``, ``parallel`` (dls),
         ``tau``, ``threshold``, ``backtracking`` (gradient), ``backend`` ("auto", "numba", "numpy").
@@ -276,6 +281,8 @@ def solve(
     m = str(method).lower()
     if m not in METHODS:
         raise InvalidInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if active is not None:
+        skeleton = _restricted(skeleton, active)
     prob = prepare(skeleton, handles, pose, translations, tol, rot_tol)
     opts = dict(options)
     steps = _take_steps(opts, {"dls": 500, "gradient": 1000, "ccd": 500, "fabrik": 300}[m])
@@ -287,6 +294,19 @@ def solve(
                                 f"rot_tol, record_history and {', '.join(sorted(allowed))}")
     q, f, n_steps, status, hist = run(prob, steps=steps, record_history=record_history, **opts)
     return finish(prob, q, f, n_steps, status, hist, m, translations is not None)
+
+
+def _restricted(skeleton: Any, active: ArrayLike) -> Any:
+    """``skeleton`` with its ``dof_mask`` limited to ``active`` ((J,) per bone or (J, 3) per DoF, bool)."""
+    from dataclasses import replace
+
+    n = int(skeleton.n_bones)
+    a = np.asarray(active)
+    if a.dtype != np.bool_ or a.shape not in ((n,), (n, 3)):
+        raise InvalidInputError(f"active must be a bool array of shape ({n},) or ({n}, 3), got {a.dtype} {a.shape}")
+    mask = np.asarray(skeleton.dof_mask, dtype=bool) & (a[:, None] if a.ndim == 1 else a)
+    mask.flags.writeable = False
+    return replace(skeleton, dof_mask=mask)
 
 
 _ZERO_POSE = np.zeros((1, 3))

@@ -68,6 +68,7 @@ __all__ = [
     "export_glb",
     "export_motion_glb",
     "load_scene",
+    "posed_document",
     "read_gltf",
     "sample_pose",
     "sample_sampler",
@@ -172,10 +173,11 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
         if (isinstance(nd.extras, dict) and nd.extras.get("animkit_tip") is True and not nd.children
                 and int(doc.parents[j]) in all_joints):
             tip_of[int(doc.parents[j])] = j
+    kept = np.arange(skin.joints.size, dtype=np.int64)
     if tip_of:
         tips = set(tip_of.values())
-        skin = GltfSkin(skin.name, np.array([j for j in skin.joints.tolist() if j not in tips], dtype=np.int64),
-                        skin.inverse_bind_matrices, skin.skeleton)
+        kept = np.array([k for k, j in enumerate(skin.joints.tolist()) if j not in tips], dtype=np.int64)
+        skin = GltfSkin(skin.name, skin.joints[kept], skin.inverse_bind_matrices[kept], skin.skeleton)
     joint_set = {int(j): k for k, j in enumerate(skin.joints)}
     # keep the skin's joint order when it already lists parents first (the usual case); else depth-first order
     def joint_parent(node: int) -> int:
@@ -233,7 +235,7 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
                 ext[b] = t
         extents = ext
     skel = Skeleton.from_arrays(names, parents, offsets, extents, rest_rotations=rots)
-    return skel, order
+    return skel, kept[order]  # indices into the file's skin joints (tip joints skipped)
 
 
 def load_scene(
@@ -544,6 +546,59 @@ def _spring_extension(doc: GltfDocument, skeleton: Any, spring_bones: Any) -> tu
     if skeleton is None or not spring_bones.skeleton.same_as(skeleton):
         raise InvalidInputError("spring_bones must be built on the exported skeleton")
     return add_spring_bones(doc, spring_bones, bone_nodes(doc, skeleton))
+
+
+def posed_document(scene: Scene, pose: ArrayLike, translations: ArrayLike | None = None, *,
+                   skin: int = 0) -> GltfDocument:
+    """The glTF document of ``scene`` with skin ``skin``'s joints set to ``pose`` (everything else kept).
+
+    The joints' node rotations become ``q_node_rest q_joint`` and their translations ``t_node_rest + M^T row``
+    (the exact inverse of how :func:`load_scene` reads a joint's channels), the bind matrices stay, so every viewer
+    shows the skinned mesh in the pose; materials, textures, cameras, lights and animations are kept.
+
+    Parameters
+    ----------
+    scene : Scene
+        What :func:`load_scene` returned for a glTF file.
+    pose : array_like (J, 3)
+        Joint values of ``scene.skeletons[skin]`` (radians), as :func:`animkit.rig.forward_kinematics` takes.
+    translations : array_like (J, 3), optional
+        Motion translation rows.
+    """
+    from dataclasses import replace
+
+    from .._shapes import as_float_array
+    from ..rig.angles import joint_rotations
+    from ..transforms import matrix_from_quat, quat_conjugate, quat_from_matrix, quat_multiply, quat_normalize
+
+    doc = scene.extras.get("document")
+    if not isinstance(doc, GltfDocument) or not scene.skeletons:
+        raise InvalidInputError("posed_document needs a glTF scene with a skin (from animkit.io.gltf.load_scene)")
+    if not 0 <= skin < len(scene.skeletons):
+        raise InvalidInputError(f"skin must be in [0, {len(scene.skeletons)}), got {skin}")
+    sk = scene.skeletons[skin]
+    p = as_float_array("pose", pose, trailing=(sk.n_bones, 3))
+    tr = None if translations is None else as_float_array("translations", translations, trailing=(sk.n_bones, 3))
+    if p.shape != (sk.n_bones, 3) or (tr is not None and tr.shape != p.shape):
+        raise InvalidInputError(f"pose (and translations) must be ({sk.n_bones}, 3), got {p.shape}")
+    order = scene.extras["skeleton_joint_order"][skin]
+    joint_nodes = doc.skins[skin].joints
+    # tip joints (animkit's leaf ends) are not bones: the bones are the skin joints listed by the order
+    nodes = list(doc.nodes)
+    q_joint = quat_from_matrix(joint_rotations(sk, p))
+    for b in range(sk.n_bones):
+        nd = nodes[int(joint_nodes[int(order[b])])]
+        if nd.matrix is not None:
+            raise InvalidInputError(f"joint node {nd.name!r} has a matrix and cannot be posed")
+        q_rest = quat_normalize(np.asarray(nd.rotation, dtype=float))
+        rot = quat_normalize(quat_multiply(q_rest, q_joint[b]))
+        t = np.asarray(nd.translation, dtype=float)
+        if tr is not None and np.any(tr[b] != 0):
+            m_r = matrix_from_quat(quat_multiply(np.asarray(sk.rest_rotations[b], dtype=float),
+                                                 quat_conjugate(q_rest)))
+            t = t + m_r.T @ tr[b]
+        nodes[int(joint_nodes[int(order[b])])] = replace(nd, rotation=rot, translation=t)
+    return replace(doc, nodes=tuple(nodes))
 
 
 def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> GltfDocument:

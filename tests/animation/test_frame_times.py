@@ -24,10 +24,13 @@ def test_grid_and_end_key() -> None:
     assert_allclose(frame_times(1.0, 2, start=0.5), [0.5, 1.0, 1.5])
     # float noise below the grid does not add a near-duplicate end time
     assert frame_times(3 * 0.1, 10).size == 4
-    # the count is ceil(d fps - 1e-9) + 1 for every duration
+    # the count is ceil(d fps - 1e-4) + 1 for every duration
     rng = np.random.default_rng(4)
     for d in rng.uniform(0, 5, 50):
-        assert frame_times(d, 24).size == int(np.ceil(d * 24 - 1e-9)) + 1
+        assert frame_times(d, 24).size == int(np.ceil(d * 24 - 1e-4)) + 1
+    # a float32 key time on the grid (Fox "Survey": 82 frames at 24 fps) gets no second end frame
+    d32 = float(np.float32(82 / 24))
+    assert d32 > 82 / 24 and frame_times(d32, 24).size == 83
 
 
 @pytest.mark.parametrize("bad", [(-1.0, 30), (1.0, 0), (1.0, -2), (np.nan, 30), (1.0, np.inf), (1e9, 1e9)])

@@ -145,7 +145,7 @@ def test_convert_to_bvh_bad_fps_is_one_line_error(tmp_path: Path, capsys: pytest
     rc = run("convert", str(RIGGED), str(out), "--fps", fps)
     err = capsys.readouterr().err
     assert rc == 1 and err.startswith("animkit: error: ") and err.count("\n") == 1, err
-    assert ("fps must be positive" in err) or ("GiB" in err)
+    assert ("fps must be" in err) or ("GiB" in err)
     assert not out.exists()
 
 

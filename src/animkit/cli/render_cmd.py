@@ -84,9 +84,9 @@ def _select(n_total: int, spec: str | None, default_single: bool) -> np.ndarray:
 def _frame_times(duration: float, fps: float) -> np.ndarray:
     from ..rig import frame_times
 
-    n = math.ceil(duration * fps - 1e-9) + 1
-    if n > 200_000:
-        raise InvalidInputError(f"{n} frames at {fps:g} fps is too many to render; lower --fps or pick --frames")
+    if duration * fps > 200_000:
+        raise InvalidInputError(f"{math.ceil(duration * fps)} frames at {fps:g} fps is too many to render; lower "
+                                "--fps or pick --frames")
     return frame_times(duration, fps)
 
 

@@ -31,8 +31,10 @@ MAX_FRAMES = 10_000_000
 def frame_times(duration: float, fps: float, *, start: float = 0.0) -> NDArray[np.float64]:
     """The one rule for sampling ``[start, start + duration]`` at ``fps``: every frame, and the end key kept.
 
-    Times ``start + k / fps`` for ``k = 0 .. floor(duration * fps + 1e-9)``, plus ``start + duration`` itself when
-    it is not on that grid (a 0.7083 s clip at 30 fps gives 23 times: 0, 1/30, ..., 21/30 and 0.7083).  Every
+    Times ``start + k / fps`` for ``k = 0 .. floor(duration * fps + 1e-4)``, plus ``start + duration`` itself when
+    it is not on that grid (a 0.7083 s clip at 30 fps gives 23 times: 0, 1/30, ..., 21/30 and 0.7083).  An end
+    within 1e-4 frames of the grid counts as on it: glTF key times are float32, so a 3.4167 s clip at 24 fps
+    (82 frame intervals) must not get a second end frame 1e-7 s after the last one.  Every
     sampler in animkit (``render``, ``convert``, baking, ``Clip.resample``, the demo and the editor) uses it, so
     the same clip at the same rate gives the same frames everywhere.  A format with a uniform frame time (BVH,
     :class:`Motion`) stores the same samples labelled ``k / fps``: its last frame holds the end key.
@@ -49,7 +51,7 @@ def frame_times(duration: float, fps: float, *, start: float = 0.0) -> NDArray[n
     Returns
     -------
     (n,) float64
-        Strictly increasing seconds; ``n = ceil(duration * fps - 1e-9) + 1``.
+        Strictly increasing seconds; ``n = ceil(duration * fps - 1e-4) + 1``.
 
     Raises
     ------
@@ -65,11 +67,11 @@ def frame_times(duration: float, fps: float, *, start: float = 0.0) -> NDArray[n
         raise InvalidInputError(f"fps must be finite and > 0, got {fps!r}")
     if not (np.isfinite(d) and d >= 0) or not np.isfinite(t0):
         raise InvalidInputError(f"duration must be finite and >= 0 (and start finite), got {duration!r}, {start!r}")
-    n = int(np.floor(d * f + 1e-9)) + 1
+    n = int(np.floor(d * f + 1e-4)) + 1
     if n > MAX_FRAMES:
         raise InvalidInputError(f"{d:g} s at {f:g} fps asks for {n} frames; at most {MAX_FRAMES} are allowed")
     t = np.arange(n) / f
-    if d - t[-1] > 1e-9 * max(1.0, d):
+    if (d - t[-1]) * f > 1e-4:
         t = np.append(t, d)
     return t0 + t
 

@@ -4,6 +4,7 @@ glb / BVH (its rest pose)."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -19,7 +20,13 @@ from .splines_cmd import OneLineUsageCommand
                    "file's own frames). Either way the end key is kept.")
 @click.option("--skin", type=int, default=0, show_default=True, help="Skin whose joints become the BVH skeleton.")
 @click.option("--no-mesh", is_flag=True, help="BVH -> glb: write the skeleton without the octahedral bone mesh.")
-def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin: int, no_mesh: bool) -> None:
+@click.option("--scale", type=float, default=None, help="Multiply every length by this factor.")
+@click.option("--to-meters", is_flag=True,
+              help="Scale to metres, the factor from the rest height (CMU units, m, cm, mm, inch or ft).")
+@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True,
+              help="The input's up axis; the output is Y-up (as BVH and glTF expect).")
+def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin: int, no_mesh: bool,
+            scale: float | None, to_meters: bool, up: str) -> None:
     """Convert SRC to DST; the formats follow the suffixes (.bvh, .gltf, .glb, .json rig).
 
     \b
@@ -31,10 +38,13 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
     glTF -> BVH : the joints of --skin, --animation sampled at --fps (channels ZYX, full local rotations;
                   position channels only where OFFSET is 0, so every BVH reader agrees).
     rig  -> glb / BVH : the JSON rig's rest pose.
+    --scale F / --to-meters and --up z (a Z-up input) apply to every direction (glTF -> glb: baked into the
+    node translations, meshes, bind matrices and tracks).
     """
     from ..errors import InvalidInputError
     from ..io import gltf
     from ..io._gltf_convert import document_from_motion, motion_from_document
+    from ..io.units import document_in_units, motion_in_units
 
     s, d = src.suffix.lower(), dst.suffix.lower()
     if d not in (".glb", ".bvh"):
@@ -43,13 +53,18 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
         raise InvalidInputError(f"output folder {str(dst.parent)!r} does not exist")
     if fps is not None and not (fps > 0 and fps <= 10_000):
         raise InvalidInputError(f"--fps must be in (0, 10000], got {fps!r}")
+    if scale is not None and not (scale > 0 and scale < 1e12):
+        raise InvalidInputError(f"--scale must be a positive number, got {scale!r}")
+    units: dict[str, Any] = {"scale": scale, "to_meters": to_meters, "up": up}
+    changed = scale is not None or to_meters or up != "y"
     if s == ".bvh":
         from ..io.bvh import read_bvh, write_bvh
 
         data = read_bvh(src)
         motion = data.motion if fps is None else data.motion.resample(fps)
+        motion = motion_in_units(motion, **units) if changed else motion
         if d == ".bvh":
-            write_bvh(dst, data if fps is None else motion)
+            write_bvh(dst, data if fps is None and not changed else motion)
         else:
             doc = document_from_motion(motion, with_mesh=not no_mesh, name=src.stem)
             gltf.save_glb(dst, doc)
@@ -61,6 +76,7 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
 
         sk = load(src).skeleton
         rest = Motion.from_arrays(sk, sk.zero_pose()[None], frame_time=1.0 / (fps or 30.0), name=src.stem)
+        rest = motion_in_units(rest, **units) if changed else rest
         if d == ".bvh":
             write_bvh(dst, rest)
         else:
@@ -69,6 +85,9 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
     elif s in (".glb", ".gltf"):
         doc = gltf.read_gltf(src)
         if d == ".glb":
+            if changed:
+                sk0 = gltf.load_scene(src).skeletons[0] if to_meters and doc.skins else None
+                doc = document_in_units(doc, skeleton=sk0, **units)
             gltf.save_glb(dst, doc)
             n, what = len(doc.nodes), f"{len(doc.animations)} animation(s)"
         else:
@@ -76,6 +95,7 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
 
             rate = 30.0 if fps is None else fps
             motion = motion_from_document(doc, skin=skin, animation=animation, fps=rate)
+            motion = motion_in_units(motion, **units) if changed else motion
             write_bvh(dst, motion)
             n, what = motion.skeleton.n_bones, f"{motion.n_frames} frames at {rate:g} fps"
     else:

@@ -91,15 +91,19 @@ def _frame_times(duration: float, fps: float) -> np.ndarray:
 
 
 def _bvh(path: Path, fps: float | None, frames: str | None, still: bool, bones: bool, style: str,
-         weights: str | None) -> RenderSource:
+         weights: str | None, units: dict[str, Any]) -> RenderSource:
     from .. import load
     from ..rig import forward_kinematics
 
     if weights is not None:
         raise InvalidInputError("--weights needs a skinned mesh; a BVH file has none (use a glTF file)")
     scene = load(path)
-    skel = scene.skeletons[0]
     motion = scene.extras["motion"]
+    if units:
+        from ..io.units import motion_in_units
+
+        motion = motion_in_units(motion, **units)
+    skel = motion.skeleton
     src_fps = float(motion.fps)
     out_fps = float(fps) if fps is not None else src_fps / max(1, math.ceil(src_fps / 30.0 - 1e-3))
     times = _frame_times(motion.duration, out_fps)[_select(len(_frame_times(motion.duration, out_fps)), frames,
@@ -144,7 +148,8 @@ def _add_bones(src: RenderSource, segments: np.ndarray, radii: np.ndarray | None
         src.lines.append(Lines(segments, BONE_COLOR if not bones else (0.9, 0.2, 0.1), width=4.0))
 
 
-def _rig(path: Path, still: bool, bones: bool, style: str, weights: str | None) -> RenderSource:
+def _rig(path: Path, still: bool, bones: bool, style: str, weights: str | None,
+         units: dict[str, Any]) -> RenderSource:
     """A JSON rig: its rest pose, capsules with the rig's radii (capped by the bone lengths)."""
     from .. import load
     from ..rig import forward_kinematics
@@ -152,6 +157,12 @@ def _rig(path: Path, still: bool, bones: bool, style: str, weights: str | None) 
     if weights is not None:
         raise InvalidInputError("--weights needs a skinned mesh; a JSON rig has none (use a glTF file)")
     skel = load(path).skeleton
+    if units:
+        from ..io.units import units_factor
+        from ..rig.units import scale_skeleton
+
+        f = units_factor(skel, units.get("scale"), bool(units.get("to_meters")))
+        skel = scale_skeleton(skel, f) if f != 1.0 else skel
     fk = forward_kinematics(skel, skel.zero_pose()[None])
     segments = np.stack([np.asarray(fk.positions), np.asarray(fk.tips)], axis=-2)
     src = RenderSource(fps=30.0, times=np.zeros(1))
@@ -184,11 +195,17 @@ def _weight_colors(values: np.ndarray) -> Any:
 
 
 def _gltf(path: Path, fps: float | None, frames: str | None, still: bool, bones: bool, style: str,
-          weights: str | None, animation: str | None) -> RenderSource:
+          weights: str | None, animation: str | None, units: dict[str, Any]) -> RenderSource:
     from ..io.gltf import bake, frame_times, read_gltf
     from ..render import Lines, Mesh
 
     doc = read_gltf(path)
+    if units:
+        from ..io.gltf import load_scene
+        from ..io.units import document_in_units
+
+        sk0 = load_scene(path).skeletons[0] if units.get("to_meters") and doc.skins else None
+        doc = document_in_units(doc, skeleton=sk0, **units)
     a_idx = doc.animation_index(animation)  # raises InvalidInputError naming the animations there are
     anim = None if a_idx is None else doc.animations[a_idx]
     out_fps = 30.0 if fps is None else float(fps)
@@ -253,18 +270,24 @@ def _gltf(path: Path, fps: float | None, frames: str | None, still: bool, bones:
 
 def load_drawables(path: str | Path, *, fps: float | None = None, frames: str | None = None, still: bool = False,
                    bones: bool = False, weights: str | None = None, style: str = "capsules",
-                   animation: str | None = None) -> RenderSource:
+                   animation: str | None = None, scale: float | None = None,
+                   to_meters: bool = False) -> RenderSource:
     """The meshes and lines that ``animkit render`` draws for a glTF or BVH file (see the module docstring)."""
     p = Path(path)
     if fps is not None and not (0 < fps <= 240):
         raise InvalidInputError(f"--fps must be in (0, 240], got {fps!r}")
+    if scale is not None and not (0 < scale < 1e12):
+        raise InvalidInputError(f"--scale must be a positive number, got {scale!r}")
+    units: dict[str, Any] = {}
+    if scale is not None or to_meters:
+        units = {"scale": scale, "to_meters": to_meters}
     suffix = p.suffix.lower()
     if suffix == ".bvh":
-        return _bvh(p, fps, frames, still, bones, style, weights)
+        return _bvh(p, fps, frames, still, bones, style, weights, units)
     if suffix in (".gltf", ".glb"):
-        return _gltf(p, fps, frames, still, bones, style, weights, animation)
+        return _gltf(p, fps, frames, still, bones, style, weights, animation, units)
     if suffix == ".json":
-        return _rig(p, still, bones, style, weights)
+        return _rig(p, still, bones, style, weights, units)
     raise InputFileError(f"animkit render reads .gltf, .glb, .bvh and .json (rig) files, got "
                          f"{suffix or 'no suffix'!r}", p)
 
@@ -289,11 +312,13 @@ def load_drawables(path: str | Path, *, fps: float | None = None, frames: str | 
 @click.option("--grid/--no-grid", default=True, show_default=True, help="Ground grid.")
 @click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True,
               help="World up axis (glTF and BVH are y-up).")
+@click.option("--scale", type=float, default=None, help="Multiply every length by this factor (the grid is 1 unit).")
+@click.option("--to-meters", is_flag=True, help="Scale to metres (factor from the rest height).")
 @click.option("--antialias/--no-antialias", default=None,
               help="Smooth edges. Default: on with moderngl, off with the (then 4x slower) numpy fallback.")
 def render(file: Path, out: Path, frame_spec: str | None, fps: float | None, size_text: str, bones: bool,
            weight_bone: str | None, style: str, animation: str | None, backend: str, grid: bool, up: str,
-           antialias: bool | None) -> None:
+           scale: float | None, to_meters: bool, antialias: bool | None) -> None:
     """Render FILE (glTF skinned/animated, or BVH) to OUT: a PNG, a GIF or an MP4, camera fitted to the motion."""
     from ..render import available_backends, iter_frames, save_animation, save_image
 
@@ -312,7 +337,7 @@ def render(file: Path, out: Path, frame_spec: str | None, fps: float | None, siz
                 "writing MP4 needs imageio-ffmpeg: pip install 'animkit[video]' (or write a .gif)") from err
     t0 = time.perf_counter()
     src = load_drawables(file, fps=fps, frames=frame_spec, still=(suffix == ".png"), bones=bones,
-                         weights=weight_bone, style=style, animation=animation)
+                         weights=weight_bone, style=style, animation=animation, scale=scale, to_meters=to_meters)
     click.echo(src.description, err=True)
     if antialias is None:
         antialias = backend == "moderngl" or (backend == "auto" and available_backends()["moderngl"] is None)

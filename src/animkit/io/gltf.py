@@ -75,6 +75,7 @@ __all__ = [
     "sample_sampler",
     "save_glb",
     "save_scene",
+    "transform_document",
 ]
 
 Array = NDArray[np.float64]
@@ -600,6 +601,16 @@ def posed_document(scene: Scene, pose: ArrayLike, translations: ArrayLike | None
             t = t + m_r.T @ tr[b]
         nodes[int(joint_nodes[int(order[b])])] = replace(nd, rotation=rot, translation=t)
     return replace(doc, nodes=tuple(nodes))
+
+
+def transform_document(doc: GltfDocument, scale: float = 1.0, rotation: Any = None) -> GltfDocument:
+    """``doc`` scaled by ``scale`` and turned by ``rotation`` (3, 3) about the origin, baked into its data:
+    node translations and their tracks times ``scale``, the roots' transforms and tracks rotated, mesh positions
+    and morph deltas scaled, inverse bind matrices ``D IBM D^-1``; every vertex lands at ``rotation @ (scale v)``
+    (see :mod:`animkit.io._gltf_units`)."""
+    from ._gltf_units import transform_document as _transform
+
+    return _transform(doc, scale, rotation)
 
 
 def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> GltfDocument:

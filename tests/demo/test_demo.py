@@ -117,12 +117,11 @@ def test_glb_holds_the_keyed_light_camera_zoom_and_colour(result):
     assert {m.name for m in doc.materials} == {"skin", "door", "knob"}
     by = {c.path: c for c in scene.clips[0].channels}
     keyed = {c.path: c for c in result.extras["clip"].channels}
-    t = np.linspace(0, scene.clips[0].duration, 9)
-    assert np.allclose(by["lights/key/intensity"].sample(t), keyed[LIGHT].sample(t), atol=1e-5)
-    assert np.allclose(by["materials/knob/color"].sample(t)[:, :3], keyed[KNOB_COLOR].sample(t), atol=1e-3)
-    yfov0 = doc.cameras[0].yfov
-    # baked at the demo's frames (linear between them): exact at every frame
+    # cubic keys are baked at the demo's frames (linear between them): exact at every frame
     f = result.times
+    assert np.allclose(by["lights/key/intensity"].sample(f), keyed[LIGHT].sample(f), atol=1e-6)
+    assert np.allclose(by["materials/knob/color"].sample(f)[:, :3], keyed[KNOB_COLOR].sample(f), atol=1e-6)
+    yfov0 = doc.cameras[0].yfov
     zoom = np.tan(yfov0 / 2) / np.tan(by["cameras/main/yfov"].sample(f) / 2)
     assert np.allclose(zoom, keyed[ZOOM].sample(f), atol=1e-5)
 

@@ -227,8 +227,9 @@ def test_export_glb_writes_keyed_light_camera_and_colour(tmp_path: Path) -> None
     clean(out)
     scene = load_scene(out)
     by = {c.path: c for c in scene.clips[0].channels}
-    assert_allclose(by["lights/key/intensity"].sample(np.linspace(0, 1, 7)),
-                    clip.channels[0].sample(np.linspace(0, 1, 7)), atol=1e-6)        # cubic, exact
+    f = np.arange(31) / 30  # cubic pointer curves are baked at fps (three.js's pointer plugin misreads CUBICSPLINE)
+    assert_allclose(by["lights/key/intensity"].sample(f), clip.channels[0].sample(f), atol=1e-6)
+    assert by["lights/key/intensity"].kind == "linear"
     assert_allclose(by["lights/key/color"].sample(0.25), [1, 0.75, 0.6], atol=1e-7)
     # zoom 2 at t = 0.5: yfov = 2 atan(tan(0.4) / 2)
     assert_allclose(by["cameras/main/yfov"].sample(0.5), 2 * np.arctan(np.tan(0.4) / 2), atol=1e-6)

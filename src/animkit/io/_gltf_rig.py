@@ -399,7 +399,9 @@ def document_from_rig(
         Each placed on its own root node named after it (a camera looks and a light shines down the node's -Z).
         Clip channels ``cameras/<name>/yfov|zoom``, ``lights/<name>/intensity|color`` and
         ``materials/<name>/color|emissive`` become ``KHR_animation_pointer`` channels (``zoom`` z is written as
-        ``yfov = 2 atan(tan(yfov0 / 2) / z)``, baked at ``fps``; an RGB ``color`` gets the material's alpha).
+        ``yfov = 2 atan(tan(yfov0 / 2) / z)``, baked at ``fps``; an RGB ``color`` gets the material's alpha);
+        STEP and LINEAR curves are written as such, cubic ones baked to LINEAR keys at ``fps`` and at every key
+        (three.js's pointer plugin misreads CUBICSPLINE pointer samplers).
     name : str, optional
         The skin's name (what Blender names the armature; default ``"armature"``).
     tips : bool
@@ -556,7 +558,9 @@ def _pointer_sampler(ch: Channel, family: str, prop: str, index: int, props: dic
         yfov = 2.0 * np.arctan(np.tan(0.5 * cam.yfov) / z)
         interp = "LINEAR" if t.size > 1 else "STEP"
         return pointer_of("cameras", index, "yfov"), GltfSampler(t, yfov[:, None], interp)
-    s = _sampler_for(ch, cubic, fps)
+    # cubic curves are baked to LINEAR keys at fps (and at every key): three.js's KHR_animation_pointer plugin
+    # (1.0.7) reads a CUBICSPLINE pointer sampler's tangents as values; baked keys read the same everywhere
+    s = _sampler_for(ch, "bake", fps)
     if family == "materials" and prop == "color" and s.output.shape[1] == 3:  # RGB: keep the material's alpha
         alpha = float(props["materials"][index].base_color[3])
 

@@ -54,3 +54,17 @@ def test_every_sampler_uses_the_rule(tmp_path) -> None:
     assert_allclose(bake(doc, "Walk", fps=30)["times"], expected)
     clip = Clip("c", walk.duration, [Channel("x/a/b", [0.0, walk.duration], [0.0, 1.0], "linear")])
     assert_allclose(clip.resample(30).channels[0].times, expected)
+
+
+def test_the_editor_keeps_the_end_key_as_its_last_frame() -> None:
+    """A clip of 0.7083 s opened in the editor at 30 fps: its last key is frame 22 (the 23rd), as in render."""
+    from animkit.editor import EditorState
+    from animkit.rig import Skeleton
+
+    sk = Skeleton.from_arrays(["a", "b"], [-1, 0], [[0, 0, 0], [0, 1, 0]])
+    st = EditorState(sk, end=10, ik_backend="numpy")
+    d = 0.7083333
+    clip = Clip("c", d, [Channel("bones/b/euler", [0.0, 0.35, d], [[0, 0, 0], [0.2, 0, 0], [0.4, 0, 0]], "linear")])
+    st._import_clip(clip)
+    assert st.doc.end == frame_times(d, 30.0).size - 1 == 22
+    assert sorted(st.doc.keys[1]) == [0, 10, 22]

@@ -789,8 +789,16 @@ class EditorState:
         prop_keys: dict[str, dict[int, Array]] = {}
         handle_keys: dict[int, dict[int, Array]] = {}
 
+        from ..animation import frame_times
+
+        # the one sampling rule: the clip's frames at the editor's rate keep its end key as the last frame
+        end_frame = len(frame_times(float(clip.duration), self.doc.fps)) - 1
+
         def frames_of(times: Any) -> list[int]:
-            return [int(f) for f in np.rint(np.asarray(times) * self.doc.fps).astype(int).tolist()]
+            t = np.asarray(times, dtype=float)
+            f = np.rint(t * self.doc.fps).astype(int)
+            f = np.where(np.abs(t - float(clip.duration)) <= 1e-9 * max(1.0, float(clip.duration)), end_frame, f)
+            return [int(x) for x in f.tolist()]
 
         for path in binding.unbound:
             ch = clip[path]

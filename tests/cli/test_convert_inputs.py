@@ -62,3 +62,14 @@ def test_bvh_to_glb_with_fps_resamples_keeping_the_end(tmp_path: Path) -> None:
     assert_allclose(world[-1, root, :3, 3], fk_last.positions[0], atol=1e-4)
     fk0 = forward_kinematics(src.skeleton, m.rotations[0], m.translations[0])
     assert_allclose(world[0, root, :3, 3], fk0.positions[0], atol=1e-4)
+
+
+def test_bake_accepts_a_json_rig(tmp_path: Path) -> None:
+    import animkit
+
+    out = tmp_path / "h.npz"
+    assert run("bake", RIG, "--out", out) == 0
+    z = np.load(out)
+    sk = animkit.load(RIG).skeleton
+    idx = [list(z["joint_names"]).index(n) for n in sk.names]
+    assert_allclose(z["joint_world"][0, idx, :3, 3], forward_kinematics(sk, sk.zero_pose()).positions, atol=1e-12)

@@ -258,8 +258,19 @@ def bake(file: Path, out: Path, frames: str | None, start: int | None, end: int 
             n = len(res.get("times", [])) if isinstance(res, dict) else "?"
             click.echo(f"wrote {out} ({n} samples)")
         return
+    if suffix == ".json":  # a JSON rig: its rest pose as one frame, laid out as the BVH writer would
+        from .. import load
+        from ..io.bvh import bvh_from_motion
+        from ..rig.motion import Motion
+
+        sk = load(file).skeleton
+        d = bvh_from_motion(Motion.from_arrays(sk, sk.zero_pose()[None], name=file.stem))
+        res = _bake_data(d, out, select_frames(1, frames, start, end, step), None)
+        if not quiet:
+            click.echo(f"wrote {out}: rest pose x {len(res['joint_names'])} joints, {len(res['end_names'])} end sites")
+        return
     if suffix != ".bvh":
-        raise InvalidInputError(f"bake reads .bvh, .gltf or .glb files, got {file.name!r}")
+        raise InvalidInputError(f"bake reads .bvh, .gltf, .glb or .json (rig) files, got {file.name!r}")
     if animation is not None or times is not None or fps is not None:
         raise InvalidInputError("--animation/--times/--fps are for glTF; use --frames or --start/--end/--step")
     from ..io.bvh import read_bvh

@@ -33,3 +33,28 @@ def shared_file(*parts: str) -> Path:
     if not p.exists():
         pytest.skip(f"shared data not available: {p}")
     return p
+
+
+def run_cli(*args: object) -> int:
+    """Run ``animkit ARGS...`` in-process (arguments turned to strings); returns the exit status."""
+    from animkit.cli.main import main
+
+    try:
+        main([str(a) for a in args])
+    except SystemExit as e:
+        return int(e.code or 0)
+    return 0
+
+
+def assert_gltf_clean(*paths: Path) -> None:
+    """The Khronos validator reports 0 errors and 0 warnings on every file (skips when it is not installed,
+    fails then under ANIMKIT_REQUIRE_GLTF_VALIDATOR=1; see tests/io/test_gltf_export.py)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_gltf_export_for_helpers",
+                                                  Path(__file__).resolve().parent / "io" / "test_gltf_export.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for p, r in zip(paths, mod.validate(*paths)):
+        assert r["issues"]["numErrors"] == 0 and r["issues"]["numWarnings"] == 0, (Path(p).name, mod.problems(r))

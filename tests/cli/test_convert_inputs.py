@@ -7,9 +7,8 @@ from pathlib import Path
 import numpy as np
 from numpy.testing import assert_allclose
 
-from _helpers import DATA
+from _helpers import DATA, run_cli
 from animkit.animation import frame_times
-from animkit.cli.main import main
 from animkit.io.bvh import read_bvh
 from animkit.io.gltf import bake, load_scene, read_gltf
 from animkit.rig import forward_kinematics
@@ -18,25 +17,17 @@ RIG = Path(__file__).resolve().parents[2] / "src" / "animkit" / "data" / "humano
 CMU = DATA / "bvh" / "cmu_02_01.bvh"
 
 
-def run(*args: object) -> int:
-    try:
-        main([str(a) for a in args])
-    except SystemExit as e:
-        return int(e.code or 0)
-    return 0
-
-
 def test_json_rig_to_glb_and_bvh(tmp_path: Path) -> None:
     import animkit
 
     sk = animkit.load(RIG).skeleton
     ref = forward_kinematics(sk, sk.zero_pose())
-    assert run("convert", RIG, tmp_path / "h.glb") == 0
+    assert run_cli("convert", RIG, tmp_path / "h.glb") == 0
     back = load_scene(tmp_path / "h.glb").skeletons[0]
     assert back.names == sk.names
     assert_allclose(forward_kinematics(back, back.zero_pose()).positions, ref.positions, atol=1e-6)
     assert doc_skin_name(tmp_path / "h.glb") == "humanoid.rig"
-    assert run("convert", RIG, tmp_path / "h.bvh") == 0
+    assert run_cli("convert", RIG, tmp_path / "h.bvh") == 0
     d = read_bvh(tmp_path / "h.bvh")
     fk = forward_kinematics(d.skeleton, d.motion.rotations[0], d.motion.translations[0])
     order = [d.skeleton.index(n) for n in sk.names]  # BVH nests subtrees: its joints are depth-first
@@ -50,7 +41,7 @@ def doc_skin_name(p: Path) -> str:
 def test_bvh_to_glb_with_fps_resamples_keeping_the_end(tmp_path: Path) -> None:
     src = read_bvh(CMU)
     out = tmp_path / "w.glb"
-    assert run("convert", CMU, out, "--fps", "30") == 0
+    assert run_cli("convert", CMU, out, "--fps", "30") == 0
     doc = read_gltf(out)
     t = frame_times(src.motion.duration, 30)
     assert doc.animations[0].samplers[0].input.size == t.size
@@ -68,7 +59,7 @@ def test_bake_accepts_a_json_rig(tmp_path: Path) -> None:
     import animkit
 
     out = tmp_path / "h.npz"
-    assert run("bake", RIG, "--out", out) == 0
+    assert run_cli("bake", RIG, "--out", out) == 0
     z = np.load(out)
     sk = animkit.load(RIG).skeleton
     idx = [list(z["joint_names"]).index(n) for n in sk.names]

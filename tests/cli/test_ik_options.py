@@ -10,23 +10,14 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from _helpers import DATA
+from _helpers import DATA, assert_gltf_clean, run_cli
 from animkit import ik
-from animkit.cli.main import main
 from animkit.errors import InvalidInputError
 from animkit.io.bvh import read_bvh
 from animkit.rig import Skeleton, forward_kinematics
 
 CMU = DATA / "bvh" / "cmu_02_01.bvh"
 FOX = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
-
-
-def run(*args: object) -> int:
-    try:
-        main([str(a) for a in args])
-    except SystemExit as e:
-        return int(e.code or 0)
-    return 0
 
 
 def chain3() -> Skeleton:
@@ -62,12 +53,12 @@ def test_frame_chain_root_and_pin(tmp_path: Path) -> None:
     m = read_bvh(CMU).motion
     sk = m.skeleton
     out = tmp_path / "r.json"
-    assert run("ik", CMU, "--handle", "LeftHand=10,15,5", "--frame", 100, "--steps", 0, "--out", out) == 0
+    assert run_cli("ik", CMU, "--handle", "LeftHand=10,15,5", "--frame", 100, "--steps", 0, "--out", out) == 0
     res = json.loads(out.read_text())
     assert_allclose(np.deg2rad(res["pose"]["LeftShoulder"]), m.rotations[100, sk.index("LeftShoulder")],
                     atol=1e-9)
     assert_allclose(res["translations"]["Hips"], m.translations[100, 0], atol=1e-9)
-    assert run("ik", CMU, "--handle", "LeftHand=10,15,5", "--frame", 100, "--chain-root", "LeftShoulder",
+    assert run_cli("ik", CMU, "--handle", "LeftHand=10,15,5", "--frame", 100, "--chain-root", "LeftShoulder",
                "--pin", "LeftForeArm", "--out", out) == 0
     res = json.loads(out.read_text())
     arm = {"LeftShoulder", "LeftArm", "LeftHand", "LeftFingerBase", "LeftHandIndex1", "LThumb"} & set(sk.names)
@@ -75,20 +66,20 @@ def test_frame_chain_root_and_pin(tmp_path: Path) -> None:
         if name in res["pose"] and name not in arm - {"LeftForeArm"}:
             assert_allclose(np.deg2rad(res["pose"][name]), m.rotations[100, j], atol=1e-9, err_msg=name)
     assert res["status"] in ("CONVERGED", "UNREACHABLE", "STALLED", "MAX_STEPS")
-    assert run("ik", CMU, "--handle", "LeftHand=1,1,1", "--chain-root", "RightShoulder", "--out", out) == 1
-    assert run("ik", CMU, "--handle", "LeftHand=1,1,1", "--frame", 5000, "--out", out) == 1
+    assert run_cli("ik", CMU, "--handle", "LeftHand=1,1,1", "--chain-root", "RightShoulder", "--out", out) == 1
+    assert run_cli("ik", CMU, "--handle", "LeftHand=1,1,1", "--frame", 5000, "--out", out) == 1
 
 
 def test_tau_and_threshold_are_gradient_options(tmp_path: Path) -> None:
     out = tmp_path / "r.json"
     args = ("ik", CMU, "--handle", "LeftHand=10,15,5", "--method", "gradient", "--steps", 50)
-    assert run(*args, "--tau", 0.01, "--out", out) == 0
+    assert run_cli(*args, "--tau", 0.01, "--out", out) == 0
     small = json.loads(out.read_text())["loss"]
-    assert run(*args, "--tau", 0.5, "--out", out) == 0
+    assert run_cli(*args, "--tau", 0.5, "--out", out) == 0
     assert json.loads(out.read_text())["loss"] != small
-    assert run(*args, "--threshold", 1e30, "--out", out) == 0
+    assert run_cli(*args, "--threshold", 1e30, "--out", out) == 0
     assert json.loads(out.read_text())["steps"] <= 1  # stops at once under a huge threshold
-    assert run("ik", CMU, "--handle", "LeftHand=1,1,1", "--tau", 0.1, "--out", out) == 1
+    assert run_cli("ik", CMU, "--handle", "LeftHand=1,1,1", "--tau", 0.1, "--out", out) == 1
 
 
 def test_glb_out_on_a_gltf_character_keeps_its_mesh(tmp_path: Path) -> None:
@@ -96,7 +87,7 @@ def test_glb_out_on_a_gltf_character_keeps_its_mesh(tmp_path: Path) -> None:
 
     out, res = tmp_path / "fox.glb", tmp_path / "fox.json"
     args = ("ik", FOX, "--handle", "b_Head_05=0,100,80")
-    assert run(*args, "--out", out) == 0 and run(*args, "--out", res) == 0
+    assert run_cli(*args, "--out", out) == 0 and run_cli(*args, "--out", res) == 0
     src, doc = read_gltf(FOX), read_gltf(out)
     assert len(doc.meshes) == len(src.meshes) and doc.materials and doc.images
     assert doc.images[0].data == src.images[0].data
@@ -121,14 +112,7 @@ def test_glb_out_on_a_gltf_character_keeps_its_mesh(tmp_path: Path) -> None:
 
 
 def test_glb_out_is_validator_clean(tmp_path: Path) -> None:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("_ik_exp", Path(__file__).parents[1] / "io" / "test_gltf_export.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     outs = [tmp_path / "fox.glb", tmp_path / "cmu.glb"]
-    assert run("ik", FOX, "--handle", "b_Head_05=0,100,80", "--out", outs[0]) == 0
-    assert run("ik", CMU, "--handle", "LeftHand=10,15,5", "--out", outs[1]) == 0
-    for p, r in zip(outs, mod.validate(*outs)):
-        assert r["issues"]["numErrors"] == 0 and r["issues"]["numWarnings"] == 0, (p.name, mod.problems(r))
+    assert run_cli("ik", FOX, "--handle", "b_Head_05=0,100,80", "--out", outs[0]) == 0
+    assert run_cli("ik", CMU, "--handle", "LeftHand=10,15,5", "--out", outs[1]) == 0
+    assert_gltf_clean(*outs)

@@ -8,33 +8,24 @@ from pathlib import Path
 
 import numpy as np
 
-from _helpers import DATA
-from animkit.cli.main import main
+from _helpers import DATA, run_cli
 from animkit.cli.render_cmd import load_drawables
 from animkit.io.bvh import read_bvh, write_bvh
 
 CMU = DATA / "bvh" / "cmu_02_01.bvh"
 
 
-def run(*args: object) -> int:
-    try:
-        main([str(a) for a in args])
-    except SystemExit as e:
-        return int(e.code or 0)
-    return 0
-
-
 
 
 def test_skeleton_only_glb_renders_its_bones(tmp_path: Path) -> None:
     glb = tmp_path / "w.glb"
-    assert run("convert", CMU, glb, "--no-mesh") == 0
+    assert run_cli("convert", CMU, glb, "--no-mesh") == 0
     src = load_drawables(glb, still=True)
     assert len(src.meshes) == 1 and "no mesh, the skeleton" in src.description
-    assert run("render", glb, "-o", tmp_path / "w.png", "--backend", "numpy", "--size", "64x48") == 0
+    assert run_cli("render", glb, "-o", tmp_path / "w.png", "--backend", "numpy", "--size", "64x48") == 0
     assert (tmp_path / "w.png").read_bytes()[:4] == b"\x89PNG"
     # and the demo on it (its summary lists the render)
-    assert run("demo", "--model", glb, "--out", tmp_path / "demo", "--frames", "3", "--size", "64x48") == 0
+    assert run_cli("demo", "--model", glb, "--out", tmp_path / "demo", "--frames", "3", "--size", "64x48") == 0
 
 
 def test_json_rig_renders_its_rest_pose(tmp_path: Path) -> None:
@@ -46,7 +37,7 @@ def test_json_rig_renders_its_rest_pose(tmp_path: Path) -> None:
     pos = np.asarray(src.meshes[0].positions)[0]
     # radius 5 on a 1-unit bone is capped at a quarter of the length
     assert np.ptp(pos[:, 2]) <= 2 * 0.25 + 1e-9
-    assert run("render", p, "-o", tmp_path / "arm.png", "--backend", "numpy", "--size", "64x48") == 0
+    assert run_cli("render", p, "-o", tmp_path / "arm.png", "--backend", "numpy", "--size", "64x48") == 0
 
 
 def test_capsule_radii_follow_the_skeleton_size(tmp_path: Path) -> None:

@@ -20,9 +20,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from _helpers import DATA, SHARED
+from _helpers import DATA, SHARED, run_cli
 from animkit.animation import frame_times
-from animkit.cli.main import main
 
 PROBE = Path(__file__).with_name("blender_probe.py")
 CMU = DATA / "bvh" / "cmu_02_01.bvh"
@@ -42,14 +41,6 @@ BPY = _bpy_python()
 pytestmark = pytest.mark.skipif(BPY is None, reason="no Python with bpy (pip install bpy; set ANIMKIT_BPY_PYTHON)")
 
 
-def run(*args: object) -> int:
-    try:
-        main([str(a) for a in args])
-    except SystemExit as e:
-        return int(e.code or 0)
-    return 0
-
-
 def blender(path: Path, times: Any, animation: str | None = None, vertices: bool = False) -> dict[str, Any]:
     out = path.with_suffix(".blender.json")
     cmd = [str(BPY), str(PROBE), str(path), str(out), "--times", ",".join(f"{t:.9f}" for t in times)]
@@ -57,7 +48,7 @@ def blender(path: Path, times: Any, animation: str | None = None, vertices: bool
         cmd += ["--animation", animation]
     if vertices:
         cmd.append("--vertices")
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
+    res = subprocess.run_cli(cmd, capture_output=True, text=True, timeout=600, check=False)
     assert res.returncode == 0, res.stderr[-2000:]
     data: dict[str, Any] = json.loads(out.read_text())
     return data
@@ -88,7 +79,7 @@ def test_glb_copy_in_blender(tmp_path: Path, model: Path, animation: str | None)
     from animkit.io.gltf import bake, read_gltf
 
     out = tmp_path / f"{model.stem}.glb"
-    assert run("convert", model, out) == 0
+    assert run_cli("convert", model, out) == 0
     doc = read_gltf(out)
     name = animation or doc.animations[0].name
     # at the file's own key times: Blender interpolates quaternion keys component-wise (then normalizes) where
@@ -130,11 +121,11 @@ def test_bvh_in_blender(tmp_path: Path, source: str) -> None:
     if source == "cesium":
         if not CESIUM.exists():
             pytest.skip("CesiumMan not available")
-        assert run("convert", CESIUM, out) == 0
+        assert run_cli("convert", CESIUM, out) == 0
     elif source == "fox":
-        assert run("convert", FOX, out, "--animation", "Walk") == 0
+        assert run_cli("convert", FOX, out, "--animation", "Walk") == 0
     else:
-        assert run("ik", CMU, "--handle", "LeftHand=10,15,5", "--out", out) == 0
+        assert run_cli("ik", CMU, "--handle", "LeftHand=10,15,5", "--out", out) == 0
     d = read_bvh(out)
     times = d.motion.times[:: max(1, d.motion.n_frames // 6)]
     idx = np.rint(times / d.motion.frame_time).astype(int)
@@ -152,7 +143,7 @@ def test_bvh_to_glb_armature_name_and_leaf_bones_in_blender(tmp_path: Path) -> N
     from animkit.io.bvh import read_bvh
 
     out = tmp_path / "walk.glb"
-    assert run("convert", CMU, out) == 0
+    assert run_cli("convert", CMU, out) == 0
     bl = blender(out, [0.0])
     assert [a["data"] for a in bl["armatures"]] == ["cmu_02_01"]  # was "skin" for every export
     src = read_bvh(CMU)

@@ -19,8 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from _helpers import DATA, SHARED
-from animkit.cli.main import main
+from _helpers import DATA, SHARED, run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 TOOL = ROOT / "tools" / "threejs"
@@ -46,14 +45,6 @@ if _missing() is not None:
         raise RuntimeError(f"ANIMKIT_REQUIRE_THREEJS=1 but {_missing()}")
     pytest.skip(str(_missing()), allow_module_level=True)
 from playwright import sync_api  # noqa: E402
-
-
-def run(*args: object) -> int:
-    try:
-        main([str(a) for a in args])
-    except SystemExit as e:
-        return int(e.code or 0)
-    return 0
 
 
 class Page:
@@ -134,7 +125,7 @@ def test_glb_round_trip_reads_the_same_in_threejs(three: Page, tmp_path: Path, m
     if not model.exists():
         pytest.skip(f"{model.name} not available")
     out = tmp_path / f"{model.stem}_copy.glb"
-    assert run("convert", model, out) == 0
+    assert run_cli("convert", model, out) == 0
     from animkit.io.gltf import read_gltf
 
     doc = read_gltf(out)
@@ -161,10 +152,10 @@ def test_bvh_written_by_animkit_reads_the_same_in_threejs(three: Page, tmp_path:
 
     out = tmp_path / f"{source}.bvh"
     if source == "cmu":
-        assert run("convert", CMU, tmp_path / "c.glb") == 0
-        assert run("convert", tmp_path / "c.glb", out) == 0
+        assert run_cli("convert", CMU, tmp_path / "c.glb") == 0
+        assert run_cli("convert", tmp_path / "c.glb", out) == 0
     else:
-        assert run("convert", FOX, out, "--animation", "Walk") == 0
+        assert run_cli("convert", FOX, out, "--animation", "Walk") == 0
     d = read_bvh(out)
     times = d.motion.times[:: max(1, d.motion.n_frames // 8)]
     res = three.bvh(out, times)

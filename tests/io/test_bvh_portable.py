@@ -14,9 +14,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from _helpers import DATA, SHARED
+from _helpers import DATA, SHARED, run_cli
 from animkit.animation import frame_times
-from animkit.cli.main import main
 from animkit.io._bvh_portable import portable_motion
 from animkit.io.bvh import read_bvh, write_bvh
 from animkit.io.gltf import bake, load_scene, read_gltf
@@ -26,14 +25,6 @@ from animkit.rig.motion import Motion
 FOX = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 CESIUM = SHARED / "gltf" / "CesiumMan" / "glTF-Binary" / "CesiumMan.glb"
 CMU = DATA / "bvh" / "cmu_02_01.bvh"
-
-
-def run(*args: str) -> int:
-    try:
-        main([str(a) for a in args])
-    except SystemExit as e:
-        return int(e.code or 0)
-    return 0
 
 
 def joints_of(path: Path, position_mode: str) -> np.ndarray:
@@ -108,7 +99,7 @@ def test_convert_gltf_to_bvh_reads_the_same_both_ways(tmp_path: Path, model: Pat
         pytest.skip(f"{model.name} not available")
     out = tmp_path / "c.bvh"
     args = ["convert", model, out] + (["--animation", animation] if animation else [])
-    assert run(*args) == 0
+    assert run_cli(*args) == 0
     world = both_conventions(out, tmp_path)
     d = read_bvh(out)
     ref = _source_joints(read_gltf(model), animation, 30.0, list(d.skeleton.names))
@@ -123,8 +114,8 @@ def test_convert_gltf_to_bvh_reads_the_same_both_ways(tmp_path: Path, model: Pat
 def test_ik_bvh_out_reads_the_same_both_ways(tmp_path: Path) -> None:
     res, out = tmp_path / "r.json", tmp_path / "r.bvh"
     args = ("ik", CMU, "--handle", "LeftHand=10,15,5", "--handle", "RightFoot=0,0,0")
-    assert run(*args, "--out", res) == 0
-    assert run(*args, "--out", out) == 0
+    assert run_cli(*args, "--out", res) == 0
+    assert run_cli(*args, "--out", out) == 0
     world = both_conventions(out, tmp_path)
     tips = json.loads(res.read_text())["tips"]
     d = read_bvh(out)
@@ -140,7 +131,7 @@ def test_ik_bvh_out_reads_the_same_both_ways(tmp_path: Path) -> None:
 
 def test_bvh_to_glb_keeps_every_end_site_as_a_tip_joint(tmp_path: Path) -> None:
     out = tmp_path / "walk.glb"
-    assert run("convert", CMU, out) == 0
+    assert run_cli("convert", CMU, out) == 0
     src = read_bvh(CMU)
     doc = read_gltf(out)
     skin = doc.skins[0]

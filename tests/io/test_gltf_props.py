@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from _helpers import DATA, SHARED
+from _helpers import DATA, SHARED, assert_gltf_clean
 from animkit.animation import Channel, Clip
 from animkit.errors import InputFileError, InvalidInputError
 from animkit.io.gltf import (
@@ -39,16 +39,9 @@ def _load(name: str) -> Any:
     return mod
 
 
-_exp = _load("test_gltf_export")
 _feat = _load("test_gltf_features")
-validate, problems = _exp.validate, _exp.problems
 Blob = _feat.Blob
 FOX = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
-
-
-def clean(*paths: Path) -> None:
-    for p, r in zip(paths, validate(*paths)):
-        assert r["issues"]["numErrors"] == 0 and r["issues"]["numWarnings"] == 0, (p.name, problems(r))
 
 
 def _pointer_doc() -> tuple[bytes, dict[str, Any]]:
@@ -149,7 +142,7 @@ def _scene_of(data: bytes) -> Any:
         return load_scene(p)
 
 
-def test_round_trip_keeps_properties_and_is_validator_clean(tmp_path: Path) -> None:
+def test_round_trip_keeps_properties_and_is_validator_assert_gltf_clean(tmp_path: Path) -> None:
     data, _ = _pointer_doc()
     src = tmp_path / "src.glb"
     src.write_bytes(data)
@@ -158,7 +151,7 @@ def test_round_trip_keeps_properties_and_is_validator_clean(tmp_path: Path) -> N
         d = read_gltf(src)
     out = tmp_path / "out.glb"
     save_glb(out, d)
-    clean(out)
+    assert_gltf_clean(out)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the dropped extension is not declared again: no warning the second time
         e = read_gltf(out)
@@ -191,7 +184,7 @@ def test_sample_models_keep_materials_textures_images(tmp_path: Path, model: str
     assert d.materials and d.textures and d.images  # each of these models has at least one of each
     out = tmp_path / f"{model}.glb"
     save_glb(out, d)
-    clean(out)
+    assert_gltf_clean(out)
     e = read_gltf(out)
     assert [m.name for m in e.materials] == [m.name for m in d.materials]
     assert [m.json.get("pbrMetallicRoughness", {}).get("baseColorTexture") for m in e.materials] == [
@@ -224,7 +217,7 @@ def test_export_glb_writes_keyed_light_camera_and_colour(tmp_path: Path) -> None
     out = tmp_path / "keyed.glb"
     export_glb(out, sk, [tri], [clip], materials=[mat], cameras=[(GltfCamera("main", yfov=0.8), place)],
                lights=[GltfLight("key", "directional", intensity=1.0)])
-    clean(out)
+    assert_gltf_clean(out)
     scene = load_scene(out)
     by = {c.path: c for c in scene.clips[0].channels}
     f = np.arange(31) / 30  # cubic pointer curves are baked at fps (three.js's pointer plugin misreads CUBICSPLINE)

@@ -3,15 +3,13 @@ turned with the scale baked into their data, and ``--scale`` / ``--to-meters`` /
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from _helpers import DATA
-from animkit.cli.main import main
+from _helpers import DATA, assert_gltf_clean, run_cli
 from animkit.io.bvh import read_bvh, write_bvh
 from animkit.io.gltf import bake, load_scene, read_gltf, save_glb, transform_document
 from animkit.rig.units import (
@@ -26,23 +24,6 @@ from animkit.rig.units import (
 CMU = DATA / "bvh" / "cmu_02_01.bvh"
 FOX = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 RIGGED = DATA / "gltf" / "RiggedFigure" / "glTF-Binary" / "RiggedFigure.glb"
-
-
-def run(*args: object) -> int:
-    try:
-        main([str(a) for a in args])
-    except SystemExit as e:
-        return int(e.code or 0)
-    return 0
-
-
-def _validate(*paths: Path) -> None:
-    spec = importlib.util.spec_from_file_location("_u_exp", Path(__file__).with_name("test_gltf_export.py"))
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    for p, r in zip(paths, mod.validate(*paths)):
-        assert r["issues"]["numErrors"] == 0 and r["issues"]["numWarnings"] == 0, (p.name, mod.problems(r))
 
 
 def test_scale_and_up_axis_of_a_motion() -> None:
@@ -74,7 +55,7 @@ def test_transform_document_moves_every_vertex_exactly(tmp_path: Path, model: Pa
     assert_allclose(b["node_world"][..., :3, 3], 0.01 * a["node_world"][..., :3, 3] @ r.T, atol=1e-9)
     p = tmp_path / "t.glb"
     save_glb(p, out)
-    _validate(p)
+    assert_gltf_clean(p)
     # readers that ignore node scale see the new lengths: the skeleton's offsets are scaled
     sa, sb = load_scene(model).skeletons[0], load_scene(p).skeletons[0]
     assert_allclose(np.linalg.norm(sb.offsets[1:], axis=1), 0.01 * np.linalg.norm(sa.offsets[1:], axis=1),
@@ -85,23 +66,23 @@ def test_convert_to_meters_and_from_z_up(tmp_path: Path) -> None:
     src = read_bvh(CMU)
     ref = src.motion.fk().positions
     out = tmp_path / "m.glb"
-    assert run("convert", CMU, out, "--to-meters") == 0
+    assert run_cli("convert", CMU, out, "--to-meters") == 0
     sk = load_scene(out).skeletons[0]
     assert 1.4 < rest_height(sk) < 1.9
     world = bake(read_gltf(out), 0, times=src.motion.times[:5])["node_world"]
     doc = read_gltf(out)
     idx = [doc.node_names.index(n) for n in src.skeleton.names]
     assert_allclose(world[:, idx][..., :3, 3], CMU_METERS_PER_UNIT * ref[:5], atol=1e-4)
-    _validate(out)
+    assert_gltf_clean(out)
     # a Z-up BVH (the same take turned) comes back Y-up with --up z
     zup = tmp_path / "z.bvh"
     write_bvh(zup, change_up_axis(src.motion, "y", "z"))
     back = tmp_path / "back.bvh"
-    assert run("convert", zup, back, "--up", "z", "--scale", 2) == 0
+    assert run_cli("convert", zup, back, "--up", "z", "--scale", 2) == 0
     d = read_bvh(back)
     order = [d.skeleton.index(n) for n in src.skeleton.names]
     assert_allclose(d.motion.fk().positions[:, order], 2 * ref, atol=1e-4)
-    assert run("convert", CMU, tmp_path / "x.glb", "--to-meters", "--scale", 2) == 1
+    assert run_cli("convert", CMU, tmp_path / "x.glb", "--to-meters", "--scale", 2) == 1
 
 
 def test_render_to_meters_keeps_the_figure(tmp_path: Path) -> None:

@@ -48,7 +48,7 @@ def blender(path: Path, times: Any, animation: str | None = None, vertices: bool
         cmd += ["--animation", animation]
     if vertices:
         cmd.append("--vertices")
-    res = subprocess.run_cli(cmd, capture_output=True, text=True, timeout=600, check=False)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
     assert res.returncode == 0, res.stderr[-2000:]
     data: dict[str, Any] = json.loads(out.read_text())
     return data

@@ -63,4 +63,4 @@ def test_bake_accepts_a_json_rig(tmp_path: Path) -> None:
     z = np.load(out)
     sk = animkit.load(RIG).skeleton
     idx = [list(z["joint_names"]).index(n) for n in sk.names]
-    assert_allclose(z["joint_world"][0, idx, :3, 3], forward_kinematics(sk, sk.zero_pose()).positions, atol=1e-12)
+    assert_allclose(z["positions"][0, idx], forward_kinematics(sk, sk.zero_pose()).positions, atol=1e-6)

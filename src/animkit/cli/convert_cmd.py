@@ -39,7 +39,8 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
                   position channels only where OFFSET is 0, so every BVH reader agrees).
     rig  -> glb / BVH : the JSON rig's rest pose.
     --scale F / --to-meters and --up z (a Z-up input) apply to every direction (glTF -> glb: baked into the
-    node translations, meshes, bind matrices and tracks).
+    node translations, meshes, bind matrices and tracks); glTF is in metres by the spec, so --to-meters leaves
+    glTF lengths as they are (as animkit bake does).
     """
     from ..errors import InvalidInputError
     from ..io import gltf
@@ -85,9 +86,8 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
     elif s in (".glb", ".gltf"):
         doc = gltf.read_gltf(src)
         if d == ".glb":
-            if changed:
-                sk0 = gltf.load_scene(src).skeletons[0] if to_meters and doc.skins else None
-                doc = document_in_units(doc, skeleton=sk0, **units)
+            if changed:  # glTF is in metres by the spec: --to-meters keeps its lengths (as animkit bake does)
+                doc = document_in_units(doc, **units)
             gltf.save_glb(dst, doc)
             n, what = len(doc.nodes), f"{len(doc.animations)} animation(s)"
         else:
@@ -95,7 +95,8 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float | None, skin
 
             rate = 30.0 if fps is None else fps
             motion = motion_from_document(doc, skin=skin, animation=animation, fps=rate)
-            motion = motion_in_units(motion, **units) if changed else motion
+            # glTF is in metres by the spec: --to-meters keeps its lengths (as animkit bake does)
+            motion = motion_in_units(motion, meters_per_unit=1.0, **units) if changed else motion
             write_bvh(dst, motion)
             n, what = motion.skeleton.n_bones, f"{motion.n_frames} frames at {rate:g} fps"
     else:

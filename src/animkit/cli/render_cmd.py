@@ -201,11 +201,9 @@ def _gltf(path: Path, fps: float | None, frames: str | None, still: bool, bones:
 
     doc = read_gltf(path)
     if units:
-        from ..io.gltf import load_scene
         from ..io.units import document_in_units
 
-        sk0 = load_scene(path).skeletons[0] if units.get("to_meters") and doc.skins else None
-        doc = document_in_units(doc, skeleton=sk0, **units)
+        doc = document_in_units(doc, **units)  # glTF is in metres by the spec: --to-meters keeps it
     a_idx = doc.animation_index(animation)  # raises InvalidInputError naming the animations there are
     anim = None if a_idx is None else doc.animations[a_idx]
     out_fps = 30.0 if fps is None else float(fps)

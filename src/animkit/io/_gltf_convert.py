@@ -23,7 +23,8 @@ from ..errors import InvalidInputError
 from ._gltf_read import GltfWarning
 from ._gltf_types import GltfAnimation, GltfChannel, GltfDocument, GltfPointerChannel, GltfSampler
 
-__all__ = ["bone_mesh", "document_from_motion", "document_with_clip", "motion_from_document", "skin_joint_table"]
+__all__ = ["bone_mesh", "document_from_motion", "document_with_clip", "motion_from_document", "skin_joint_table",
+           "tip_joints"]
 
 Array = NDArray[np.float64]
 
@@ -95,11 +96,32 @@ def document_from_motion(motion: Any, *, with_mesh: bool = True, name: str | Non
     return document_from_rig(skel, meshes, [clip] if clip is not None else [], fps=fps, name=label)
 
 
+def tip_joints(doc: GltfDocument, skin: int = 0) -> dict[int, int]:
+    """animkit's leaf-bone tip joints of skin ``skin``: ``{bone node: tip node}``.
+
+    A tip joint is a skin joint node without children, marked ``extras.animkit_tip`` and hanging directly below
+    another joint of the skin (what :func:`animkit.io._gltf_rig.document_from_rig` writes at each leaf bone's
+    extent).  It is not a bone: readers fold it into its bone's extent.
+    """
+    joints = {int(j) for j in doc.skins[skin].joints}
+    out: dict[int, int] = {}
+    for j in doc.skins[skin].joints.tolist():
+        nd = doc.nodes[j]
+        p = int(doc.parents[j])
+        if isinstance(nd.extras, dict) and nd.extras.get("animkit_tip") is True and not nd.children and p in joints:
+            out.setdefault(p, int(j))
+    return out
+
+
 def skin_joint_table(doc: GltfDocument, skin: int = 0) -> tuple[list[str], list[int], list[int], list[int]]:
     """The BVH-style joints of skin ``skin`` (as :func:`motion_from_document` builds them): joint names
     (whitespace -> ``_``, made unique), parent joint indices (-1 for roots), the joint nodes, and for each
-    joint the node of its parent joint (-1 for roots), joints in depth-first order of the node tree."""
-    sk = doc.skins[skin]
+    joint the node of its parent joint (-1 for roots), joints in depth-first order of the node tree.  Tip joints
+    (:func:`tip_joints`) are left out: they are their bones' extents."""
+    tips = set(tip_joints(doc, skin).values())
+    sk0 = doc.skins[skin]
+    sk = sk0 if not tips else type(sk0)(sk0.name, np.array([j for j in sk0.joints.tolist() if j not in tips],
+                                                           dtype=np.int64), sk0.inverse_bind_matrices, sk0.skeleton)
     # depth-first preorder (BVH writes each joint's subtree contiguously)
     dfs: list[int] = []
     stack = [int(r) for r in np.nonzero(doc.parents < 0)[0]][::-1]
@@ -182,7 +204,17 @@ def motion_from_document(doc: GltfDocument, *, skin: int = 0, animation: int | s
         warnings.warn("BVH has no scale: joint scales other than 1 were dropped", GltfWarning, stacklevel=2)
     rmat = anim_local[..., :3, :3] / np.where(sc > 0, sc, 1.0)[..., None, :]
     offsets = rest_local[:, :3, 3]
-    skel = Skeleton.from_arrays(names, parents, offsets)
+    extents = None
+    tips = tip_joints(doc, skin)
+    if tips:  # animkit's tip joints: the leaves' extents (BVH End Sites), not joints
+        extents = np.zeros_like(offsets)
+        for b in range(len(names) - 1, -1, -1):  # first child's offset, as Skeleton.from_arrays does
+            if parents[b] >= 0:
+                extents[parents[b]] = offsets[b]
+        for b, node in enumerate(joint_nodes):
+            if node in tips:
+                extents[b] = np.linalg.solve(world_r[node], world_r[tips[node]])[:3, 3]
+    skel = Skeleton.from_arrays(names, parents, offsets, extents)
     ang = joint_angles_from_local(skel, rmat)  # (T, J, 3): ZYX, continuous over the frames
     trans = anim_local[..., :3, 3] - offsets
     # float noise of re-derived locals is not motion: joints that barely move get no position channels

@@ -20,7 +20,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation, Slerp
 
 from _helpers import DATA
-from _helpers import run_cli as run
+from _helpers import run_cli_captured as run
 from animkit.errors import InvalidInputError
 
 END = 333_333.0

@@ -23,7 +23,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation, Slerp
 
 from _helpers import DATA
-from _helpers import run_cli as run
+from _helpers import run_cli_captured as run
 
 SIMPLE_SKIN = DATA / "gltf" / "SimpleSkin" / "glTF-Embedded" / "SimpleSkin.gltf"
 RIGGED_SIMPLE = DATA / "gltf" / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"

@@ -110,7 +110,7 @@ def test_written_clip_plays_the_retargeted_motion(retargeted):
     if res.target.joint_nodes is not None:
         nodes = res.target.joint_nodes
     else:
-        nodes = doc.skins[0].joints
+        nodes = doc.skins[0].joints[: res.target.skeleton.n_bones]  # the bones; the leaves' tip joints follow
     world = doc.world_matrices(len(doc.animations) - 1, frames * m.frame_time)[:, nodes]
     scale = float(np.ptp(fk[..., :3, 3].reshape(-1, 3), axis=0).max())
     assert np.abs(world[..., :3, 3] - fk[..., :3, 3]).max() < 1e-5 * scale

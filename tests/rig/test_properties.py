@@ -87,7 +87,9 @@ def test_bvh_round_trip_random(rig, n_frames, n_dropped):
     back = read_bvh(io.BytesIO(s1.getvalue().encode()))
     perm = [back.skeleton.index(n) for n in sk.names]  # BVH writes depth-first: match joints by name
     assert_allclose(np.rad2deg(back.motion.rotations[:, perm]), np.rad2deg(rot), atol=1e-6)
-    assert_allclose(back.motion.translations[:, perm], tr, atol=1e-6)
+    # roots are written with OFFSET 0 (their channels hold offset + translation: every reader agrees)
+    full = tr + np.where(np.asarray(sk.parents)[:, None] < 0, sk.offsets, 0.0)
+    assert_allclose(back.motion.translations[:, perm], full, atol=1e-6)
     assert back.skeleton.dof_mask[perm].tolist() == mask.tolist()
     assert_allclose(back.motion.fk().local_from_bone[:, perm], m.fk().local_from_bone, atol=1e-5)
     s2 = io.StringIO()

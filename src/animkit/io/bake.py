@@ -232,7 +232,9 @@ def _file_kind(path: Path) -> str:
         return "bvh"
     if s in GLTF_SUFFIXES:
         return "gltf"
-    raise InvalidInputError(f"bake reads {', '.join(MOTION_SUFFIXES)} files, got {path.name!r}")
+    if s == ".json":  # a JSON rig (not a motion file: batch does not collect these)
+        return "rig"
+    raise InvalidInputError(f"bake reads {', '.join(MOTION_SUFFIXES)} files (or a .json rig), got {path.name!r}")
 
 
 def select_frames(n_frames: int, options: BakeOptions) -> NDArray[np.int64]:
@@ -276,6 +278,14 @@ def _read_motion(path: Path, options: BakeOptions, progress: Progress | None) ->
         cb = None if progress is None else (lambda done, tot: progress("reading frames", done, tot))
         d = read_bvh(path, position_mode=options.position_mode, progress=cb)
         return _Source(d.motion, d.end_parents, d.end_offsets, d.end_names, path.name)
+    if kind == "rig":  # its rest pose as one frame; the leaves' extents are its End Sites
+        from .rigjson import load_rig_json
+
+        sk = load_rig_json(path)
+        leaves = np.array([j for j in range(sk.n_bones) if not sk.children[j]], dtype=np.int64)
+        rest = Motion.from_arrays(sk, sk.zero_pose()[None], name=path.stem)
+        return _Source(rest, leaves, np.asarray(sk.extents, dtype=float)[leaves],
+                       tuple(f"{sk.names[j]}_End" for j in leaves), path.name)
     if options.frames is not None or options.start is not None or options.end is not None \
             or options.step is not None:
         raise InvalidInputError("frames / start / end / step select BVH frames; glTF is sampled at fps")

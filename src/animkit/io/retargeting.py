@@ -427,7 +427,9 @@ def retarget_file(
                 meshes = [{"name": ch.name, "positions": ch.positions, "normals": ch.normals,
                            "triangles": ch.triangles, "weights": ch.weights}]
             rig_doc = document_from_rig(target.skeleton, meshes)
-            anim = skin_animation(rig_doc, rig_doc.skins[0].joints, world, motion.frame_time, name)
+            # the skin lists the bones in order, then the leaves' tip joints (which follow their bones)
+            bones = rig_doc.skins[0].joints[: target.skeleton.n_bones]
+            anim = skin_animation(rig_doc, bones, world, motion.frame_time, name)
             save_glb(o, replace(rig_doc, animations=(anim,)))
     if not o.exists():  # pragma: no cover - every writer above writes or raises
         raise InputFileError("nothing was written", o)

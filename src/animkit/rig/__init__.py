@@ -20,6 +20,7 @@ from .fk import (
     parent_from_bone_transforms,
     point_jacobian,
 )
+from .motion import frame_count, frame_times
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
 from .units import (
     change_up_axis,
@@ -41,6 +42,8 @@ __all__ = [
     "chain_transforms",
     "change_up_axis",
     "forward_kinematics",
+    "frame_count",
+    "frame_times",
     "joint_angles_from_local",
     "joint_rotations",
     "lecture_axes",

@@ -235,7 +235,8 @@ def test_bake_at_a_low_rate_is_exact_and_bounded(tmp_path: Path, capsys: pytest.
 def test_schema_bake_of_a_long_skin_is_refused_with_the_rate_that_fits(tmp_path: Path,
                                                                        capsys: pytest.CaptureFixture[str]) -> None:
     """``animkit bake`` (the dataset schema: the skin's joints, through the glTF -> BVH conversion) on the long
-    skin: refused before allocating, with the --fps that fits; at 0.001 fps it bakes 334 frames."""
+    skin: refused before allocating, with the --fps that fits; at 0.001 fps it bakes 335 frames (0, 1000,
+    ..., 333000 s and the end key, the one sampling rule of ``rig.frame_times``)."""
     p = long_skin(tmp_path / "skin.gltf")
     out = tmp_path / "s.npz"
     with peak_memory() as peak:
@@ -245,7 +246,7 @@ def test_schema_bake_of_a_long_skin_is_refused_with_the_rate_that_fits(tmp_path:
     assert peak() < 8 * MIB and not out.exists()
     code, _, err = run(capsys, "bake", str(p), "--out", str(out), "--fps", "0.001")
     assert code == 0, err
-    assert np.load(out)["times"].size == 334
+    assert np.load(out)["times"].size == 335
 
 
 def test_bake_function_takes_a_larger_cap(tmp_path: Path) -> None:
@@ -271,7 +272,7 @@ def test_convert_long_file_to_glb_keeps_the_animation(long_file: Path, tmp_path:
 
 
 def test_convert_long_skin_to_bvh(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """30 fps: refused with the rate that fits; 0.001 fps: 334 frames, the joint's Zrotation the slerp angle
+    """30 fps: refused with the rate that fits; 0.001 fps: 335 frames (the last holds the end key), the joint's Zrotation the slerp angle
     90 t / END degrees (scipy Slerp as the reference)."""
     from animkit.io.bvh import read_bvh
 
@@ -285,8 +286,8 @@ def test_convert_long_skin_to_bvh(tmp_path: Path, capsys: pytest.CaptureFixture[
     code, _, err = run(capsys, "convert", str(p), str(out), "--fps", "0.001")
     assert code == 0, err
     d = read_bvh(out)
-    assert d.motion.n_frames == 334
-    t = np.arange(334) * 1000.0
+    assert d.motion.n_frames == 335
+    t = np.append(np.arange(334) * 1000.0, END)  # sampled at these; BVH labels the last 334,000 s
     ref = Slerp([0.0, END], Rotation.from_quat([[0, 0, 0, 1], [0, 0, np.sqrt(0.5), np.sqrt(0.5)]]))(t)
     got = Rotation.from_euler("ZYX", np.asarray(d.motion.rotations)[:, 1, ::-1])  # stored (x, y, z)
     assert np.degrees((got.inv() * ref).magnitude()).max() < 1e-3
@@ -311,9 +312,9 @@ def test_render_long_skin(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
 
 def test_render_refuses_a_bake_over_the_cap(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                             monkeypatch: pytest.MonkeyPatch) -> None:
-    import animkit.io._gltf_anim as gltf_anim
+    import animkit.rig.motion as rig_motion
 
-    monkeypatch.setattr(gltf_anim, "MAX_SAMPLE_BYTES", 100_000)
+    monkeypatch.setattr(rig_motion, "MAX_SAMPLE_BYTES", 100_000)
     p = long_skin(tmp_path / "skin.gltf")
     code, _, err = run(capsys, "render", str(p), "-o", str(tmp_path / "a.gif"), "--backend", "numpy",
                        "--frames", "0:1000")
@@ -349,3 +350,98 @@ def test_export_of_a_long_euler_clip_is_refused_before_allocating(tmp_path: Path
     assert peak() < 16 * MIB
     export_glb(tmp_path / "b.glb", sk, [], [clip], fps=0.01)
     assert read_gltf(tmp_path / "b.glb").animations[0].duration == pytest.approx(END)
+
+
+# --------------------------------------------------------------------------------------------------- BVH
+# Memory in proportion to the file for BVH (issue #11): a 3-frame BVH whose Frame Time is 100,000 s is legal, and
+# resampling it at 30 fps is 6,000,001 frames: ``animkit bake --fps 30`` peaked at 4.4 GB, ``convert --fps 30`` at
+# 4.5 GB (119 s), ``retarget --fps 30`` died with a raw numpy MemoryError.  :meth:`Motion.resample` now counts the
+# frames x joints first and refuses past :data:`animkit.rig.motion.MAX_SAMPLE_BYTES` with the rate that fits; the
+# retarget counts the target's bones too.
+
+LONG_BVH = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Chest
+  {
+    OFFSET 0 10 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 10 0
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 100000
+0 0 0 0 0 0 0 0 0
+1 0 0 10 0 0 20 0 0
+2 0 0 20 0 0 40 0 0
+"""
+
+
+@pytest.fixture
+def long_bvh(tmp_path: Path) -> Path:
+    p = tmp_path / "long.bvh"
+    p.write_text(LONG_BVH)
+    return p
+
+
+def fits(err: str) -> float:
+    return float(err.split("at most ")[1].split(" fits")[0])
+
+
+def test_resample_refuses_before_allocating_and_names_the_rate_that_fits(long_bvh: Path) -> None:
+    from animkit.io.bvh import read_bvh
+
+    m = read_bvh(long_bvh).motion
+    with peak_memory() as peak, pytest.raises(InvalidInputError, match=r"resampling 6,000,001 frames \(200000 s at "
+                                              r"30 fps\) x 2 joints would allocate 5\.7 GiB \(limit 1\.0 GiB\)"):
+        m.resample(30.0)
+    assert peak() < MIB
+    r = m.resample(0.001)  # 201 frames; the Hips' Zrotation lerps 0 -> 10 -> 20 degrees over the 3 source frames
+    assert r.n_frames == 201
+    t = np.arange(201) * 1000.0
+    assert_allclose(np.asarray(r.translations)[:, 0, 0], t / 100_000.0, atol=1e-9)
+    with pytest.raises(InvalidInputError, match=r"limit 1\.0 KiB"):
+        m.resample(0.001, max_bytes=1024)
+
+
+@pytest.mark.parametrize("command", ["bake", "convert", "retarget"])
+def test_commands_refuse_with_the_rate_that_fits_and_work_at_it(command: str, long_bvh: Path, tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / ("o.npz" if command == "bake" else "o.bvh")
+    args = {"bake": ["bake", str(long_bvh), "--out", str(out), "--quiet"],
+            "convert": ["convert", str(long_bvh), str(out)],
+            "retarget": ["retarget", str(long_bvh), "--onto", "humanoid", "--out", str(out)]}[command]
+    with peak_memory() as peak:
+        code, _, err = run(capsys, *args, "--fps", "30")
+    one_line_error(code, err)
+    assert "6,000,001 frames" in err and "GiB (limit 1.0 GiB)" in err and "lower --fps" in err
+    assert peak() < 8 * MIB and not out.exists()
+    if command == "retarget":  # the source resamples at 1 fps; the solve onto the 26-bone humanoid does not fit
+        code, _, err = run(capsys, *args, "--fps", "1")
+        one_line_error(code, err)
+        assert "retargeting 200,001 frames (200000 s at 1 fps) onto 26 bones" in err and "lower --fps" in err
+    rate = fits(err) / 20  # a rate that fits, kept small for the test
+    code, _, err = run(capsys, *args, "--fps", f"{rate:.3g}")
+    assert code == 0, err
+    assert out.stat().st_size > 0
+
+
+def test_ik_frame_of_a_long_clip_builds_no_frame_grid(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``animkit ik --frame`` on a glTF clip of 333,333 s: the frame's time without the 10 M-frame grid (80 MB)."""
+    p = long_skin(tmp_path / "skin.gltf")
+    run(capsys, "ik", str(p), "--handle", "node_2=0,1,0", "--frame", "3", "--out", str(tmp_path / "a.json"))
+    with peak_memory() as peak:
+        code, _, err = run(capsys, "ik", str(p), "--handle", "node_2=0,1,0", "--frame", "9999990",
+                           "--out", str(tmp_path / "b.json"))
+    assert code == 0, err
+    assert peak() < 32 * MIB, peak()
+    code, _, err = run(capsys, "ik", str(p), "--handle", "node_2=0,1,0", "--frame", "9999991",
+                       "--out", str(tmp_path / "c.json"))
+    one_line_error(code, err)
+    assert "outside 0..9999990" in err

@@ -129,7 +129,8 @@ def translations_from_json(skel: Any, doc: Any, path: str) -> np.ndarray | None:
 
 def _frame_pose(scene: Any, frame: int) -> tuple[np.ndarray, np.ndarray | None]:
     """Pose and translations (J, 3) of frame ``frame`` of a scene's motion (BVH) or first clip (at frame / 30 s)."""
-    from ..animation import frame_times, sample_pose
+    from ..animation import sample_pose
+    from ..rig import frame_count
 
     skel = scene.skeleton
     if scene.motion is not None:
@@ -140,10 +141,13 @@ def _frame_pose(scene: Any, frame: int) -> tuple[np.ndarray, np.ndarray | None]:
     if not scene.clips:
         raise InvalidInputError("--frame needs a file with a motion or an animation")
     clip = scene.clips[0]
-    t = frame_times(clip.duration, 30.0)
-    if not 0 <= frame < t.size:
-        raise InvalidInputError(f"--frame {frame} is outside 0..{t.size - 1} (the first clip at 30 fps)")
-    pose, tr = sample_pose(clip, skel, t[frame], strict=False)
+    d = float(clip.duration)
+    n = frame_count(d, 30.0)  # frame_times' count and times, without building them (a clip may last days)
+    if not 0 <= frame < n:
+        raise InvalidInputError(f"--frame {frame} is outside 0..{n - 1} (the first clip at 30 fps)")
+    on_grid = int(np.floor(d * 30.0 + 1e-4)) + 1
+    t = d if frame >= on_grid else frame / 30.0
+    pose, tr = sample_pose(clip, skel, t, strict=False)
     return np.asarray(pose), np.asarray(tr)
 
 

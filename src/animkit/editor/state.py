@@ -858,10 +858,11 @@ class EditorState:
         prop_keys: dict[str, dict[int, Array]] = {}
         handle_keys: dict[int, dict[int, Array]] = {}
 
-        from ..animation import frame_times
+        from ..rig import frame_count
 
         # the one sampling rule: the clip's frames at the editor's rate keep its end key as the last frame
-        end_frame = len(frame_times(float(clip.duration), self.doc.fps)) - 1
+        # (counted, not built: a clip keyed at 333,333 s must be refused by the timeline cap, not by 80 MB of times)
+        end_frame = frame_count(float(clip.duration), self.doc.fps) - 1
 
         def frames_of(times: Any) -> list[int]:
             t = np.asarray(times, dtype=float)

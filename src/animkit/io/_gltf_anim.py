@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from ..errors import InvalidInputError
 from ..rig import chain_transforms
+from ..rig.motion import MAX_SAMPLE_BYTES, check_sample_bytes, sample_limit
 from ..splines import make
 from ..transforms import matrix_from_quat, quat_normalize, quat_slerp
 from ._gltf_types import GltfDocument, GltfSampler
@@ -34,35 +35,6 @@ __all__ = [
     "trs_matrices",
     "world_from_local",
 ]
-
-#: Default ceiling, in bytes, on the arrays one call may allocate to sample an animation over many times (the
-#: bake, the render, the glTF -> BVH conversion, ``Scene.extras["sampled"]``): 1 GiB.  Those functions take
-#: ``max_bytes=`` to raise it; the value is read when they run (``animkit.io.gltf.MAX_SAMPLE_BYTES`` is a copy).
-MAX_SAMPLE_BYTES = 1 << 30
-
-
-def _size(n_bytes: float) -> str:
-    for unit, k in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
-        if n_bytes >= 2**k / 10:
-            return f"{n_bytes / 2**k:.1f} {unit}"
-    return f"{int(n_bytes)} bytes"
-
-
-def sample_limit(max_bytes: int | None = None) -> int:
-    """``max_bytes``, or :data:`MAX_SAMPLE_BYTES` as it is now."""
-    return MAX_SAMPLE_BYTES if max_bytes is None else int(max_bytes)
-
-
-def check_sample_bytes(n_bytes: float, what: str, hint: str, max_bytes: int | None = None) -> None:
-    """Refuse, before allocating, work whose arrays would exceed ``max_bytes`` (default :data:`MAX_SAMPLE_BYTES`).
-
-    Raises :class:`animkit.errors.InvalidInputError` reading ``"<what> would allocate 9.3 GiB (limit 1.0 GiB);
-    <hint>"``: say what was asked (times x nodes) in ``what`` and how to ask for less in ``hint``.
-    """
-    cap = sample_limit(max_bytes)
-    if n_bytes > cap:
-        raise InvalidInputError(f"{what} would allocate {_size(n_bytes)} (limit {_size(cap)}); {hint}")
-
 
 def pose_bytes(doc: GltfDocument, n_times: int) -> int:
     """Bytes of :func:`sample_pose` at ``n_times`` times: node TRS (80 per node) and morph weights, per time."""

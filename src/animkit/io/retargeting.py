@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputFileError, InvalidInputError
 from ..rig import Skeleton, forward_kinematics
-from ..rig.motion import Motion
+from ..rig.motion import MOTION_FRAME_BYTES, Motion, check_sample_bytes, sample_limit
 from ..transforms import invert_affine, polar_rotation, quat_from_matrix
 from .gltf import GltfAnimation, GltfChannel, GltfDocument, GltfSampler
 
@@ -44,7 +44,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-_MAX_SAMPLE_BYTES = 4 << 30
 
 
 @dataclass(frozen=True, eq=False)
@@ -182,9 +181,10 @@ def load_retarget_source(
         sk, nodes = _skin_skeleton(doc, skin, scene.extras["skeleton_joint_order"][skin], scene.skeletons[skin])
         rate = 30.0 if fps is None else float(fps)
         n = int(np.floor(doc.animations[ai].duration * rate + 1e-9)) + 1
-        if n * max(1, len(doc.nodes)) * 128 * 3 > _MAX_SAMPLE_BYTES:
-            raise InvalidInputError(f"{n} frames at {rate:g} fps x {len(doc.nodes)} nodes is too much to sample; "
-                                    "use a lower --fps")
+        end = doc.animations[ai].duration
+        per_frame = 128 * 3 * max(1, len(doc.nodes))  # world matrices of every node and their temporaries
+        check_sample_bytes(n * per_frame, f"sampling {n:,} frames ({end:g} s at {rate:g} fps) x {len(doc.nodes)} nodes",
+                           f"use a lower --fps (at most {0.99 * sample_limit() / per_frame / max(end, 1e-300):.3g} fits)")
         world = doc.world_matrices(ai, np.arange(n) / rate)[:, nodes]
         r, t = _rigid(world)
         w = np.zeros_like(world)
@@ -390,6 +390,15 @@ def retarget_file(
     source = load_retarget_source(src, animation=animation, fps=fps)
     target = load_retarget_target(onto)
     plan = plan_retarget(source.skeleton, target.skeleton, bm, scale=scale)
+    # the solve holds a few (frames, bones, 4, 4) arrays of both skeletons (~440 bytes a joint and frame measured
+    # on the humanoid): counted and refused before it runs, with the rate that fits
+    n_frames = source.n_frames
+    per_frame = MOTION_FRAME_BYTES * (source.skeleton.n_bones + target.skeleton.n_bones)
+    rate = 1.0 / source.frame_time
+    check_sample_bytes(n_frames * per_frame,
+                       f"retargeting {n_frames:,} frames ({(n_frames - 1) * source.frame_time:g} s at {rate:g} fps) "
+                       f"onto {target.skeleton.n_bones} bones",
+                       f"use a lower --fps (at most {0.99 * rate * sample_limit() / (n_frames * per_frame):.3g} fits)")
     name = source.name
     if source.motion is not None:
         res = plan.apply(source.motion, name=name, in_place=in_place, limits=limits, report=report,

@@ -20,7 +20,7 @@ from .fk import (
     parent_from_bone_transforms,
     point_jacobian,
 )
-from .motion import frame_count, frame_times
+from .motion import MAX_SAMPLE_BYTES, check_sample_bytes, frame_count, frame_times
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
 from .units import (
     change_up_axis,
@@ -34,6 +34,7 @@ from .units import (
 
 __all__ = [
     "JOINT_KINDS",
+    "MAX_SAMPLE_BYTES",
     "BindPose",
     "DofModel",
     "FKResult",
@@ -41,6 +42,7 @@ __all__ = [
     "bind_pose",
     "chain_transforms",
     "change_up_axis",
+    "check_sample_bytes",
     "forward_kinematics",
     "frame_count",
     "frame_times",

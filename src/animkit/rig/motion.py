@@ -21,11 +21,57 @@ from .angles import joint_angles_from_local, joint_euler_from_matrix, joint_rota
 from .fk import FKResult, forward_kinematics
 from .skeleton import Skeleton
 
-__all__ = ["Motion", "euler_from_quat_per_joint", "frame_count", "frame_times", "joint_euler_from_matrix", "matrix_from_joint_euler",
-           "quat_from_euler_per_joint"]
+__all__ = [
+    "MAX_SAMPLE_BYTES",
+    "MOTION_FRAME_BYTES",
+    "Motion",
+    "check_sample_bytes",
+    "euler_from_quat_per_joint",
+    "frame_count",
+    "frame_times",
+    "joint_euler_from_matrix",
+    "matrix_from_joint_euler",
+    "quat_from_euler_per_joint",
+    "sample_limit",
+]
 
 Array = NDArray[np.floating[Any]]
 MAX_FRAMES = 10_000_000
+
+#: Default ceiling, in bytes, on the arrays one call may allocate to sample a motion or an animation over many
+#: times (``Motion.resample``, the bake, the render, the glTF -> BVH conversion, retargeting,
+#: ``Scene.extras["sampled"]``): 1 GiB.  Those functions take ``max_bytes=`` to raise it; the value is read when
+#: they run (``animkit.io.gltf.MAX_SAMPLE_BYTES`` is a copy; set ``animkit.rig.motion.MAX_SAMPLE_BYTES``).
+MAX_SAMPLE_BYTES = 1 << 30
+
+#: Bytes :meth:`Motion.resample` counts per joint and per new frame: the sampled rotations and their quaternion
+#: work (~200) plus what a bake, a conversion or a retarget of the result builds on it (world matrices and
+#: positions, ~300).  Measured: ``animkit bake`` of a 3-joint BVH resampled to 6,000,001 frames peaked at
+#: 4.4 GB, ~245 bytes per joint-frame.
+MOTION_FRAME_BYTES = 512
+
+
+def _size(n_bytes: float) -> str:
+    for unit, k in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if n_bytes >= 2**k / 10:
+            return f"{n_bytes / 2**k:.1f} {unit}"
+    return f"{int(n_bytes)} bytes"
+
+
+def sample_limit(max_bytes: int | None = None) -> int:
+    """``max_bytes``, or :data:`MAX_SAMPLE_BYTES` as it is now."""
+    return MAX_SAMPLE_BYTES if max_bytes is None else int(max_bytes)
+
+
+def check_sample_bytes(n_bytes: float, what: str, hint: str, max_bytes: int | None = None) -> None:
+    """Refuse, before allocating, work whose arrays would exceed ``max_bytes`` (default :data:`MAX_SAMPLE_BYTES`).
+
+    Raises :class:`animkit.errors.InvalidInputError` reading ``"<what> would allocate 9.3 GiB (limit 1.0 GiB);
+    <hint>"``: say what was asked (times x nodes) in ``what`` and how to ask for less in ``hint``.
+    """
+    cap = sample_limit(max_bytes)
+    if n_bytes > cap:
+        raise InvalidInputError(f"{what} would allocate {_size(n_bytes)} (limit {_size(cap)}); {hint}")
 
 
 def frame_times(duration: float, fps: float, *, start: float = 0.0) -> NDArray[np.float64]:
@@ -244,15 +290,28 @@ class Motion:
             tr = self.translations[k0] * (1 - w[..., None]) + self.translations[k1] * w[..., None]
         return rot, tr
 
-    def resample(self, fps: float) -> Motion:
+    def resample(self, fps: float, *, max_bytes: int | None = None) -> Motion:
         """The same motion sampled at ``fps`` frames per second over the same duration (see :meth:`sample`).
 
         The frames are :func:`frame_times` of the duration: the last source frame (the end key) is kept, as the
         last new frame, also when the duration is not a multiple of ``1 / fps``.
+
+        Memory follows the new frame count, not the file: a 3-frame BVH with a frame time of 100,000 s resampled
+        at 30 fps is 6,000,001 frames.  Work over ``max_bytes`` (default :data:`MAX_SAMPLE_BYTES`, 1 GiB;
+        :data:`MOTION_FRAME_BYTES` per joint and frame, which covers a bake or conversion of the result) raises
+        :class:`~animkit.errors.InvalidInputError` before anything is allocated, naming the frames, the joints
+        and the highest fps that fits.
         """
         f = float(fps)
         if not np.isfinite(f) or f <= 0:
             raise InvalidInputError(f"fps must be a positive number, got {fps!r}")
+        n = frame_count(self.duration, f)
+        per_frame = MOTION_FRAME_BYTES * max(1, self.skeleton.n_bones)
+        cap = sample_limit(max_bytes)
+        fits = 0.99 * (cap / per_frame - 2) / max(self.duration, 1e-300)
+        check_sample_bytes(n * per_frame,
+                           f"resampling {n:,} frames ({self.duration:g} s at {f:g} fps) x {self.skeleton.n_bones} "
+                           "joints", f"use a lower --fps (at most {fits:.3g} fits)", cap)
         rot, tr = self.sample(frame_times(self.duration, f))
         return replace(self, rotations=rot, translations=tr, frame_time=1.0 / f)
 

@@ -386,3 +386,30 @@ def test_fox_with_a_hidden_joint_through_every_command(hidden: str, tmp_path: Pa
             assert_allclose(np.abs(np.sum(va * vb, axis=-1)), 1.0, atol=1e-6)
         else:
             assert_allclose(vb, va, atol=1e-6)
+
+
+@pytest.mark.parametrize("case", ["hidden_by_parent", "zero_joint"])
+def test_retarget_from_and_onto_a_skin_collapsed_at_rest(case: str, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    """A skin whose rest pose is collapsed by a zero scale has no hip height: retargeting from it raised
+    ZeroDivisionError in ``plan_retarget``; now the same animkit error as any motion whose scale cannot be
+    measured (give ``--scale``), and with ``--scale`` both directions write finite files."""
+    from animkit.io.bvh import read_bvh
+    from animkit.io.gltf import read_gltf
+
+    src = CASES[case](tmp_path)
+    (tmp_path / "from.json").write_text(json.dumps({"hips": "node_1", "spine": "node_2"}))
+    (tmp_path / "onto.json").write_text(json.dumps({"node_1": "Hips", "node_2": "LowerBack"}))
+    args = ["retarget", str(src), "--onto", "humanoid", "--map", str(tmp_path / "from.json")]
+    code, _, err = run(capsys, *args, "--out", str(tmp_path / "a.bvh"))
+    assert code == 1 and "animkit: error: cannot scale the root motion" in err and "--scale" in err, err
+    assert "Traceback" not in err
+    code, _, err = run(capsys, *args, "--out", str(tmp_path / "a.bvh"), "--scale", "1")
+    assert code == 0, err
+    m = read_bvh(tmp_path / "a.bvh").motion
+    assert m.n_frames == 166 and np.isfinite(np.asarray(m.rotations)).all()
+    code, _, err = run(capsys, "retarget", str(WALK), "--onto", str(src), "--map", str(tmp_path / "onto.json"),
+                       "--out", str(tmp_path / "b.glb"), "--scale", "0.05")
+    assert code == 0, err
+    an = read_gltf(tmp_path / "b.glb").animations[-1]
+    assert an.channels and all(np.isfinite(s.output).all() for s in an.samplers)

@@ -737,10 +737,11 @@ def plan_retarget(
         h_s = hip_height(src, hips_source, up_axis)
         if not h_t > 1e-9 * span_t:
             h_t = hip_height(tgt, hips, up_axis)
-        scale_v = h_t / h_s
+        # a source whose rest pose has no height (e.g. a glTF skin hidden by a zero scale) gives no ratio
+        scale_v = h_t / h_s if h_s > 0 else float("nan")
         if not np.isfinite(scale_v) or scale_v <= 0:
             raise InvalidInputError(f"cannot scale the root motion: hip heights {h_t!r} (target) and {h_s!r} "
-                                    "(source); pass scale=")
+                                    "(source); pass scale= (--scale)")
     return replace(plan, scale=scale_v)
 
 

@@ -90,3 +90,20 @@ def test_status_prints_its_name():
     assert "status=UNREACHABLE" in repr(res)
     assert [str(s) for s in ik.solve(chain(2), {"c1": [[0, 5, 0], [0.5, 1.5, 0]]}).status] == \
         ["UNREACHABLE", "CONVERGED"]
+
+
+@pytest.mark.parametrize("backtracking", [False, True])
+def test_gradient_on_a_rig_of_no_length_moves_the_root(backtracking):
+    """Every offset 0 (a legal BVH): only the root translation moves the tip.  tau came from the rig size's
+    floor (1e-12), so 1e24, and the plain gradient diverged to infinite translations (an error in FK); now the
+    length is the start residual and one step lands the root on the target, as dls and ccd do."""
+    sk = Skeleton.from_arrays(["root", "spine", "head"], [-1, 0, 1], np.zeros((3, 3)),
+                              joint_kinds=["free", "ball", "ball"])
+    target = np.array([0.3, 1.0, -0.2])
+    res = ik.solve(sk, {"head": target}, method="gradient", translations=np.zeros((3, 3)),
+                   backtracking=backtracking)
+    assert res.status == IKStatus.CONVERGED
+    assert np.isfinite(res.translations).all()
+    np.testing.assert_allclose(res.translations[0], target, atol=1e-9)
+    ref = ik.solve(sk, {"head": target}, method="dls", translations=np.zeros((3, 3)))
+    np.testing.assert_allclose(res.translations[0], ref.translations[0], atol=1e-6)

@@ -6,8 +6,8 @@ large tau the loss can grow: that is the method, not a bug; use backtracking for
 ``backtracking=True``: try ``tau``, halve it until the loss decreases (up to 40 halvings), double it after each
 success; the loss never increases.
 
-``tau`` defaults to ``1 / size^2`` (size = the rig's total bone length), which makes the step scale-free: the
-gradient is a length squared per radian.  Problems where the gradient vanishes above tolerance (the straight
+``tau`` defaults to ``1 / size^2`` (size = the rig's total bone length; for a rig of no length, the largest
+start residual), which makes the step scale-free: the gradient is a length squared per radian.  Problems where the gradient vanishes above tolerance (the straight
 chain aimed at its root, where the plain gradient is exactly zero) are detected and perturbed once; a stationary
 pose above tolerance ends STALLED (UNREACHABLE where a reach bound proves it).
 """
@@ -34,8 +34,7 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
     m = prob.dofs
     kin = prob.kin
     b, nd = prob.q0.shape
-    t0 = 1.0 / (m.size * m.size) if tau is None else float(tau)
-    if not np.isfinite(t0) or t0 <= 0:
+    if tau is not None and not (np.isfinite(float(tau)) and float(tau) > 0):
         raise InvalidInputError(f"tau must be finite and > 0, got {tau!r}")
     thr = None if threshold is None else float(threshold)
     if thr is not None and (not np.isfinite(thr) or thr < 0):
@@ -43,7 +42,6 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
     act = m.active & (m.lower < m.upper)
     lo, hi = m.lower, m.upper
     q = prob.q0.copy()
-    taus = np.full(b, t0)
     n_steps = np.zeros(b, dtype=np.int64)
     status = np.full(b, 1, dtype=np.int64)
     running = np.ones(b, dtype=bool)
@@ -51,6 +49,12 @@ def run(prob: Any, *, steps: int, record_history: bool = False, tau: float | Non
     hist = np.zeros((b, steps + 1 if record_history else 0))
     r, _, _ = residuals(kin, prob.handles, q, jac=False)
     f = 0.5 * np.einsum("bm,bm->b", r, r)
+    # tau = 1 / length^2 with the rig's size as the length; a rig of no length (every offset and extent 0, so
+    # only root translations move a handle) takes the largest start residual instead: size's floor of 1e-12
+    # made tau 1e24, and the steps diverged to infinite translations
+    length = m.size if m.size > 1e-12 else max(float(np.sqrt(2.0 * f.max(initial=0.0))), 1e-12)
+    t0 = 1.0 / (length * length) if tau is None else float(tau)
+    taus = np.full(b, t0)
     best_f, best_q = f.copy(), q.copy()
     if record_history:
         hist[:] = f[:, None]

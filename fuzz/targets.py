@@ -1,8 +1,8 @@
 """Fuzz targets for animkit's file readers: BVH, glTF / GLB and JSON rigs.
 
 Each target writes the input to a file in a private temporary folder (on ``/dev/shm`` when there is one) and
-reads it with :func:`animkit.load`, the entry point of ``animkit info`` / ``convert`` / ``edit`` (for glTF the
-scene is built without the 30 fps sampling of every animation, see ``fuzz/README.md``).  The contract checked:
+reads it with :func:`animkit.load` as ``animkit info`` / ``convert`` / ``edit`` do (default options: loading samples
+nothing, so memory follows the file).  The contract checked:
 
 * only animkit's own errors (:class:`animkit.errors.AnimkitError` and its subclasses) come out; any other
   exception is a crash;
@@ -81,18 +81,6 @@ def _tmpdir() -> Path:
     return _TMP
 
 
-def _load_kwargs(suffix: str) -> dict[str, Any]:
-    if suffix not in (".glb", ".gltf"):
-        return {}
-    import inspect
-
-    from animkit.io import gltf
-
-    # sampling every animation at 30 fps on load is tracked as its own issue (memory in proportion to the file);
-    # the fuzz target reads what the file holds
-    return {"sample_fps": None} if "sample_fps" in inspect.signature(gltf.load_scene).parameters else {}
-
-
 def _innermost_animkit_function(err: BaseException) -> str:
     tb = err.__traceback__
     name = ""
@@ -116,7 +104,7 @@ def _read(data: bytes, suffix: str, *, skip_known: bool = True) -> None:
         warnings.simplefilter("error")
         warnings.simplefilter("ignore", AnimkitWarning)
         try:
-            load(path, **_load_kwargs(suffix))
+            load(path)
         except AnimkitError:
             pass
         except Exception as err:

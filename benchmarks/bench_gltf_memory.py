@@ -5,7 +5,8 @@ rotations), under 3.5 KB each.  animkit's figures: the peak of traced allocation
 :func:`animkit.io.gltf.load_scene`, and the peak RSS of ``animkit info FILE`` in a fresh process.  Peers, measured
 in the same run: the same on Khronos SimpleSkin (a 5.5 s animation: what any small file costs), and, computed
 but not run (it needs gigabytes), what loading sampled eagerly before (every animation at 30 fps over every node:
-80 bytes per node and frame).
+80 bytes per node and frame).  And a BVH of 3 frames with a Frame Time of 100,000 s: ``animkit bake --fps 30``
+(6,000,001 frames: refused before allocating; before the check it peaked at 4.4 GB in 51 s) against the same bake at the file's own rate, and at 5 fps (fits).
 """
 
 from __future__ import annotations
@@ -66,13 +67,28 @@ def _traced_peak(path: Path) -> float:
         tracemalloc.stop()
 
 
-def _info_rss(path: Path) -> float:
-    """Peak RSS (MiB) of ``animkit info FILE`` in a fresh process (the interpreter and imports included)."""
+def _cli_rss(*args: str) -> float:
+    """Peak RSS (MiB) of ``animkit ARGS`` in a fresh process (the interpreter and imports included)."""
     code = ("import resource, sys; from animkit.cli.main import main\n"
-            "try:\n    main(['info', '--no-tree', sys.argv[1]])\nexcept SystemExit:\n    pass\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
-    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, check=True)
     return int(out.stdout.split()[-1]) / 1024
+
+
+def _info_rss(path: Path) -> float:
+    """Peak RSS (MiB) of ``animkit info FILE`` in a fresh process."""
+    return _cli_rss("info", "--no-tree", str(path))
+
+
+def _long_bvh(folder: Path) -> Path:
+    """2 joints, 3 frames, Frame Time 100,000 s: 200,000 s of motion in 336 bytes."""
+    p = folder / "long_frame_time.bvh"
+    p.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation "
+                 "Xrotation Yrotation\n  JOINT Chest\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation "
+                 "Yrotation\n    End Site\n    {\n      OFFSET 0 10 0\n    }\n  }\n}\nMOTION\nFrames: 3\n"
+                 "Frame Time: 100000\n0 0 0 0 0 0 0 0 0\n1 0 0 10 0 0 20 0 0\n2 0 0 20 0 0 40 0 0\n")
+    return p
 
 
 def run(quick: bool = False) -> list[Row]:
@@ -93,6 +109,16 @@ def run(quick: bool = False) -> list[Row]:
                             "eager 30 fps sampling (computed, not run)", eager, target="> 100x less"))
             rows.append(Row(f"animkit info peak RSS, {label}", _info_rss(p), "MiB", "SimpleSkin (5.5 s)", base_rss,
                             target="~ the peer"))
+        # BVH: resampling is what grows (Motion.resample counts frames x joints first)
+        b = _long_bvh(folder)
+        out = str(folder / "o.npz")
+        own = _cli_rss("bake", str(b), "--out", out, "--quiet")
+        rows.append(Row(f"animkit bake --fps 30 peak RSS, BVH 3 frames x 100,000 s, {b.stat().st_size} B (refused)",
+                        _cli_rss("bake", str(b), "--out", out, "--quiet", "--fps", "30"), "MiB",
+                        "the same bake at the file's rate", own, target="~ the peer"))
+        rows.append(Row("animkit bake --fps 5 peak RSS (fits: 1,000,001 frames)",
+                        _cli_rss("bake", str(b), "--out", out, "--quiet", "--fps", "5"), "MiB",
+                        "limit (MAX_SAMPLE_BYTES)", 1024.0, target="< the limit"))
     return rows
 
 

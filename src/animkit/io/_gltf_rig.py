@@ -28,7 +28,14 @@ from ..animation.binding import bind, channel_path, find_bone, legacy_name, pars
 from ..animation.channel import Channel
 from ..animation.clip import Clip
 from ..errors import AnimkitError, InvalidInputError
-from ..transforms import matrix_from_quat, quat_conjugate, quat_from_matrix, quat_multiply, quat_normalize
+from ..transforms import (
+    invert_affine,
+    matrix_from_quat,
+    quat_conjugate,
+    quat_from_matrix,
+    quat_multiply,
+    quat_normalize,
+)
 from ._gltf_types import (
     GltfAnimation,
     GltfCamera,
@@ -399,7 +406,8 @@ def _rest_skin(nodes: list[GltfNode], parents: list[int], joints: Any, roots: li
     for i, p in enumerate(parents):  # parents precede children by construction
         if p >= 0:
             world[i] = world[p] @ local[i]
-    ibm: Array = np.asarray(np.linalg.inv(world[joints]), dtype=np.float64)
+    # a rig's rest pose is rigid (inverse exact); invert_affine keeps a zero-scaled node defined (pseudo-inverse)
+    ibm: Array = np.asarray(invert_affine(world[joints]), dtype=np.float64)
     return GltfSkin(name, joints, ibm, int(joints[0]) if len(roots) == 1 else 0)
 
 def document_from_rig(

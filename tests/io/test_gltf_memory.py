@@ -445,3 +445,23 @@ def test_ik_frame_of_a_long_clip_builds_no_frame_grid(tmp_path: Path, capsys: py
                        "--out", str(tmp_path / "c.json"))
     one_line_error(code, err)
     assert "outside 0..9999990" in err
+
+
+def test_motion_from_a_long_clip_is_refused_before_allocating() -> None:
+    """``motion_from_clip(clip, skeleton, fps=30)`` of a clip keyed at 333,333 s: 10 M frames x 26 bones (the
+    sampled rotations alone 6 GiB) refused with the frames and bones; 0.001 fps samples the spline exactly."""
+    from animkit.animation import Channel, Clip, motion_from_clip
+    from animkit.animation.paths import bone_path
+    from animkit.characters.humanoid import humanoid_skeleton
+
+    sk = humanoid_skeleton()
+    ch = Channel(bone_path(sk.names[3], "euler"), [0.0, END], np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+                 "linear")
+    clip = Clip("long", END, [ch])
+    with peak_memory() as peak, pytest.raises(InvalidInputError, match=r"9,999,991 frames .* x 26 bones.*GiB"):
+        motion_from_clip(clip, sk, fps=30.0)
+    assert peak() < MIB
+    m = motion_from_clip(clip, sk, fps=0.001)
+    assert m.n_frames == 335
+    t = np.append(np.arange(334) * 1000.0, END)
+    assert_allclose(np.asarray(m.rotations)[:, 3, 2], t / END, atol=1e-12)

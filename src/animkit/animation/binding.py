@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._shapes import as_float_array
 from ..errors import AnimkitWarning, InvalidInputError
 from ..rig.angles import joint_angles_from_local, joint_rotations
-from ..rig.motion import Motion
+from ..rig.motion import MOTION_FRAME_BYTES, Motion, check_sample_bytes, frame_count
 from ..rig.motion import frame_times as _frame_times
 from ..rig.skeleton import Skeleton
 from ..transforms.quaternion import matrix_from_quat, quat_from_matrix
@@ -295,8 +295,17 @@ class ClipBinding:
         """The clip as a :class:`~animkit.rig.motion.Motion`: sampled at :meth:`frame_times` (``fps``).
 
         Translations are None when no channel drives one.  A one-frame motion gets a frame time of
-        ``1 / fps`` (1/30 s without ``fps``).
+        ``1 / fps`` (1/30 s without ``fps``).  With ``fps``, the frames are counted first: more than
+        :data:`animkit.rig.motion.MAX_SAMPLE_BYTES` (``MOTION_FRAME_BYTES`` per bone and frame) raises
+        :class:`~animkit.errors.InvalidInputError` before anything is allocated (a clip keyed at 333,333 s is 10 M
+        frames at 30 fps).
         """
+        if fps is not None:
+            d = float(self.clip.duration)
+            n = frame_count(d, fps)
+            per_frame = MOTION_FRAME_BYTES * max(1, self.skeleton.n_bones)
+            check_sample_bytes(n * per_frame, f"sampling clip {self.clip.name!r}: {n:,} frames ({d:g} s at {fps:g} "
+                               f"fps) x {self.skeleton.n_bones} bones", "sample at a lower fps")
         t = self.frame_times(fps)
         rot, trans = self.sample(t, backend=backend)
         # frame k is labelled k / fps; with fps given the last frame holds the end key (frame_times' rule)

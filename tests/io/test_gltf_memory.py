@@ -465,3 +465,19 @@ def test_motion_from_a_long_clip_is_refused_before_allocating() -> None:
     assert m.n_frames == 335
     t = np.append(np.arange(334) * 1000.0, END)
     assert_allclose(np.asarray(m.rotations)[:, 3, 2], t / END, atol=1e-12)
+
+
+def test_clip_resample_of_a_long_clip_is_refused_before_allocating() -> None:
+    from animkit.animation import Channel, Clip
+
+    ch = Channel("bones/hips/translation", [0.0, END], np.array([[0.0, 0.0, 0.0], [3.0, 2.0, 1.0]]), "linear")
+    clip = Clip("long", END, [ch] + [Channel(f"bones/b{i}/euler", [0.0, END], np.zeros((2, 3)), "linear")
+                                     for i in range(40)])
+    with peak_memory() as peak, pytest.raises(InvalidInputError, match=r"9,999,991 frames .* x 123 channel "
+                                                                        r"components would allocate 73\.9 GiB"):
+        clip.resample(30.0)
+    assert peak() < MIB
+    r = clip.resample(0.001)
+    t = r.channels[0].times
+    assert t.size == 335 and t[-1] == END
+    assert_allclose(r.channels[0].values, np.outer(t / END, [3.0, 2.0, 1.0]), atol=1e-9)

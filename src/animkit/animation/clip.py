@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._fileio import atomic_write
 from .._shapes import as_float_array
 from ..errors import InputFileError, InvalidInputError
-from ..rig.motion import frame_times
+from ..rig.motion import check_sample_bytes, frame_times
 from .channel import VALUE_TYPES, Channel
 from .paths import upgrade_channel
 
@@ -289,7 +289,9 @@ class Clip:
         Frame times are ``k / fps`` for ``k = 0 .. floor(duration * fps)``, plus ``duration`` itself when it is
         not on the frame grid (so the baked clip spans the same range).  Float channels get ``kind``
         (default ``"linear"``), quaternion channels ``rotation_kind`` (default slerp), bool / int / enum
-        channels stay stepped.  Each channel keeps its extrapolation mode.
+        channels stay stepped.  Each channel keeps its extrapolation mode.  More than
+        :data:`animkit.rig.motion.MAX_SAMPLE_BYTES` of samples (64 bytes per component and frame) raises
+        :class:`~animkit.errors.InvalidInputError` before anything is allocated.
         """
         try:
             f = float(fps)
@@ -301,6 +303,11 @@ class Clip:
         if n > _MAX_FRAMES:
             raise InvalidInputError(f"resample({fps!r}) of a {self.duration:g} s clip asks for {n + 1} frames; "
                                     f"at most {_MAX_FRAMES} are allowed")
+        # the packed samples, their unpacked copy and each new channel's keys and coefficients: ~8 float64 per
+        # component and frame, counted before anything is allocated
+        width = sum(int(np.prod(np.shape(ch.values)[1:], dtype=np.int64)) for ch in self.channels)
+        check_sample_bytes((n + 2) * 64 * (1 + width), f"resampling clip {self.name!r}: {n + 1:,} frames "
+                           f"({self.duration:g} s at {f:g} fps) x {width} channel components", "use a lower fps")
         frames = frame_times(self.duration, f)
         packed = self.sample_packed(frames)
         vals = self.unpack(packed)

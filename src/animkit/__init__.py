@@ -16,12 +16,11 @@ from __future__ import annotations
 import os
 from typing import TYPE_CHECKING, Any
 
+from ._version import __version__
 from .errors import AnimkitError, AnimkitWarning, InputFileError, InvalidInputError, MissingDependencyError
 
 if TYPE_CHECKING:  # the io package is imported on the first load() (nothing heavy at import time)
     from .io.scene import Scene
-
-__version__ = "0.1.0"
 
 __all__ = [
     "AnimkitError",

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import __version__
+from .._version import __version__
 from .._fileio import atomic_write
 from ..errors import InvalidInputError
 from ._gltf_read import GltfWarning

@@ -6,7 +6,7 @@ parent-before-child order.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,7 +14,9 @@ from numpy.typing import NDArray
 from ..rig import chain_transforms
 from ..splines import make
 from ..transforms import matrix_from_quat, quat_normalize, quat_slerp
-from ._gltf_types import GltfDocument, GltfSampler
+
+if TYPE_CHECKING:  # annotations only: the document types call these functions (rest and world matrices)
+    from ._gltf_types import GltfDocument, GltfSampler
 
 Array = NDArray[np.float64]
 

@@ -4,7 +4,7 @@
 context is made with ``backend="egl"``; on a machine without a GPU Mesa's llvmpipe renders in software
 (measured ~11 ms per 640 x 480 frame for a 5k-triangle skinned mesh). One context is made per process, on first
 use, and reused. Meshes are drawn with per-fragment two-sided Lambert (the shading model of
-:mod:`animkit.render._render`); lines are widened to screen-space quads by a geometry shader after clipping at
+:mod:`animkit.render._job`); lines are widened to screen-space quads by a geometry shader after clipping at
 the near plane; frames are read back (bottom-up in OpenGL, flipped here) one by one.
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import MissingDependencyError
-from ._render import _Prepared
+from ._job import Prepared
 
 NAME = "moderngl"
 
@@ -189,7 +189,7 @@ def _matrix_bytes(m: NDArray[np.float64]) -> bytes:
     return np.ascontiguousarray(m.T, dtype="f4").tobytes()  # GLSL mat4 uniforms are column-major
 
 
-def render_chunks(prep: _Prepared) -> Iterator[NDArray[np.uint8]]:
+def render_chunks(prep: Prepared) -> Iterator[NDArray[np.uint8]]:
     """Yield uint8 frames (n, H, W, 3), chunk by chunk."""
     st = _context()
     ctx = st["ctx"]

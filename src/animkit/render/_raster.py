@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._render import _Prepared, _shade, _to_uint8
+from ._job import Prepared, shade, to_uint8
 
 NAME = "numpy"
 FRAGMENT_BUDGET = 3_000_000  # candidate pixels tested at once (bounds memory to ~200 MB)
@@ -273,7 +273,7 @@ def _raster_lines(clip_seg: FloatArray, colors: FloatArray, line_width: float, o
 
 def _resolve(frags: _Fragments, n: int, width: int, height: int, background: FloatArray) -> NDArray[np.uint8]:
     image = np.empty((n * height * width, 3), np.uint8)
-    image[:] = _to_uint8(background)
+    image[:] = to_uint8(background)
     if frags.pid:
         pid = np.concatenate(frags.pid)
         depth = np.concatenate(frags.depth)
@@ -281,17 +281,17 @@ def _resolve(frags: _Fragments, n: int, width: int, height: int, background: Flo
         np.minimum.at(zbuf, pid, depth)
         win = np.flatnonzero(depth <= zbuf[pid])
         color = np.concatenate(frags.color)[win]
-        image[pid[win]] = _to_uint8(color)
+        image[pid[win]] = to_uint8(color)
     return image.reshape(n, height, width, 3)
 
 
-def _chunk_frames(prep: _Prepared, ss: int) -> int:
+def _chunk_frames(prep: Prepared, ss: int) -> int:
     w, h = prep.size
     # the fragment lists hold ~ a few times the pixel count per frame; keep a chunk near 2 M pixels
     return max(1, min(prep.n_frames, 2_000_000 // (w * h * ss * ss)))
 
 
-def render_chunks(prep: _Prepared) -> Iterator[NDArray[np.uint8]]:
+def render_chunks(prep: Prepared) -> Iterator[NDArray[np.uint8]]:
     """Yield uint8 frames (n, H, W, 3), chunk by chunk.
 
     With ``prep.antialias`` every frame is rasterized at twice the width and height and averaged over 2 x 2
@@ -308,7 +308,7 @@ def render_chunks(prep: _Prepared) -> Iterator[NDArray[np.uint8]]:
         frags = _Fragments()
         for mesh in prep.meshes:
             pos, nrm, col = mesh.chunk(f0, f1)
-            shaded = _shade(nrm, col, prep.light_dir[f0:f1], prep.light_intensity[f0:f1], prep.ambient)
+            shaded = shade(nrm, col, prep.light_dir[f0:f1], prep.light_intensity[f0:f1], prep.ambient)
             _raster_triangles(_to_clip(m, pos), shaded, mesh.triangles, big_w, big_h, frags)
         for ln in prep.lines:
             seg, col = ln.chunk(f0, f1)

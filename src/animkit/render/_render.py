@@ -1,9 +1,9 @@
-"""The public entry point :func:`render_frames` and what it hands to the two backends.
+"""The public entry point :func:`render_frames`, and the choice of backend.
 
 ``render_frames`` validates its arguments once, fits a camera when none is given, adds the ground grid, and
-passes a :class:`_Prepared` job to a backend (``_moderngl`` or ``_raster``), which yields frames in chunks. Both
-backends share the shading model defined here: two-sided Lambert with a directional light plus ambient,
-``shade = ambient + (1 - ambient) * intensity * |n . l|``, colour ``= clip(vertex_colour * shade, 0, 1)``.
+passes a :class:`~animkit.render._job.Prepared` job to a backend (``_moderngl`` or ``_raster``), which yields
+frames in chunks.  The job and the shading model both backends share live in :mod:`animkit.render._job`, below
+the backends, so neither backend imports this module.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,8 +19,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._shapes import as_float_array
 from ..errors import InvalidInputError, MissingDependencyError
+from ._job import LinesJob, MeshJob, Prepared
 from .camera import Camera, _check_size, fit_camera
-from .scene import Lines, Mesh, ground_grid, vertex_normals
+from .scene import Lines, Mesh, ground_grid
 
 __all__ = ["BACKENDS", "FrameStream", "Frames", "RenderInfo", "available_backends", "iter_frames", "render_frames"]
 
@@ -87,52 +88,6 @@ class Frames(np.ndarray):
         return None if self.info is None else self.info.backend
 
 
-@dataclass
-class _MeshJob:
-    positions: FloatArray  # (1 or F, V, 3)
-    triangles: NDArray[np.int64]  # (T, 3)
-    colors: FloatArray  # (1 or F, V, 3)
-
-    def chunk(self, f0: int, f1: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Positions, vertex normals and colours for frames f0:f1, broadcast to f1 - f0 frames."""
-        n = f1 - f0
-        pos = self.positions[f0:f1] if self.positions.shape[0] > 1 else self.positions
-        nrm = vertex_normals(pos, self.triangles)
-        col = self.colors[f0:f1] if self.colors.shape[0] > 1 else self.colors
-        v = pos.shape[1]
-        return (np.broadcast_to(pos, (n, v, 3)), np.broadcast_to(nrm, (n, v, 3)), np.broadcast_to(col, (n, v, 3)))
-
-
-@dataclass
-class _LinesJob:
-    segments: FloatArray  # (1 or F, S, 2, 3)
-    colors: FloatArray  # (1 or F, S, 3)
-    width: float
-    on_top: bool
-
-    def chunk(self, f0: int, f1: int) -> tuple[FloatArray, FloatArray]:
-        n = f1 - f0
-        seg = self.segments[f0:f1] if self.segments.shape[0] > 1 else self.segments
-        col = self.colors[f0:f1] if self.colors.shape[0] > 1 else self.colors
-        s = seg.shape[1]
-        return np.broadcast_to(seg, (n, s, 2, 3)), np.broadcast_to(col, (n, s, 3))
-
-
-@dataclass
-class _Prepared:
-    size: tuple[int, int]
-    n_frames: int
-    cameras: tuple[Camera, ...]
-    clip_from_world: FloatArray  # (F, 4, 4)
-    light_dir: FloatArray  # (F, 3) unit, towards the light
-    light_intensity: FloatArray  # (F,)
-    ambient: float
-    background: FloatArray  # (3,)
-    meshes: list[_MeshJob] = field(default_factory=list)
-    lines: list[_LinesJob] = field(default_factory=list)
-    antialias: bool = False
-
-
 def _as_list(name: str, value: Any, kind: type) -> list[Any]:
     if value is None:
         return []
@@ -170,7 +125,7 @@ def _prepare(
     light_intensity: ArrayLike,
     ambient: float,
     antialias: bool,
-) -> _Prepared:
+) -> Prepared:
     width, height = _check_size(size)
     mesh_list: list[Mesh] = _as_list("meshes", meshes, Mesh)
     line_list: list[Lines] = _as_list("lines", lines, Lines)
@@ -226,12 +181,12 @@ def _prepare(
             raise InvalidInputError(f"light_dir must be a non-zero (3,) or ({n_frames}, 3) direction, got {ld0.shape}")
         ld = np.broadcast_to(ld0 / nrm, (n_frames, 3)).copy()
     inten = np.broadcast_to(intensity, (n_frames,)).astype(np.float64)
-    prep = _Prepared((width, height), n_frames, tuple(cams), clip, ld, inten, float(ambient), np.array(bg, dtype=np.float64),
+    prep = Prepared((width, height), n_frames, tuple(cams), clip, ld, inten, float(ambient), np.array(bg, dtype=np.float64),
                      antialias=bool(antialias))
-    prep.meshes = [_MeshJob(np.asarray(m.positions), np.asarray(m.triangles), np.asarray(m.colors))
+    prep.meshes = [MeshJob(np.asarray(m.positions), np.asarray(m.triangles), np.asarray(m.colors))
                    for m in mesh_list if m.n_triangles and m.n_vertices]
     all_lines = ([grid_lines] if grid_lines is not None else []) + line_list
-    prep.lines = [_LinesJob(np.asarray(ln.segments), np.asarray(ln.colors), ln.width, ln.on_top)
+    prep.lines = [LinesJob(np.asarray(ln.segments), np.asarray(ln.colors), ln.width, ln.on_top)
                   for ln in all_lines if ln.n_segments]
     return prep
 
@@ -274,7 +229,7 @@ class FrameStream:
     Use it to write long animations without holding every frame in memory (``save_animation`` accepts it).
     """
 
-    def __init__(self, prep: _Prepared, module: Any, fallback_reason: str | None) -> None:
+    def __init__(self, prep: Prepared, module: Any, fallback_reason: str | None) -> None:
         self._prep = prep
         self._module = module
         self.info = RenderInfo(module.NAME, module.renderer_name(), prep.size, prep.n_frames, prep.cameras,
@@ -392,16 +347,3 @@ render_frames.__doc__ = (
     ((1, 48, 64, 3), dtype('uint8'), 'numpy')
 """
 )
-
-
-def _shade(normals: FloatArray, colors: FloatArray, light_dir: FloatArray, intensity: FloatArray,
-           ambient: float) -> FloatArray:
-    """Two-sided Lambert per vertex: normals/colours (n, V, 3), light_dir (n, 3), intensity (n,)."""
-    lam = np.abs(np.einsum("fvk,fk->fv", normals, light_dir))
-    shade = ambient + (1.0 - ambient) * intensity[:, None] * lam
-    return np.clip(colors * shade[..., None], 0.0, 1.0)
-
-
-def _to_uint8(rgb: NDArray[Any]) -> NDArray[np.uint8]:
-    return np.clip(np.rint(np.asarray(rgb) * 255.0), 0, 255).astype(np.uint8)
-

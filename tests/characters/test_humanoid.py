@@ -144,7 +144,7 @@ def test_package_data_json_rig_matches_the_code():
     from animkit.characters import humanoid_rig_path
 
     path = humanoid_rig_path()
-    assert path.is_file(), "regenerate with animkit.characters.humanoid._write_rig_json()"
+    assert path.is_file(), "regenerate with python scripts/make_humanoid_rig.py"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no unknown-key warnings
         sk = animkit.load(path).skeleton

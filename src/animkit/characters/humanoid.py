@@ -190,25 +190,10 @@ def humanoid_rig_path() -> Path:
     """Path of the default humanoid as a JSON rig file shipped in the package data (``data/humanoid.rig.json``).
 
     ``animkit.load(humanoid_rig_path()).skeleton`` equals :func:`humanoid_skeleton` except that the root is a
-    ``"ball"`` joint (JSON rigs have no free joints).  Regenerate it with ``_write_rig_json()``.
+    ``"ball"`` joint (JSON rigs have no free joints).  Regenerate it with
+    ``python scripts/make_humanoid_rig.py``.
     """
     return Path(__file__).resolve().parents[1] / "data" / "humanoid.rig.json"
-
-
-def _write_rig_json(path: str | Path | None = None) -> Path:
-    """Write :func:`humanoid_skeleton` as a JSON rig (default: :func:`humanoid_rig_path`)."""
-    import json
-
-    from .._fileio import atomic_write
-    from ..io.rigjson import dump_rig_json
-
-    target = humanoid_rig_path() if path is None else Path(path)
-    doc = {"name": "animkit humanoid", **dump_rig_json(humanoid_skeleton())}
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(target, "w", encoding="utf-8") as fh:
-        json.dump(doc, fh, indent=1)
-        fh.write("\n")
-    return target
 
 
 # ----------------------------------------------------------------------------------------------- the mesh

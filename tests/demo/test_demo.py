@@ -20,8 +20,8 @@ from click.testing import CliRunner
 from numpy.testing import assert_allclose
 
 import animkit
+from animkit.cli.demo_cmd import demo as demo_cmd
 from animkit.demo import DOOR, run_demo
-from animkit.demo.cli import demo as demo_cmd
 from animkit.errors import InvalidInputError
 
 ROOT = Path(__file__).resolve().parents[2]

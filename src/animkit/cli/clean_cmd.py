@@ -11,8 +11,6 @@ from typing import Any
 
 import click
 
-from .splines_cmd import OneLineUsageCommand
-
 _FILTERS = ("butterworth", "savgol", "gaussian", "spline", "none")
 
 
@@ -59,7 +57,7 @@ def _anim(animation: str | None) -> int | str | None:
     return animation
 
 
-@click.command("clean", cls=OneLineUsageCommand)
+@click.command("clean")
 @click.argument("src", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output .bvh or .glb (written atomically).")
@@ -113,7 +111,7 @@ def clean(src: Path, out: Path, filter_: str, cutoff: float | None, order: int, 
     click.echo(f"wrote {out} ({result.motion.n_frames} frames, {result.motion.skeleton.n_bones} joints)")
 
 
-@click.command("reduce", cls=OneLineUsageCommand)
+@click.command("reduce")
 @click.argument("src", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output .glb (STEP / LINEAR / CUBICSPLINE samplers) or clip .json.")

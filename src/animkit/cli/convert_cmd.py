@@ -6,10 +6,8 @@ from pathlib import Path
 
 import click
 
-from .splines_cmd import OneLineUsageCommand
 
-
-@click.command("convert", cls=OneLineUsageCommand)
+@click.command("convert")
 @click.argument("src", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.argument("dst", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--animation", default=None, help="glTF animation name or index (glTF -> BVH; default the first).")

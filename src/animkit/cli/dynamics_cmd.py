@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import click
 
-from .splines_cmd import OneLineUsageGroup
-
 __all__ = ["dynamics"]
 
 
-@click.group("dynamics", cls=OneLineUsageGroup)
+@click.group("dynamics")
 def dynamics() -> None:
     """Integrators, particle systems and spring bones."""
 

@@ -22,7 +22,6 @@ import click
 import numpy as np
 
 from ..errors import InputFileError, InvalidInputError
-from .splines_cmd import OneLineUsageCommand
 
 _MAX_STEPS = 1_000_000
 
@@ -120,7 +119,7 @@ def translations_from_json(skel: Any, doc: Any, path: str) -> np.ndarray | None:
     return out
 
 
-@click.command("ik", cls=OneLineUsageCommand)
+@click.command("ik")
 @click.argument("rig_file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--handle", "handles", multiple=True, required=True,
               help="BONE=x,y,z[@weight]: pull the tip of BONE to (x, y, z) in rig space (repeatable).")

@@ -20,7 +20,7 @@ from ..errors import AnimkitError
 # name -> ("module", "attribute", "one-line help"); the module is imported only when the command is used.
 _COMMANDS: dict[str, tuple[str, str, str]] = {
     "convert": ("animkit.cli.convert_cmd", "convert", "Convert between BVH and glTF (.bvh, .gltf, .glb)."),
-    "demo": ("animkit.demo.cli", "demo", "Run the end-to-end demo on the built-in character."),
+    "demo": ("animkit.cli.demo_cmd", "demo", "Run the end-to-end demo on the built-in character."),
     "render": ("animkit.cli.render_cmd", "render", "Render a glTF or BVH animation to PNG, GIF or MP4."),
     "splines": ("animkit.cli.splines_cmd", "splines", "Spline property report and plots."),
     "dynamics": ("animkit.cli.dynamics_cmd", "dynamics", "Integrator report (order, energy drift, cost per step)."),

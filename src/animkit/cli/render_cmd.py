@@ -24,7 +24,6 @@ import click
 import numpy as np
 
 from ..errors import InputFileError, InvalidInputError
-from .splines_cmd import OneLineUsageCommand
 
 __all__ = ["RenderSource", "load_drawables", "render"]
 
@@ -229,7 +228,7 @@ def load_drawables(path: str | Path, *, fps: float | None = None, frames: str | 
     raise InputFileError(f"animkit render reads .gltf, .glb and .bvh files, got {suffix or 'no suffix'!r}", p)
 
 
-@click.command("render", cls=OneLineUsageCommand)
+@click.command("render")
 @click.argument("file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output file: .png (still or numbered sequence), .gif or .mp4 (needs animkit[video]).")

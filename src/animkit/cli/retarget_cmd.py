@@ -10,10 +10,8 @@ from pathlib import Path
 
 import click
 
-from .splines_cmd import OneLineUsageCommand
 
-
-@click.command("retarget", cls=OneLineUsageCommand)
+@click.command("retarget")
 @click.argument("src", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--onto", "onto", required=True, metavar="TARGET",
               help="The character: a .glb/.gltf (skin + mesh), a .bvh (its skeleton), a JSON rig, or 'humanoid'.")

@@ -21,7 +21,6 @@ import click
 import numpy as np
 
 from ..errors import AnimkitError, InvalidInputError
-from .splines_cmd import OneLineUsageCommand
 
 _GLTF = (".gltf", ".glb")
 _PROGRESS_BYTES = 2 << 20  # files above this size get a progress bar
@@ -130,7 +129,7 @@ def _print_tree(skel: Any, channels: Any = None, end_names: Any = None, end_pare
             click.echo("  " * min(d + 1, cap) + f"{e}  [end site]")
 
 
-@click.command("info", cls=OneLineUsageCommand)
+@click.command("info")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--no-tree", is_flag=True, help="Only the summary, not every joint.")
 def info(file: Path, no_tree: bool) -> None:
@@ -167,7 +166,7 @@ def info(file: Path, no_tree: bool) -> None:
                    f"{n_ch} channels")
 
 
-@click.command("bake", cls=OneLineUsageCommand)
+@click.command("bake")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output .npz file (written atomically).")

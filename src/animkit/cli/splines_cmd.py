@@ -3,53 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 
-__all__ = ["OneLineUsageCommand", "OneLineUsageGroup", "splines"]
+__all__ = ["splines"]
 
 
-class _OneLineUsageError(click.UsageError):
-    """A usage error shown as one line (``animkit: error: ...``) instead of click's usage block; exit status 2."""
-
-    def show(self, file: Any = None) -> None:
-        where = f" (see '{self.ctx.command_path} --help')" if self.ctx is not None else ""
-        click.echo(f"animkit: error: {self.format_message()}{where}", err=True, file=file)
-
-
-def _parse_one_line(parse: Any, ctx: click.Context, args: list[str]) -> list[str]:
-    try:
-        return list(parse(ctx, args))
-    except click.UsageError as err:
-        if type(err).__name__ == "NoArgsIsHelpError":  # a bare group: its help is the right answer
-            raise
-        raise _OneLineUsageError(err.format_message(), ctx) from None
-
-
-class OneLineUsageCommand(click.Command):
-    """click command whose bad options/arguments print one ``animkit: error:`` line (exit 2), no usage block."""
-
-    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
-        return _parse_one_line(super().parse_args, ctx, args)
-
-
-class OneLineUsageGroup(click.Group):
-    """click group with the same one-line usage errors; its subcommands default to :class:`OneLineUsageCommand`."""
-
-    command_class = OneLineUsageCommand
-
-    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
-        return _parse_one_line(super().parse_args, ctx, args)
-
-    def resolve_command(self, ctx: click.Context, args: list[str]) -> Any:
-        try:
-            return super().resolve_command(ctx, args)
-        except click.UsageError as err:
-            raise _OneLineUsageError(err.format_message(), ctx) from None
-
-
-@click.group("splines", cls=OneLineUsageGroup)
+@click.group("splines")
 def splines() -> None:
     """Spline property report and plots."""
 

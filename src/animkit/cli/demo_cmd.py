@@ -6,9 +6,8 @@ from pathlib import Path
 
 import click
 
-from ..cli.splines_cmd import OneLineUsageCommand
+from ..demo.pipeline import DEMO_SPLINES
 from ..errors import InvalidInputError
-from .pipeline import DEMO_SPLINES
 
 
 def _parse_size(text: str) -> tuple[int, int]:
@@ -20,7 +19,7 @@ def _parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-@click.command("demo", cls=OneLineUsageCommand)
+@click.command("demo")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("animkit-demo"),
               show_default=True, help="Output folder.")
 @click.option("--spline", "spline", type=click.Choice(DEMO_SPLINES, case_sensitive=False), default="catmull-rom",
@@ -45,7 +44,7 @@ def demo(ctx: click.Context, out: Path, spline: str, frames: int, fps: float, si
     the humanoid as mocap.gif (mocap.mp4), mocap.glb and summary.txt (the whole clip unless --frames is given).
     """
     if mocap is not None:
-        from .mocap import run_mocap_demo
+        from ..demo.mocap import run_mocap_demo
 
         if model is not None:
             raise InvalidInputError("--mocap and --model are exclusive")
@@ -54,7 +53,7 @@ def demo(ctx: click.Context, out: Path, spline: str, frames: int, fps: float, si
                              progress=not no_progress, backend=backend)
         click.echo(res.summary.split("\n\nbone mapping")[0].rstrip())
         return
-    from .pipeline import run_demo
+    from ..demo.pipeline import run_demo
 
     result = run_demo(out, spline=spline, frames=frames, fps=fps, size=_parse_size(size_text), model=model,
                       progress=not no_progress, backend=backend)

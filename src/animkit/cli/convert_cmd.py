@@ -25,7 +25,7 @@ def convert(src: Path, dst: Path, animation: str | None, fps: float, skin: int, 
     """
     from ..errors import InvalidInputError
     from ..io import gltf
-    from ..io._gltf_convert import document_from_motion, motion_from_document
+    from ..io.gltf import document_from_motion, motion_from_document
 
     s, d = src.suffix.lower(), dst.suffix.lower()
     if d not in (".glb", ".bvh"):

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._version import __version__
 from .._fileio import atomic_write
+from .._version import __version__
 from ..errors import InvalidInputError
 from ._gltf_read import GltfWarning
 from ._gltf_types import GltfAnimation, GltfChannel, GltfDocument, GltfNode, GltfSampler

@@ -6,6 +6,8 @@
   with one skeleton per skin, one :class:`SkinnedMesh` per mesh primitive instance, and the animations.
 * :func:`save_glb` -- write a document (or a rig + skinned mesh + clips via :func:`build_document`) to ``.glb``.
 * :func:`bake_to_npz` -- world matrices of every node and deformed vertices of every skinned/morphed primitive.
+* :func:`document_from_motion` / :func:`motion_from_document` -- a :class:`animkit.rig.Motion` (BVH-style
+  skeleton and frames) as a glTF document, and a skin's animation sampled back into a Motion.
 
 Conventions: matrices are numpy row-major acting on column vectors (translation in ``[..., :3, 3]``); quaternions
 (x, y, z, w); seconds.  Skinning follows the spec: ``v' = sum_j w_j World(joint_j) IBM_j v`` and the skinned mesh
@@ -25,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InvalidInputError
 from ..rig.skeleton import Skeleton
 from ._gltf_anim import local_matrices, morph, sample_pose, sample_sampler, skin_vertices, world_from_local
+from ._gltf_convert import document_from_motion, motion_from_document
 from ._gltf_read import DEFAULT_MAX_DEPTH, GltfWarning, read_document
 from ._gltf_rig import JointRest, clips_from_document
 from ._gltf_types import (
@@ -54,9 +57,11 @@ __all__ = [
     "bake",
     "bake_to_npz",
     "deformed_vertices",
+    "document_from_motion",
     "export_glb",
     "export_motion_glb",
     "load_scene",
+    "motion_from_document",
     "read_gltf",
     "replace_skin_animation",
     "sample_pose",

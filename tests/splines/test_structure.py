@@ -1,19 +1,16 @@
-"""The curve core's structure: no import cycle inside animkit.splines (function-level imports count), no private
-name of splines used by another package, the Spline protocol and one derivative type per family, and numba never
-imported unless a backend chooses it (checked with ``python -X importtime``)."""
+"""The curve core's structure: the Spline protocol and one derivative type per family, key editing outside the
+classes, and numba never imported unless a backend chooses it (checked with ``python -X importtime``).  Import
+cycles and private names across packages are checked for every package by ``tests/test_architecture.py``."""
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import animkit
 from animkit.animation import Channel
 from animkit.errors import InvalidInputError
 from animkit.splines import (
@@ -30,77 +27,6 @@ from animkit.splines import (
     move_key,
     wrap_time,
 )
-
-SRC = Path(animkit.__file__).resolve().parent
-
-
-def _imports(path: Path, package: str) -> list[tuple[str, list[str]]]:
-    """(module, names) of every import in a file, function-level ones included, resolved to absolute names."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    out = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out += [(a.name, []) for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            names = [a.name for a in node.names]
-            if node.module is None:  # "from . import x": the submodules x
-                out += [(f"{mod}.{n}", []) for n in names]
-            else:
-                out.append((mod, names))
-    return out
-
-
-def _module_name(path: Path) -> tuple[str, str]:
-    rel = path.relative_to(SRC.parent).with_suffix("")
-    parts = list(rel.parts)
-    if parts[-1] == "__init__":
-        parts = parts[:-1]
-        return ".".join(parts), ".".join(parts)
-    return ".".join(parts), ".".join(parts[:-1])
-
-
-def test_the_splines_package_has_no_import_cycle():
-    mods = {}
-    for p in sorted((SRC / "splines").glob("*.py")):
-        name, pkg = _module_name(p)
-        mods[name] = {m for m, _ in _imports(p, pkg) if m.startswith("animkit.splines.")}
-    inner = {m: {d for d in deps if d in mods and d != m} for m, deps in mods.items() if m != "animkit.splines"}
-    # depth-first search for a cycle among the submodules (the package __init__ only re-exports)
-    state: dict[str, int] = {}
-
-    def visit(m: str, path: list[str]) -> None:
-        state[m] = 1
-        for d in inner.get(m, ()):
-            if state.get(d) == 1:
-                raise AssertionError(f"import cycle: {' -> '.join([*path, m, d])}")
-            if d not in state:
-                visit(d, [*path, m])
-        state[m] = 2
-
-    for m in inner:
-        if m not in state:
-            visit(m, [])
-    # and no submodule imports the package itself (which would import every kind back)
-    for m, deps in mods.items():
-        assert "animkit.splines" not in deps or m == "animkit.splines", m
-
-
-def test_no_private_splines_name_is_used_outside_the_package():
-    for p in sorted(SRC.rglob("*.py")):
-        name, pkg = _module_name(p)
-        if name.startswith("animkit.splines"):
-            continue
-        for mod, names in _imports(p, pkg):
-            if not mod.startswith("animkit.splines"):
-                continue
-            private_mod = any(part.startswith("_") for part in mod.split(".")[2:])
-            private_names = [n for n in names if n.startswith("_")]
-            assert not private_mod and not private_names, f"{name} imports {mod} {private_names}"
 
 
 def test_numba_is_not_imported_unless_chosen():

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..demo.pipeline import DEMO_SPLINES
+from ..demo.scenario import DEMO_SPLINES
 from ..errors import InvalidInputError
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .._fileio import atomic_write
-from .pipeline import DemoResult, _stages, _write_animation
+from .output import DemoResult, progress_stages, write_animation
 
 __all__ = ["run_mocap_demo"]
 
@@ -72,7 +72,7 @@ def run_mocap_demo(
     notes: list[str] = []
     files: dict[str, Path] = {}
     t_all = time.perf_counter()
-    with _stages(4, progress) as step:
+    with progress_stages(4, progress) as step:
         step("retarget")
         t0 = time.perf_counter()
         files["glb"] = out / "mocap.glb"
@@ -113,7 +113,7 @@ def run_mocap_demo(
 
         step("GIF / MP4")
         t0 = time.perf_counter()
-        _write_animation(files, out, images, fps, notes, stem="mocap")
+        write_animation(files, out, images, fps, notes, stem="mocap")
         timings["write animation"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
     rep = res.report

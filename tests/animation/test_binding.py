@@ -108,6 +108,23 @@ def test_docs_table_lists_the_grammar() -> None:
 
 
 # ------------------------------------------------------------------------------------------------ resolving
+def test_the_grammar_decides_which_channels_hold_quaternions() -> None:
+    from animkit.animation.paths import PROPERTIES, holds_quaternions
+
+    for (family, prop), spec in PROPERTIES.items():  # every grammar row answers by its value type
+        assert holds_quaternions(f"{family}/a%20b/{prop}") == (spec.value_type == "quat"), (family, prop)
+    # paths of the caller's own families: the last part decides
+    assert holds_quaternions("characters/bob/orientation") and holds_quaternions("a/rotation")
+    assert not holds_quaternions("characters/bob/heading") and not holds_quaternions("bones/b/euler")
+    assert not holds_quaternions("lights/key/intensity")
+    # a channel infers its value type from the same answer: 4 numbers on bones/<b>/rotation are a quaternion,
+    # 4 numbers on a material colour (RGBA) are floats
+    q = [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 1.0, 0.0]]
+    assert Channel("bones/b/rotation", [0, 1], q).value_type == "quat"
+    assert Channel("materials/m/color", [0, 1], q).value_type == "float"
+    assert Channel("bones/b/rotation", [0, 1], q, value_type="float").value_type == "float"
+
+
 def test_bind_errors_name_the_path() -> None:
     sk = kinds_rig()
     t = [0.0, 1.0]

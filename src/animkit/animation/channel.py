@@ -7,8 +7,10 @@ the keys may be interpolated (the rule, applied in this order):
 1. ``value_type=`` given explicitly wins.
 2. Boolean key values give ``"bool"``, strings ``"enum"`` (labels = the sorted distinct strings unless
    ``labels=`` is given).
-3. A rotation-only kind (``"slerp"``, ``"squad"``), or a path whose last part is ``rotation``, ``quaternion`` or
-   ``orientation`` with 4 numbers per key (floats or integers), gives ``"quat"``: unit quaternions
+3. A rotation-only kind (``"slerp"``, ``"squad"``), or 4 numbers per key (floats or integers) on a path that
+   holds quaternions (:func:`animkit.animation.paths.holds_quaternions`: ``bones/<b>/rotation``,
+   ``nodes/<n>/rotation``, or a path of your own ending in ``rotation``, ``quaternion`` or ``orientation``),
+   gives ``"quat"``: unit quaternions
    ``(x, y, z, w)`` interpolated on the sphere.  Quaternion kinds: ``"step"``, ``"linear"``/``"slerp"``,
    ``"catmull-rom"``/``"squad"`` (C1) and ``"bspline"`` (Kim-Kim-Shin, C2); any other kind is an error.
 4. Integer arrays give ``"int"`` (pass floats, or ``value_type="float"``, to interpolate integer literals).
@@ -31,13 +33,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
-from ..splines import Spline, make
+from ..splines import Spline, make, validate_values
 from ..splines.rotation import (
     EXTRAPOLATION_MODES,
     QuaternionSpline,
     check_key_times,
     make_rotation,
 )
+from .paths import holds_quaternions
 
 __all__ = ["QUAT_KINDS", "VALUE_TYPES", "Channel"]
 
@@ -52,7 +55,6 @@ QUAT_KINDS = {
     "bspline": "bspline",
 }
 _ROTATION_ONLY = ("slerp", "squad")
-_QUAT_PATH_NAMES = ("rotation", "quaternion", "orientation")
 _PATH_RE = re.compile(r"^[^\s/][^\s]*$")
 
 
@@ -63,7 +65,7 @@ def _infer_value_type(path: str, raw: np.ndarray, kind: str) -> str:
         return "enum"
     if kind in _ROTATION_ONLY:
         return "quat"
-    if path.rsplit("/", 1)[-1] in _QUAT_PATH_NAMES and raw.ndim == 2 and raw.shape[1] == 4:
+    if raw.ndim == 2 and raw.shape[1] == 4 and holds_quaternions(path):
         return "quat"  # before "int": [[0, 0, 0, 1], ...] is a rotation, not four counters
     if np.issubdtype(raw.dtype, np.integer):
         return "int"
@@ -196,7 +198,7 @@ class Channel:
                 )
             if opts:
                 raise InvalidInputError(f"quaternion channel {path!r} takes no spline options, got {sorted(opts)}")
-            vals = _float_values(raw)
+            vals = validate_values("values", raw, t.size)
             spline: Spline = make_rotation(QUAT_KINDS[kind], t, vals, extrapolate=extrapolate or "hold")
             res_kind = kind
             codes = vals
@@ -216,7 +218,7 @@ class Channel:
                 codes = np.array([index[s] for s in strs.tolist()], dtype=float)
                 vals = strs
             else:
-                fv = _float_values(raw)
+                fv = validate_values("values", raw, t.size)
                 if vt == "bool":
                     bad = (fv != 0) & (fv != 1)
                     if bad.any():
@@ -232,7 +234,7 @@ class Channel:
                 codes = fv
             spline = _make_float("step", t, codes, extrapolate, {})
         else:
-            vals = _float_values(raw)
+            vals = validate_values("values", raw, t.size)
             spline = _make_float(kind, t, vals, extrapolate, opts)
             res_kind = kind
             codes = vals
@@ -332,19 +334,6 @@ def _rebuild_channel(path: str, times: Any, values: Any, kind: str, value_type: 
                      labels: Any, options: dict[str, Any]) -> Channel:
     return Channel(path, times, values, kind, value_type=value_type, extrapolate=extrapolate, labels=labels,
                    **options)
-
-
-def _float_values(raw: np.ndarray) -> NDArray[np.float64]:
-    try:
-        v = np.array(raw, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise InvalidInputError(f"values must be numeric, got {raw.dtype}: {err}") from err
-    bad = ~np.isfinite(v)
-    if bad.any():
-        idx = np.argwhere(bad)[0]
-        where = ", ".join(str(int(i)) for i in idx)
-        raise InvalidInputError(f"values must be finite; values[{where}]={float(v[tuple(idx)])!r}")
-    return v
 
 
 def _make_float(kind: str, t: NDArray[Any], v: NDArray[Any], extrapolate: str | None,

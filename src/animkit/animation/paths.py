@@ -28,6 +28,7 @@ __all__ = [
     "bone_path",
     "channel_path",
     "escape_name",
+    "holds_quaternions",
     "legacy_name",
     "parse_path",
     "unescape_name",
@@ -121,6 +122,24 @@ _ROWS: tuple[PropertySpec, ...] = (
 )
 PROPERTIES: dict[tuple[str, str], PropertySpec] = {(r.family, r.prop): r for r in _ROWS}
 FAMILIES: tuple[str, ...] = tuple(dict.fromkeys(r.family for r in _ROWS))
+# last path parts that hold quaternions on a path outside the grammar (a caller's own "keyframe anything" path)
+QUATERNION_NAMES = ("rotation", "quaternion", "orientation")
+
+
+def holds_quaternions(path: str) -> bool:
+    """Whether a channel on ``path`` holds unit quaternions (when its keys have 4 numbers each).
+
+    A path of the grammar says so by its row of :data:`PROPERTIES` (``bones/<b>/rotation``,
+    ``nodes/<n>/rotation``; ``bones/<b>/euler`` and every other row hold floats); any other path does when its
+    last part is one of :data:`QUATERNION_NAMES` (``characters/bob/orientation``).  Never raises: a malformed
+    path is the caller's to report.
+    """
+    family, _, rest = path.partition("/")
+    prop = rest.rpartition("/")[2]
+    spec = PROPERTIES.get((family, prop))
+    if spec is not None and rest.count("/") == 1:
+        return spec.value_type == "quat"
+    return prop in QUATERNION_NAMES
 
 
 @dataclass(frozen=True)

@@ -83,7 +83,7 @@ def validate_values(name: str, values: ArrayLike, n_keys: int, times_name: str =
     if bad.any():
         idx = np.argwhere(bad)[0]
         where = ", ".join(str(int(i)) for i in idx)
-        raise InvalidInputError(f"{name} must be finite; {name}[{where}]={v[tuple(idx)]!r}")
+        raise InvalidInputError(f"{name} must be finite; {name}[{where}]={float(v[tuple(idx)])!r}")
     return v
 
 

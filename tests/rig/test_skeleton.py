@@ -107,6 +107,12 @@ def test_flat_dof_view_round_trip(rng):
     back = sk.unflatten_pose(flat)
     assert_allclose(back, np.where(sk.dof_mask, pose, 0.0))
     assert_allclose(sk.unflatten_pose(flat, base=pose), pose)
+    # the flat view is the DoF model's active pose entries (its free translations are not pose entries)
+    jj, kk = sk.dof_index
+    assert np.array_equal(jj, np.nonzero(sk.dof_mask)[0]) and np.array_equal(kk, np.nonzero(sk.dof_mask)[1])
+    assert sk.dofs.n_dofs == sk.n_dofs + 3
+    q = sk.dofs.q_from_pose(pose[0, 0], np.zeros((4, 3)))
+    assert_allclose(np.sort(q[sk.dofs.source < 12]), np.sort(flat[0, 0]))
 
 
 def test_clamp_pose():

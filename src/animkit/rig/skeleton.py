@@ -19,7 +19,8 @@ Model (per joint ``j``, stored parents-before-children, ``parents[j] < j``, ``-1
 * ``joint_axis[j]`` -- unit axis of a hinge (rotation) or piston (translation), in the joint's ``axes`` frame.
 * ``lower``/``upper`` (J, 3) -- per-DoF limits (radians; pistons: length), ``-inf``/``+inf`` when unlimited.
 * ``radii[j]`` -- capsule radius for automatic skin weights.
-* ``dof_mask`` (J, 3) -- which pose components are free (IK's flat DoF vector; see :meth:`Skeleton.flatten_pose`).
+* ``dof_mask`` (J, 3) -- which pose components are free (the active DoFs of :attr:`Skeleton.dofs`, which FK
+  and IK use; :meth:`Skeleton.flatten_pose` lists them as a flat vector).
 
 Bone-to-parent transform: ``T(offset + translation) R_rest A R_joint A^T`` (lecture rig:
 ``T(parent extent) Rz Ry Rx`` about the bone's axes).
@@ -519,15 +520,20 @@ class Skeleton:
         """The rest pose: zeros of shape ``batch + (J, 3)``."""
         return np.zeros((*batch, self.n_bones, 3))
 
+    # The flat pose-DoF view below (flatten_pose, unflatten_pose, dof_names) is a thin view of :attr:`dofs`, the
+    # one DoF model FK and IK use: its active pose entries (a free joint's translation is not a pose entry), in
+    # pose order (joint-major, then component x, y, z) rather than the DoF model's product order.
     @property
     def n_dofs(self) -> int:
-        """Number of active pose components (``dof_mask.sum()``)."""
-        return int(np.count_nonzero(self.dof_mask))
+        """Number of active pose components (``dof_mask.sum()``; :attr:`dofs` also counts free translations)."""
+        return int(self.dof_index[0].size)
 
     @cached_property
     def dof_index(self) -> tuple[IntArray, IntArray]:
-        """(joint, component) index arrays of the active DoFs, in flat order (joint-major)."""
-        jj, kk = np.nonzero(self.dof_mask)
+        """(joint, component) index arrays of the active pose DoFs of :attr:`dofs`, in flat order (joint-major)."""
+        d = self.dofs
+        src = np.sort(d.source[d.active & (d.source < 3 * self.n_bones)])
+        jj, kk = np.divmod(src, 3)
         jj.setflags(write=False)
         kk.setflags(write=False)
         return jj, kk

@@ -97,7 +97,8 @@ def _bvh(path: Path, fps: float | None, frames: str | None, still: bool, bones: 
         raise InvalidInputError("--weights needs a skinned mesh; a BVH file has none (use a glTF file)")
     scene = load(path)
     skel = scene.skeletons[0]
-    motion = scene.extras["motion"]
+    if (motion := scene.motion) is None:  # the BVH reader always sets it
+        raise InputFileError("the BVH file has no motion", path)
     src_fps = float(motion.fps)
     out_fps = float(fps) if fps is not None else src_fps / max(1, math.ceil(src_fps / 30.0 - 1e-3))
     times = _frame_times(motion.duration, out_fps)[_select(len(_frame_times(motion.duration, out_fps)), frames,

@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,6 +42,10 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InvalidInputError
 from ..rig import Skeleton, forward_kinematics
 from ..skinning import SkinWeights, capsule_weights, skin, vertex_normals
+from ..skinning.lbs import Method
+
+if TYPE_CHECKING:  # dynamics is imported when the springs are built
+    from ..dynamics import SpringBones
 
 __all__ = [
     "BONE_NAMES",
@@ -426,13 +430,13 @@ class Character:
     normals: Array
     colors: Array
     weights: SkinWeights
-    springs: Any = None
+    springs: SpringBones | None = None
 
     @property
     def n_vertices(self) -> int:
         return int(self.positions.shape[0])
 
-    def skin(self, pose: ArrayLike, translations: ArrayLike | None = None, *, method: str = "lbs",
+    def skin(self, pose: ArrayLike, translations: ArrayLike | None = None, *, method: Method = "lbs",
              backend: str = "auto") -> Array:
         """Skinned vertex positions (..., V, 3) for poses (..., J, 3) (radians) and optional translations.
 
@@ -441,8 +445,7 @@ class Character:
         "numba") goes to forward kinematics and LBS.
         """
         fk = forward_kinematics(self.skeleton, pose, translations, backend=backend)
-        return np.asarray(skin(self.positions, self.weights, fk.pose_from_bind, method=method,  # type: ignore[arg-type]
-                               backend=backend))  # type: ignore[arg-type]
+        return np.asarray(skin(self.positions, self.weights, fk.pose_from_bind, method=method, backend=backend))
 
     def bone_weights(self, bone: int | str) -> Array:
         """Weight of one bone at every vertex (V,), e.g. for a heat map."""
@@ -484,7 +487,7 @@ def default_character(detail: float = 1.0) -> Character:
     return Character("animkit humanoid", sk, _ro(pos), _ro(tris), _ro(nrm), _ro(col), w, humanoid_springs(sk))
 
 
-def humanoid_springs(skeleton: Skeleton | None = None) -> Any:
+def humanoid_springs(skeleton: Skeleton | None = None) -> SpringBones:
     """The ponytail's spring bones (:class:`animkit.dynamics.SpringBones`) on the default humanoid.
 
     One chain ``ponytail_1..4`` (stiffness 1.2, gravity_power 0.6, drag_force 0.35, hit_radius 0.02 m, the

@@ -40,7 +40,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,6 +49,9 @@ from .._shapes import as_float_array
 from ..errors import InvalidInputError
 from ..rig.motion import Motion, euler_from_quat_per_joint
 from ..transforms import quat_conjugate, quat_exp, quat_log, quat_multiply, quat_normalize
+
+if TYPE_CHECKING:
+    from ..animation import Clip
 
 __all__ = ["DEFAULT_CUTOFF", "FILTERS", "filter_clip", "filter_min_frames", "filter_motion", "filter_rotations",
            "filter_signal", "find_cuts", "hemisphere_continuous"]
@@ -339,8 +342,8 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
     return replace(motion, rotations=rot, translations=tr)
 
 
-def filter_clip(clip: Any, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF, *,
-                paths: Sequence[str] | None = None, order: int = 2, polyorder: int = 3) -> Any:
+def filter_clip(clip: Clip, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF, *,
+                paths: Sequence[str] | None = None, order: int = 2, polyorder: int = 3) -> Clip:
     """Low-pass filter the keys of a clip's float and quaternion channels (keys evenly spaced in time).
 
     Each channel is filtered at its own key rate (``1 / key spacing``); quaternion channels on the manifold

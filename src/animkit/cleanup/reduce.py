@@ -46,7 +46,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,6 +56,9 @@ from ..rig.motion import Motion
 from ..transforms import quat_normalize, quat_slerp, transform_points
 from .body import body_height
 from .filters import hemisphere_continuous
+
+if TYPE_CHECKING:
+    from ..animation import Clip
 
 __all__ = ["KINDS", "ReduceReport", "bone_channel_path", "greedy_decimate", "motion_from_clip", "reduce_motion"]
 
@@ -520,7 +523,7 @@ def _measure(motion: Motion, clip: Any, backend: str | None, q_all: Array | None
 # ----------------------------------------------------------------------------------------- public
 def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", kinds: Sequence[str] = KINDS,
                   up_axis: int = 1, name: str | None = None, relax: float = 3.0, backend: str | None = None
-                  ) -> tuple[Any, ReduceReport]:
+                  ) -> tuple[Clip, ReduceReport]:
     """Fewest keys per channel such that every joint stays within ``tolerance`` of the dense motion.
 
     Parameters
@@ -675,7 +678,7 @@ def _greedy_keys(v: Array, tol: float, rotation: bool) -> BoolArray:
 
 
 def greedy_decimate(motion: Motion, tolerance: float = 1e-4, *, up_axis: int = 1, name: str | None = None,
-                    backend: str | None = None) -> tuple[Any, ReduceReport]:
+                    backend: str | None = None) -> tuple[Clip, ReduceReport]:
     """The comparison peer: gltf-transform-style greedy per-channel decimation of LINEAR tracks.
 
     Every channel is a LINEAR track keyed at every frame (slerp for rotations); walking the keys, a key is

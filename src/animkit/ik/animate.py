@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -20,6 +20,10 @@ from numpy.typing import ArrayLike, NDArray
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
 from .solve import IKResult, finish, prepare
+
+if TYPE_CHECKING:
+    from ..rig import Skeleton
+    from ..rig.motion import Motion
 
 __all__ = ["IKAnimation", "animate"]
 
@@ -45,7 +49,7 @@ class IKAnimation:
     times: Array
     targets: dict[str, Array]
     result: IKResult
-    skeleton: Any
+    skeleton: Skeleton
 
     @property
     def poses(self) -> Array:
@@ -57,7 +61,7 @@ class IKAnimation:
         """Solved joint translations (F, J, 3) (free roots), or None when the solve had no translations."""
         return self.result.translations
 
-    def motion(self, name: str = "ik") -> Any:
+    def motion(self, name: str = "ik") -> Motion:
         """The animation as an :class:`animkit.rig.motion.Motion` (for :func:`animkit.io.bvh.write_bvh`), frames
         one ``times`` step apart from 0.
 

@@ -104,13 +104,13 @@ class IKResult:
     extras: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def converged(self) -> Any:
+    def converged(self) -> bool | NDArray[np.bool_]:
         """True where the status is CONVERGED (bool, or a bool array for batches)."""
         c = self.status_code == IKStatus.CONVERGED
         return bool(c) if c.ndim == 0 else c
 
     @property
-    def status(self) -> Any:
+    def status(self) -> Any:  # IKStatus, or an object array for batches (a union would make every caller narrow)
         """:class:`IKStatus` (or an object array of them for batches)."""
         if self.status_code.ndim == 0:
             return IKStatus(int(self.status_code))

@@ -15,12 +15,16 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import InvalidInputError
 from ..rig.motion import Motion
+
+if TYPE_CHECKING:
+    from ..animation import Clip
+    from ._gltf_types import GltfDocument
 
 __all__ = ["MotionFile", "load_motion", "save_clip_file", "save_motion"]
 
@@ -151,7 +155,7 @@ def save_motion(path: str | os.PathLike[str], motion: Motion, source: MotionFile
     save_glb(p, document_from_motion(motion, with_mesh=True, name=motion.name))
 
 
-def replace_in_document(source: MotionFile, clip: Any) -> Any:
+def replace_in_document(source: MotionFile, clip: Clip) -> GltfDocument:
     """The source glTF document with its skin's joint tracks taken from ``clip`` (see :func:`save_motion`)."""
     from .gltf import replace_skin_animation
 

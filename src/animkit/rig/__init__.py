@@ -1,4 +1,5 @@
-"""Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`.
+"""Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`,
+and :class:`Motion` (a skeleton with sampled frames of poses, e.g. a BVH take).
 
 See :mod:`animkit.rig.skeleton` for the model, :mod:`animkit.rig.dofs` for its degree-of-freedom view,
 :mod:`animkit.rig.fk` for the transform formula and :mod:`animkit.rig.angles` for its inverse
@@ -19,6 +20,7 @@ from .fk import (
     parent_from_bone_transforms,
     point_jacobian,
 )
+from .motion import Motion
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
 
 __all__ = [
@@ -26,6 +28,7 @@ __all__ = [
     "BindPose",
     "DofModel",
     "FKResult",
+    "Motion",
     "Skeleton",
     "bind_pose",
     "chain_transforms",

@@ -11,7 +11,7 @@ vertex's dominant influence (the pivot) before blending.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -66,6 +66,37 @@ def _dq_from_matrices(m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDAr
     return np.concatenate([qr, qd], axis=-1), scale
 
 
+@overload
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: SkinWeights,
+    joint_weights: ArrayLike,
+    skin_matrices: None = None,
+    normals: None = None,
+    *,
+    backend: str | None = None,
+) -> NDArray[Any]: ...
+@overload
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: ArrayLike | SkinWeights,
+    joint_weights: ArrayLike | None,
+    skin_matrices: ArrayLike,
+    normals: None = None,
+    *,
+    backend: str | None = None,
+) -> NDArray[Any]: ...
+@overload
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: ArrayLike | SkinWeights,
+    joint_weights: ArrayLike | None,
+    skin_matrices: ArrayLike,
+    normals: ArrayLike,
+    *,
+    backend: str | None = None,
+) -> tuple[NDArray[Any], NDArray[Any]]: ...
+@overload
 def dual_quaternion_skinning(
     vertices: ArrayLike,
     joint_indices: ArrayLike | SkinWeights,
@@ -74,7 +105,16 @@ def dual_quaternion_skinning(
     normals: ArrayLike | None = None,
     *,
     backend: str | None = None,
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]: ...
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: ArrayLike | SkinWeights,
+    joint_weights: ArrayLike | None = None,
+    skin_matrices: ArrayLike | None = None,
+    normals: ArrayLike | None = None,
+    *,
+    backend: str | None = None,
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     """Deform bind-pose vertices by dual-quaternion skinning.
 
     Same arguments and results as :func:`~animkit.skinning.linear_blend_skinning` (``SkinWeights`` accepted in

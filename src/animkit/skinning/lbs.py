@@ -202,6 +202,27 @@ def _lbs_numpy(
     return out, out_n
 
 
+@overload
+def skin(
+    vertices: ArrayLike,
+    weights: SkinWeights,
+    skin_matrices: ArrayLike,
+    *,
+    normals: None = None,
+    method: Method = "lbs",
+    backend: str | None = None,
+) -> NDArray[Any]: ...
+@overload
+def skin(
+    vertices: ArrayLike,
+    weights: SkinWeights,
+    skin_matrices: ArrayLike,
+    *,
+    normals: ArrayLike,
+    method: Method = "lbs",
+    backend: str | None = None,
+) -> tuple[NDArray[Any], NDArray[Any]]: ...
+@overload
 def skin(
     vertices: ArrayLike,
     weights: SkinWeights,
@@ -210,7 +231,16 @@ def skin(
     normals: ArrayLike | None = None,
     method: Method = "lbs",
     backend: str | None = None,
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]: ...
+def skin(
+    vertices: ArrayLike,
+    weights: SkinWeights,
+    skin_matrices: ArrayLike,
+    *,
+    normals: ArrayLike | None = None,
+    method: Method = "lbs",
+    backend: str | None = None,
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     """Skin ``vertices`` with ``weights`` by ``method="lbs"`` (linear blend) or ``"dqs"`` (dual quaternions).
 
     Same arguments and results as :func:`linear_blend_skinning` / :func:`dual_quaternion_skinning`: positions

@@ -301,11 +301,13 @@ class Channel:
         if self.value_type == "bool":
             return np.asarray(raw) > 0.5
         if self.value_type == "int":
-            return np.rint(raw).astype(np.int64)
+            result: NDArray[Any] = np.rint(raw).astype(np.int64)
+            return result
         if self.value_type == "enum":
             assert self.labels is not None
             idx = np.clip(np.rint(raw).astype(np.int64), 0, len(self.labels) - 1)
-            return np.asarray(self.labels)[idx]
+            labelled: NDArray[Any] = np.asarray(self.labels)[idx]
+            return labelled
         return raw
 
     def to_dict(self) -> dict[str, Any]:

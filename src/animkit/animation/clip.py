@@ -139,7 +139,8 @@ class Clip:
 
     def __getitem__(self, path: str) -> Channel:
         try:
-            return self.channels[self.__dict__["_index"][path]]
+            i: int = self.__dict__["_index"][path]
+            return self.channels[i]
         except KeyError:
             raise KeyError(f"clip {self.name!r} has no channel {path!r}") from None
 
@@ -182,7 +183,8 @@ class Clip:
         tt = as_float_array("t", t)
         flat = tt.reshape(-1)
         out = self._sampler.sample(flat, backend)
-        return out.reshape((*tt.shape, self.layout.width))
+        result: NDArray[np.float64] = out.reshape((*tt.shape, self.layout.width))
+        return result
 
     def sample(self, t: ArrayLike, *, backend: str | None = None) -> ClipSample:
         """All channels at times ``t`` (shape ``S``): a read-only mapping ``{path: S + value_shape}``.

@@ -114,7 +114,8 @@ def _speed(x: Array, frame_time: float) -> Array:
     step = np.linalg.norm(np.diff(x, axis=0), axis=-1) / frame_time
     back = np.concatenate([step[:1], step])
     fwd = np.concatenate([step, step[-1:]])
-    return np.minimum(back, fwd)
+    result: Array = np.minimum(back, fwd)
+    return result
 
 
 def _check_params(params: dict[str, float]) -> dict[str, float]:

@@ -208,7 +208,8 @@ def hemisphere_continuous(q: ArrayLike) -> Array:
         return qq
     flip = np.sum(qq[1:] * qq[:-1], axis=-1) < 0
     sign = np.concatenate([np.ones((1, *flip.shape[1:])), np.cumprod(np.where(flip, -1.0, 1.0), axis=0)])
-    return qq * sign[..., None]
+    result: Array = qq * sign[..., None]
+    return result
 
 
 def filter_rotations(quats: ArrayLike, fps: float, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF,

@@ -381,13 +381,15 @@ def _knee_hint(pos: Array, f: Foot, toe: Array) -> Array:
     axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
 
     def perp(v: Array) -> Array:
-        return v - np.sum(v * axis, axis=-1, keepdims=True) * axis
+        result: Array = v - np.sum(v * axis, axis=-1, keepdims=True) * axis
+        return result
 
     bend = perp(knee - hip)
     fwd = perp(toe - ankle)
     fwd = fwd / np.maximum(np.linalg.norm(fwd, axis=-1, keepdims=True), 1e-12)
     leg = np.linalg.norm(knee - hip, axis=-1, keepdims=True) + np.linalg.norm(ankle - knee, axis=-1, keepdims=True)
-    return knee + bend + 0.05 * leg * fwd
+    result: Array = knee + bend + 0.05 * leg * fwd
+    return result
 
 
 def _dilate(mask: Array, n: int) -> Array:

@@ -209,7 +209,8 @@ def _eval_at(kind: str, v: Array, m: Array, rows: NDArray[np.int64], frames: NDA
     if kind == "linear":
         if rotation:
             return quat_slerp(v0, v1, u)
-        return v0 + u[:, None] * (v1 - v0)
+        result: Array = v0 + u[:, None] * (v1 - v0)
+        return result
     h = (span * dt)[:, None]
     uu = u[:, None]
     u2, u3 = uu * uu, uu * uu * uu
@@ -593,7 +594,8 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
         return ctol / factor
 
     def below(excess: Array) -> Array:  # per channel: the worst excess of the points it moves
-        return np.max(np.where(lever > 0, excess[None, :], 1.0), axis=1)
+        result: Array = np.max(np.where(lever > 0, excess[None, :], 1.0), axis=1)
+        return result
 
     # the lever sum bounds the error but is pessimistic: allocate against ``relax`` times the bound, then let
     # forward kinematics tighten the channels above the points that still exceed it

@@ -91,7 +91,8 @@ def _robust_threshold(x: Array, k: float, floor: float) -> Array:
     """Per column of ``x`` (S, C): ``median + k * 1.4826 * MAD``, at least ``floor``."""
     med = np.median(x, axis=0)
     mad = np.median(np.abs(x - med), axis=0)
-    return np.maximum(med + k * 1.4826 * mad, floor)
+    result: Array = np.maximum(med + k * 1.4826 * mad, floor)
+    return result
 
 
 def _spike_runs(step: Array, thr: float, through: Any, max_len: int) -> list[tuple[int, int]]:

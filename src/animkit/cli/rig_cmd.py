@@ -275,5 +275,5 @@ def _bake_data(data: Any, out: Path, idx: np.ndarray, progress: Any, chunk: int 
         "end_world": end_world,
     }
     with atomic_write(out, "wb") as fh:
-        np.savez(fh, **result)  # type: ignore[arg-type]
+        np.savez(fh, **result)
     return result

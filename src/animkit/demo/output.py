@@ -80,6 +80,7 @@ class DemoResult:
     summary: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
 
+
 def write_png(path: str | Path, image: NDArray[Any]) -> Path:
     """Write an RGB image ``(H, W, 3)`` (uint8, or floats in [0, 1]) as PNG with Pillow, or without it.
 
@@ -110,6 +111,7 @@ def write_png(path: str | Path, image: NDArray[Any]) -> Path:
         fh.write(png)
     return target
 
+
 def has_module(module: str) -> bool:
     """True when ``module`` imports (an optional dependency of the viz / video extras)."""
     import importlib
@@ -119,6 +121,7 @@ def has_module(module: str) -> bool:
     except ImportError:
         return False
     return True
+
 
 @contextmanager
 def progress_stages(total: int, enabled: bool) -> Iterator[Callable[..., None]]:
@@ -143,6 +146,7 @@ def progress_stages(total: int, enabled: bool) -> Iterator[Callable[..., None]]:
         yield step
         prog.update(task, completed=total, description="done")
 
+
 def write_animation(files: dict[str, Path], out: Path, frames: Any, fps: float, notes: list[str],
                      stem: str = "demo") -> None:
     from ..render import save_animation
@@ -160,6 +164,7 @@ def write_animation(files: dict[str, Path], out: Path, frames: Any, fps: float, 
     else:
         notes.append("MP4 skipped (imageio-ffmpeg missing: pip install 'animkit[video]')")
 
+
 def _pyplot() -> Any:
     import matplotlib
 
@@ -167,6 +172,7 @@ def _pyplot() -> Any:
     import matplotlib.pyplot as plt
 
     return plt
+
 
 def plot_curves(clip: Any, path: str | Path, *, channels: Any = None, title: str = "") -> Path:
     """Keyed curves of ``clip`` with their keys (dots) and first derivatives, one column per channel.
@@ -215,6 +221,7 @@ def plot_curves(clip: Any, path: str | Path, *, channels: Any = None, title: str
         fig.savefig(fh, dpi=90, format="png")
     plt.close(fig)
     return out
+
 
 def channel_label(path: str) -> str:
     """A plot label for a channel path: ``"<name> <property>"`` for the grammar's paths."""

@@ -77,6 +77,7 @@ def _check_args(spline: str, frames: int, fps: float, size: Any) -> tuple[str, i
             f"at once); the demo allows {_MAX_FRAME_BYTES / 2**30:.0f} GiB: lower frames or size")
     return kind, n, f, (w, h)
 
+
 def run_demo(
     out_dir: str | Path = "animkit-demo",
     spline: str = "catmull-rom",

@@ -69,12 +69,16 @@ _HIPS = ((0.0, 0.0, 0.0), (-0.03, -0.015, 0.02), (-0.07, -0.04, 0.04), (-0.08, -
 def spline_options(kind: str) -> dict[str, Any]:
     return {"easing": "sine-in-out"} if kind == "eased" else {}
 
-def key_frames(n_frames: int) -> NDArray[np.int64]:
-    k = np.rint(np.asarray(_KEY_U) * (n_frames - 1)).astype(np.int64)
+
+def key_frames(n_frames: int) -> NDArray[Any]:
+    """The frames (int64) that carry the five keys, or sub-frame positions (float64) when there are too few frames
+    for five distinct ones."""
+    k: NDArray[Any] = np.rint(np.asarray(_KEY_U) * (n_frames - 1)).astype(np.int64)
     if np.any(np.diff(k) <= 0):
         # too few frames for five distinct key frames: spread the keys over sub-frame times instead
-        return np.asarray(_KEY_U) * (n_frames - 1)  # type: ignore[return-value]
+        return np.asarray(_KEY_U) * (n_frames - 1)
     return k
+
 
 def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_times: Any = None) -> Any:
     """The demo's keyed :class:`animkit.animation.Clip` for ``character`` (the default humanoid).

@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import MissingDependencyError
 from .output import write_png
 from .scenario import DEG, HAND, HEAT_BONE
 
@@ -36,6 +35,7 @@ def arm_chain(sk: Any) -> tuple[Any, tuple[int, ...]]:
         euler_orders=[sk.euler_orders[i] for i in idx], joint_axis=sk.joint_axis[ix], lower=sk.lower[ix],
         upper=sk.upper[ix], radii=sk.radii[ix])
     return sub, idx
+
 
 def solve_reach(sk: Any, body: Array, trans: Array, targets: Array, ik_backend: str = "numpy"
                  ) -> tuple[Array, Array, dict[str, Any]]:
@@ -65,6 +65,7 @@ def solve_reach(sk: Any, body: Array, trans: Array, targets: Array, ik_backend: 
     tips = np.asarray(forward_kinematics(sk, poses, trans, backend="numpy").tips, dtype=np.float64)[:, sk.index(HAND)]
     return poses, tips, {"steps": steps, "converged": conv}
 
+
 def export_glb_and_clip(out: Path, ch: Any, poses: Array, trans: Array, times: Array, fps: float, clip: Any, door: Any,
             knob: Any) -> tuple[Path, Path]:
     """glb (rig + skinned mesh + door + baked animation) and the keyed clip as JSON."""
@@ -88,19 +89,13 @@ def export_glb_and_clip(out: Path, ch: Any, poses: Array, trans: Array, times: A
     save_clip(clip, cpath)
     return glb, cpath
 
+
 def weights_png(files: dict[str, Path], out: Path, ch: Any, wh: tuple[int, int], backend: str) -> None:
     """The capsule weights of :data:`HEAT_BONE` as a heat map on the bind-pose mesh (blue 0 -> red 1)."""
     from ..render import Mesh, fit_camera, render_frames
+    from ..skinning import weight_colors
 
-    w = ch.bone_weights(HEAT_BONE)
-    try:
-        from ..skinning import weight_colors
-
-        colors = np.asarray(weight_colors(w))
-    except (ImportError, MissingDependencyError):  # pragma: no cover - skinning ships with animkit
-        from ..render import heat_colors
-
-        colors = heat_colors(w)
+    colors = np.asarray(weight_colors(ch.bone_weights(HEAT_BONE)))
     sk = ch.skeleton
     from ..rig import forward_kinematics
 

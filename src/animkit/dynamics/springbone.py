@@ -784,7 +784,8 @@ def _on_sphere(p: Array, center: Array, radius: Array, fallback: Array) -> Array
     d = p - center
     n = np.sqrt(np.sum(d * d, axis=-1, keepdims=True))
     unit = np.where(n > 1e-12, d / np.where(n > 1e-12, n, 1.0), fallback)
-    return center + unit * radius[..., None]
+    result: Array = center + unit * radius[..., None]
+    return result
 
 
 def _collide(kind: int, radius: float, head: Array, tail: Array, p: Array, hit_radius: Array

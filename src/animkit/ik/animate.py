@@ -75,7 +75,7 @@ class IKAnimation:
                                   name=name)
 
 
-def _target_curve(bone: Any, spec: Any, default_kind: str) -> tuple[Callable[[Array], Array], float, float, dict]:
+def _target_curve(bone: Any, spec: Any, default_kind: str) -> tuple[Callable[[Array], Array], float, float, dict[str, Any]]:
     """(curve, t_first, t_last, extra handle fields) for one handle spec."""
     extra: dict[str, Any] = {}
     if callable(spec):

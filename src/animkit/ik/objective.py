@@ -132,7 +132,8 @@ def loss(skeleton: Skeleton, handles: Any, pose: ArrayLike | None = None, transl
     """
     kin, h, q = _prepare(skeleton, handles, pose, translations)
     r, _, _ = residuals(kin, h, q, jac=False)
-    return 0.5 * np.einsum("...m,...m->...", r, r)
+    result: Array = 0.5 * np.einsum("...m,...m->...", r, r)
+    return result
 
 
 ik_loss = loss

@@ -182,7 +182,8 @@ def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: A
     moved = None
     if translations is None:
         dist = np.linalg.norm(targets - o, axis=-1)                            # (B, H)
-        out = (on & ((dist > hi[bones] * (1 + 1e-9) + tol) | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
+        out: NDArray[np.bool_] = (on & ((dist > hi[bones] * (1 + 1e-9) + tol)
+                                       | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
     else:
         chains = model.ancestors[bones]                                        # (H, J)
         moved = np.any(translations != 0, axis=-1)                             # (B, J)

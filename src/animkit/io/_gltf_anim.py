@@ -137,23 +137,20 @@ def morph(base: Array, deltas: Array | None, w: Array) -> Array:
     """``base + sum_k w_k delta_k``: base (V, 3), deltas (M, V, 3), weights (T, M) -> (T, V, 3)."""
     if deltas is None or deltas.shape[0] == 0:
         return np.broadcast_to(base, (w.shape[0], *base.shape)).copy()
-    return base + np.einsum("tm,mvc->tvc", w, deltas)
+    result: Array = base + np.einsum("tm,mvc->tvc", w, deltas)
+    return result
 
 
 def skin_vertices(vertices: Array, joints: NDArray[np.int64], weights: Array, skin_matrices: Array) -> Array:
-    """Linear blend skinning: vertices (T, V, 3) or (V, 3), joints/weights (V, K), skin matrices (T, J, 4, 4).
+    """Linear blend skinning (:func:`animkit.skinning.linear_blend_skinning`, the one skinning kernel): vertices
+    (T, V, 3) (e.g. morphed per frame) or (V, 3), joints / weights (V, K), skin matrices (T, J, 4, 4) -> (T, V, 3).
 
-    Uses :func:`animkit.skinning.linear_blend_skinning` when it exists; a vertex with zero total weight keeps
-    its input position.
+    The weights are used as the file gives them (the reader renormalized them); a vertex with zero total weight
+    keeps its input position.
     """
-    lbs: Any = None
-    try:  # H5's kernel when present
-        from ..skinning import linear_blend_skinning as lbs  # type: ignore[attr-defined, no-redef]
-    except ImportError:
-        pass
-    if lbs is not None and vertices.ndim == 2:
-        out = np.asarray(lbs(vertices, joints, weights, skin_matrices), dtype=float)
-        return out
+    from ..skinning import linear_blend_skinning
+
+    return np.asarray(linear_blend_skinning(vertices, joints, weights, skin_matrices), dtype=np.float64)
     # blend the matrices per vertex (T, V, 3, 4), then apply; chunks over T bound the memory to ~32 MB
     nt = skin_matrices.shape[0]
     nv = joints.shape[0]

@@ -23,9 +23,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..animation.binding import bind, channel_path, find_bone, legacy_name, parse_path
+from ..animation.binding import bind, channel_path, find_bone, parse_path
 from ..animation.channel import Channel
 from ..animation.clip import Clip
+from ..animation.paths import legacy_name
 from ..errors import AnimkitError, InvalidInputError
 from ..transforms import matrix_from_quat, quat_conjugate, quat_from_matrix, quat_multiply, quat_normalize
 from ._gltf_types import (

@@ -211,7 +211,8 @@ class GltfDocument:
         """Local rest transforms (N, 4, 4)."""
         from ._gltf_anim import local_matrices
 
-        return local_matrices(self, None, np.zeros(1))[0]
+        result: Array = local_matrices(self, None, np.zeros(1))[0]
+        return result
 
     def world_matrices(self, animation: int | str | None = None, times: Any = None) -> Array:
         """World transforms ``world_from_node`` of every node.
@@ -222,7 +223,8 @@ class GltfDocument:
         from ._gltf_anim import local_matrices, world_from_local
 
         if animation is None and times is None:
-            return world_from_local(self, self.rest_local_matrices()[None])[0]
+            result: Array = world_from_local(self, self.rest_local_matrices()[None])[0]
+            return result
         idx = self.animation_index(animation)
         t = np.atleast_1d(np.asarray(0.0 if times is None else times, dtype=float))
         return world_from_local(self, local_matrices(self, idx, t))

@@ -269,10 +269,10 @@ def read_bvh(
     if position_mode not in ("add", "replace"):
         raise InvalidInputError(f"position_mode must be 'add' or 'replace', got {position_mode!r}")
     if hasattr(source, "read"):
-        fh = source  # type: ignore[assignment]
+        fh = source
         path = str(getattr(source, "name", "<stream>"))
         return _read(fh, path, position_mode, max_depth, max_joints, progress, None)  # type: ignore[arg-type]
-    p = Path(source)  # type: ignore[arg-type]
+    p = Path(source)
     with open(p, "rb") as fh2:
         return _read(fh2, str(p), position_mode, max_depth, max_joints, progress, p)
 

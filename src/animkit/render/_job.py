@@ -74,7 +74,8 @@ def shade(normals: FloatArray, colors: FloatArray, light_dir: FloatArray, intens
     """Two-sided Lambert per vertex: normals/colours (n, V, 3), light_dir (n, 3), intensity (n,)."""
     lam = np.abs(np.einsum("fvk,fk->fv", normals, light_dir))
     shade = ambient + (1.0 - ambient) * intensity[:, None] * lam
-    return np.clip(colors * shade[..., None], 0.0, 1.0)
+    result: FloatArray = np.clip(colors * shade[..., None], 0.0, 1.0)
+    return result
 
 
 def to_uint8(rgb: NDArray[Any]) -> NDArray[np.uint8]:

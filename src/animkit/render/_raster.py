@@ -40,7 +40,8 @@ def _to_clip(m: FloatArray, pts: FloatArray) -> FloatArray:
     n = pts.shape[0]
     flat = pts.reshape(n, -1, 3)
     out = np.einsum("fij,fpj->fpi", m[:, :, :3], flat) + m[:, None, :, 3]
-    return out.reshape(*pts.shape[:-1], 4)
+    result: FloatArray = out.reshape(*pts.shape[:-1], 4)
+    return result
 
 
 # bounding-box size classes (growing by ~1.5x): a box is tested as the smallest class that holds it, so at most

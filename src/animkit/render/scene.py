@@ -202,7 +202,8 @@ def vertex_normals(positions: FloatArray, triangles: IntArray) -> FloatArray:
     out = np.stack([np.bincount(idx, weights=contrib[:, k], minlength=n_frames * n_vert) for k in range(3)], -1)
     out = out.reshape(n_frames, n_vert, 3)
     norm = np.linalg.norm(out, axis=-1, keepdims=True)
-    return np.divide(out, norm, out=np.zeros_like(out), where=norm > 1e-300)
+    result: FloatArray = np.divide(out, norm, out=np.zeros_like(out), where=norm > 1e-300)
+    return result
 
 
 def box_mesh(lo: ArrayLike = (-0.5, -0.5, -0.5), hi: ArrayLike = (0.5, 0.5, 0.5),
@@ -237,7 +238,10 @@ def _capsule_template(n_around: int, n_cap: int) -> tuple[FloatArray, FloatArray
     ends = np.concatenate([[0.0], ends, [1.0]])
     n_rings = rings_theta.size
     tris = []
-    ring = lambda r, j: 1 + r * n_around + (j % n_around)  # noqa: E731
+
+    def ring(r: int, j: int) -> int:
+        return 1 + r * n_around + (j % n_around)
+
     for j in range(n_around):
         tris.append([0, ring(0, j + 1), ring(0, j)])
         for r in range(n_rings - 1):

@@ -218,7 +218,7 @@ def _walk_fn(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool, 
         if len(model._plans) > 64:  # a few variants per skeleton in practice; never unbounded
             model._plans.clear()
         fn = model._plans[key] = _generate(model, moving, dofs, chain, arrays)
-    return fn  # type: ignore[no-any-return]
+    return fn
 
 
 # --------------------------------------------------------------------------------------------- driver
@@ -227,7 +227,7 @@ def _angle_rows(model: DofModel) -> NDArray[np.int64]:
     hit = model._plans.get("angle_rows")
     if hit is None:
         hit = model._plans["angle_rows"] = np.where(model.kind == ROTATION, model.source, 0)
-    return hit  # type: ignore[no-any-return]
+    return hit
 
 
 def _moving(tf: Array | None) -> tuple[int, ...]:

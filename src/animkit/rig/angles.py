@@ -105,7 +105,8 @@ def _wrap(x: Array) -> Array:
 def _dist2(u: Array, v: Array) -> Array:
     """Squared distance of angle triples (..., 3), each difference wrapped into [-pi, pi)."""
     d = _wrap(u - v)
-    return np.sum(d * d, axis=-1)
+    result: Array = np.sum(d * d, axis=-1)
+    return result
 
 
 class _Order:

@@ -46,7 +46,7 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-def _ro(a: ArrayLike, dtype: Any = None) -> Any:
+def _ro(a: ArrayLike, dtype: Any = None) -> NDArray[Any]:
     out = np.array(a, dtype=dtype)
     out.setflags(write=False)
     return out

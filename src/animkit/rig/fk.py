@@ -127,7 +127,8 @@ class FKResult:
         """Bone tips ``local_from_bone @ (extent, 1)`` in local space (..., J, 3)."""
         m = self.local_from_bone
         ext = self.skeleton.extents.astype(m.dtype)
-        return np.einsum("...ij,...j->...i", m[..., :3, :3], ext) + m[..., :3, 3]
+        result: Array = np.einsum("...ij,...j->...i", m[..., :3, :3], ext) + m[..., :3, 3]
+        return result
 
     @cached_property
     def world_from_bone(self) -> Array:

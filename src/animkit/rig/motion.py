@@ -120,7 +120,8 @@ class Motion:
     @property
     def root_position(self) -> Array:
         """Position of the first root in local space (F, 3): its offset plus its translation channels."""
-        return self.root_translation + self.skeleton.offsets[self.skeleton.roots[0]]
+        result: Array = self.root_translation + self.skeleton.offsets[self.skeleton.roots[0]]
+        return result
 
     def quaternions(self) -> Array:
         """Joint rotations as quaternions (F, J, 4) (x, y, z, w), in each joint's axes frame (as FK applies them:

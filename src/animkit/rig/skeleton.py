@@ -456,7 +456,8 @@ class Skeleton:
     @property
     def bone_length(self) -> Array:
         """Length of each bone's extent (J,)."""
-        return np.linalg.norm(self.extents, axis=-1)
+        result: Array = np.linalg.norm(self.extents, axis=-1)
+        return result
 
     @cached_property
     def children(self) -> tuple[tuple[int, ...], ...]:

@@ -97,7 +97,8 @@ def convert_points(points: ArrayLike, fk: FKResult, src: str, dst: str, bone: in
     """
     m = space_transform(fk, dst, src, bone, world_from_local=world_from_local)
     p = as_float_array("points", points, trailing=(3,))
-    return np.einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
+    result: Array = np.einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
+    return result
 
 
 def convert_directions(directions: ArrayLike, fk: FKResult, src: str, dst: str, bone: int | str | None = None, *,
@@ -105,4 +106,5 @@ def convert_directions(directions: ArrayLike, fk: FKResult, src: str, dst: str, 
     """Directions (..., 3) from space ``src`` to ``dst`` (w = 0: translations do not apply)."""
     m = space_transform(fk, dst, src, bone, world_from_local=world_from_local)
     d = as_float_array("directions", directions, trailing=(3,))
-    return np.einsum("...ij,...j->...i", m[..., :3, :3], d)
+    result: Array = np.einsum("...ij,...j->...i", m[..., :3, :3], d)
+    return result

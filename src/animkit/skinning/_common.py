@@ -38,7 +38,7 @@ def prepare(
                 normals = skin_matrices
             skin_matrices = joint_weights
     else:
-        weights = None  # type: ignore[assignment]
+        weights = None
     if skin_matrices is None:
         raise InvalidInputError("skin_matrices (..., J, 4, 4) is required")
     dtype = _float_dtype(vertices, skin_matrices, normals)

@@ -186,7 +186,7 @@ def dual_quaternion_skinning(
 
 def _finish(
     out: NDArray[np.float64], out_n: NDArray[np.float64] | None, batch: tuple[int, ...], n_v: int, dtype: Any
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     pos = out.astype(dtype, copy=False).reshape((*batch, n_v, 3))
     if out_n is None:
         return pos

@@ -116,7 +116,7 @@ def _linear_blend_skinning(
     skin_matrices: ArrayLike | None,
     normals: ArrayLike | None,
     backend: str | None,
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     verts, weights, mats, nrm, batch, dtype = prepare(vertices, joint_indices, joint_weights, skin_matrices, normals)
     n_v = verts.shape[-2]
     n_j = mats.shape[-3]

@@ -82,4 +82,5 @@ def vertex_normals(vertices: ArrayLike, triangles: ArrayLike) -> NDArray[np.floa
     acc = np.asarray(inc @ face.transpose(1, 0, 2).reshape(n_t, -1)).reshape(n_v, -1, 3).transpose(1, 0, 2)
     norm = np.linalg.norm(acc, axis=-1, keepdims=True)
     out = np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 1e-300)
-    return out.reshape((*batch, n_v, 3))
+    result: NDArray[np.float64] = out.reshape((*batch, n_v, 3))
+    return result

@@ -71,7 +71,8 @@ def brush_weights(
         f = x
     else:
         f = (d <= radius).astype(np.float64)
-    return strength * f
+    result: NDArray[np.float64] = strength * f
+    return result
 
 
 def _positive(name: str, value: Any) -> float:

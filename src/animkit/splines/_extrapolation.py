@@ -236,7 +236,7 @@ def apply_extrapolation(
         out[w >= t1] = end_value
     if mode == "hold":
         if nu > 0:
-            out[sign == 0.0] = 0.0  # type: ignore[operator]
+            out[sign == 0.0] = 0.0
     elif mode == "linear":
         before = t < t0
         after = t > t1

@@ -256,7 +256,7 @@ class PiecewiseCubic:
         if got is None:
             got = gather_table(self.knots, self._coef(nu))
             self._cache[key] = got
-        return got  # type: ignore[no-any-return]
+        return got
 
     def _coef(self, nu: int) -> F64:
         got = self._cache.get(nu)
@@ -266,7 +266,7 @@ class PiecewiseCubic:
             if not self._cache["safe"]:
                 _check_range(self.knots, got, self.kind, nu)
             self._cache[nu] = got
-        return got  # type: ignore[no-any-return]
+        return got
 
     # ---- evaluation -------------------------------------------------------------------------------------------
     def __call__(self, t: ArrayLike, nu: int = 0, *, backend: str | None = None) -> F64:
@@ -333,7 +333,8 @@ class PiecewiseCubic:
         if lin is not None and nu == 0 and V == 1 and self.extrapolate == "hold":
             # polyline held at the ends is exactly np.interp; one summing pass rejects NaN/Inf
             if np.isfinite(np.add.reduce(t)) or np.isfinite(t).all():
-                return np.interp(t, knots, lin[0]).reshape(-1, 1)
+                result: F64 = np.interp(t, knots, lin[0]).reshape(-1, 1)
+                return result
         is_sorted = t.size > 64 and bool((t[1:] >= t[:-1]).all())  # (False whenever a NaN is present)
         if is_sorted:
             lo, hi = t[0], t[-1]

@@ -164,7 +164,8 @@ def evaluate(
         return np.broadcast_to(c[3, 0], (n, V)).copy()
     if lines is not None:
         if V == 1:
-            return np.interp(t, knots, lines[0]).reshape(-1, 1)
+            result: F64 = np.interp(t, knots, lines[0]).reshape(-1, 1)
+            return result
         out = np.empty((n, V))
         for j in range(V):  # V is small (the caller passes lines only for <= 16 components)
             out[:, j] = np.interp(t, knots, lines[j])

@@ -325,7 +325,8 @@ def check_quaternion_keys(quats: ArrayLike, n_keys: int, name: str = "quats") ->
     # sign continuity: flip each key onto the hemisphere of its predecessor
     d = np.sum(q[1:] * q[:-1], axis=-1)
     flips = np.concatenate([[1.0], np.cumprod(np.where(d < 0, -1.0, 1.0))])
-    return q * flips[:, None]
+    result: Array = q * flips[:, None]
+    return result
 
 
 # ----------------------------------------------------------------------------------------------------------------

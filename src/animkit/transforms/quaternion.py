@@ -86,7 +86,8 @@ def quat_multiply(a: ArrayLike, b: ArrayLike) -> Array:
     b = np.asarray(b, dtype=float)
     if a.size + b.size <= _SMALL_PRODUCT:
         outer = a[..., :, None] * b[..., None, :]
-        return (outer.reshape(-1, 16) @ _HAMILTON).reshape(*outer.shape[:-2], 4)
+        result: Array = (outer.reshape(-1, 16) @ _HAMILTON).reshape(*outer.shape[:-2], 4)
+        return result
     ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
@@ -254,7 +255,8 @@ def quat_angle_between(a: ArrayLike, b: ArrayLike) -> Array:
     a = quat_normalize(a)
     b = quat_normalize(b)
     d = np.abs(np.sum(a * b, axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    result: Array = 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    return result
 
 
 def quat_slerp(a: ArrayLike, b: ArrayLike, u: ArrayLike) -> Array:

@@ -60,11 +60,13 @@ def transform_points(m: ArrayLike, p: ArrayLike) -> Array:
     """Apply (..., 4, 4) transforms to points (..., 3) (w = 1); shapes broadcast."""
     m = np.asarray(m, dtype=float)
     p = np.asarray(p, dtype=float)
-    return np.einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
+    result: Array = np.einsum("...ij,...j->...i", m[..., :3, :3], p) + m[..., :3, 3]
+    return result
 
 
 def transform_directions(m: ArrayLike, d: ArrayLike) -> Array:
     """Apply the linear part of (..., 4, 4) transforms to directions (..., 3) (w = 0); shapes broadcast."""
     m = np.asarray(m, dtype=float)
     d = np.asarray(d, dtype=float)
-    return np.einsum("...ij,...j->...i", m[..., :3, :3], d)
+    result: Array = np.einsum("...ij,...j->...i", m[..., :3, :3], d)
+    return result

@@ -33,7 +33,8 @@ def _rotate(v: Array, a: Array, c: Array, s: Array) -> Array:
     """Rodrigues rotation of vectors v (..., 3) about unit axes a (..., 3) by cos/sin c, s (...)."""
     c = c[..., None]
     s = s[..., None]
-    return v * c + np.cross(a, v) * s + a * np.einsum("...i,...i->...", a, v)[..., None] * (1 - c)
+    result: Array = v * c + np.cross(a, v) * s + a * np.einsum("...i,...i->...", a, v)[..., None] * (1 - c)
+    return result
 
 
 def best_angle(cc: Array, ss: Array, q0: Array, lo: float, hi: float) -> Array:
@@ -105,7 +106,7 @@ def coordinate_step(model: Any, h: Handles, d: int, q: Array, axis: Array, pivot
 
 
 def _loss(h: Handles, p: Array, rh: Array, tg: Array, rt: Array) -> Array:
-    f = 0.5 * np.einsum("h,bhi->b", h.sw ** 2, (p - tg) ** 2)
+    f: Array = 0.5 * np.einsum("h,bhi->b", h.sw ** 2, (p - tg) ** 2)
     if h.has_rot.any():
         f = f + 0.5 * np.einsum("h,bhik->b", h.sw_rot ** 2, (rh - rt) ** 2)
     return f

@@ -1,10 +1,13 @@
 """animkit: keyframe character animation in numpy.
 
-Subpackages, lowest first (each uses only the ones before it): :mod:`animkit.transforms` (quaternions, Euler
-angles, 4x4), :mod:`animkit.splines` (keyframe interpolation), :mod:`animkit.rig` (skeletons, forward kinematics),
-:mod:`animkit.skinning` (capsule weights, LBS, DQS), :mod:`animkit.ik` (inverse kinematics),
-:mod:`animkit.animation` (channels, clips), :mod:`animkit.retarget` (motion onto another skeleton),
-:mod:`animkit.io` (BVH, glTF, JSON rigs) and :mod:`animkit.cli`.
+Subpackages, lowest first (each uses only the ones before it; the layer table of ``docs/design.md``, checked by
+``tests/test_architecture.py``): :mod:`animkit.transforms` (quaternions, Euler angles, 4x4), :mod:`animkit.splines`
+(keyframe interpolation), :mod:`animkit.rig` (skeletons, forward kinematics, motions), :mod:`animkit.skinning`
+(capsule weights, LBS, DQS), :mod:`animkit.ik` (inverse kinematics) and :mod:`animkit.dynamics` (spring bones),
+:mod:`animkit.animation` (channels, clips, the channel-path binding), :mod:`animkit.cleanup` (mocap cleanup),
+:mod:`animkit.retarget` (motion onto another skeleton) and :mod:`animkit.characters` (the built-in humanoid),
+:mod:`animkit.io` (BVH, glTF, JSON rigs behind :func:`load`), :mod:`animkit.render`, then the applications
+(:mod:`animkit.editor`, :mod:`animkit.demo`) and :mod:`animkit.cli`.
 
 Conventions: SI-free "file units" for lengths, seconds for time, radians for angles in the API; quaternions are
 ``(x, y, z, w)``; Euler angles are stored ``(x, y, z)`` and default to ``Rz @ Ry @ Rx``; 4x4 matrices act on column

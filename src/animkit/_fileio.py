@@ -1,4 +1,5 @@
-"""Private file helpers: atomic writes (temp file in the same folder, fsync, rename) and their rules.
+"""Private file helpers: atomic writes (temp file in the same folder, fsync, rename) and their rules, and the one
+JSON file reader (:func:`read_json`: every failure an :class:`~animkit.errors.InputFileError` naming the file).
 
 Every file animkit writes goes through :func:`atomic_write` (or :func:`atomic_write_group` for files that belong
 together), so these rules hold for every command and API call (``docs/design.md``, "Security"):
@@ -29,7 +30,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from .errors import InvalidInputError
+from .errors import InputFileError, InvalidInputError
 
 _TEMP_RE = re.compile(r"^\..*\.animkit-(?P<pid>\d+)-[0-9a-f]{8}\.tmp$")
 _NAME_MAX = 120  # characters of the target's name kept in a temporary file's name (NAME_MAX is 255 bytes)
@@ -219,3 +220,30 @@ def clean_stale_temps(folder: str | os.PathLike[str]) -> list[Path]:
             os.unlink(e.path)
             removed.append(Path(e.path))
     return removed
+
+
+def read_json(path: str | os.PathLike[str], what: str = "JSON file", *, max_bytes: int | None = None) -> Any:
+    """The JSON value of a UTF-8 text file (a leading byte-order mark is allowed).
+
+    Every failure is an :class:`~animkit.errors.InputFileError` naming ``path``: unreadable (``cannot read
+    <what>: <reason>``), larger than ``max_bytes``, not UTF-8 (with the byte offset), or invalid JSON (with line
+    and column).  The caller checks what the value holds (with JSON pointers).
+    """
+    import json
+
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            raw = fh.read() if max_bytes is None else fh.read(max_bytes + 1)
+    except OSError as err:
+        raise InputFileError(f"cannot read {what}: {err.strerror or err}", p) from err
+    if max_bytes is not None and len(raw) > max_bytes:
+        raise InputFileError(f"file is larger than {max_bytes} bytes, the limit for a {what}", p)
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputFileError(f"not UTF-8 text: {err.reason} at byte {err.start}", p, offset=err.start) from err
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        raise InputFileError(f"invalid JSON: {err.msg}", p, err.lineno, err.colno) from err

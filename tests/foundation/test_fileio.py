@@ -254,3 +254,26 @@ def test_errors_name_the_target_not_the_temporary_file(tmp_path):
     with pytest.raises(FileNotFoundError) as ei:
         _write(target, "x")
     assert ei.value.filename == str(target) and ".tmp" not in str(ei.value)
+
+
+def test_read_json_names_the_file_in_every_failure(tmp_path):
+    from animkit._fileio import read_json
+    from animkit.errors import InputFileError
+
+    good = tmp_path / "a.json"
+    good.write_bytes(b'\xef\xbb\xbf{"k": [1, 2]}')  # a byte-order mark is allowed
+    assert read_json(good) == {"k": [1, 2]}
+    with pytest.raises(InputFileError, match=r"missing\.json: cannot read clip file: No such file") as e:
+        read_json(tmp_path / "missing.json", "clip file")
+    assert isinstance(e.value.__cause__, FileNotFoundError)
+    with pytest.raises(InputFileError, match="larger than 8 bytes, the limit for a JSON rig"):
+        read_json(good, "JSON rig", max_bytes=8)
+    bad = tmp_path / "b.json"
+    bad.write_bytes(b'{"k": "\xff"}')
+    with pytest.raises(InputFileError, match="not UTF-8 text: invalid start byte at byte 7") as e:
+        read_json(bad)
+    assert e.value.offset == 7
+    bad.write_text('{\n  "k": [1,,2]\n}', encoding="utf-8")
+    with pytest.raises(InputFileError, match=r"b\.json:2:\d+: invalid JSON") as e:
+        read_json(bad)
+    assert e.value.line == 2

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._fileio import atomic_write
+from .._fileio import atomic_write, read_json
 from .._shapes import as_float_array
 from ..errors import InputFileError, InvalidInputError
 from .channel import VALUE_TYPES, Channel
@@ -412,18 +412,7 @@ def load_clip(path: str | os.PathLike[str]) -> Clip:
         Unreadable file, invalid JSON (with line and column), wrong format/version, or a bad field: the error's
         ``pointer`` is the JSON pointer of the field (e.g. ``/channels/3/times/5``).
     """
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except UnicodeDecodeError as err:
-        raise InputFileError(f"not UTF-8 text: {err}", path) from err
-    except OSError as err:
-        raise InputFileError(f"cannot read clip file: {err.strerror or err}", path) from err
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputFileError(f"invalid JSON: {err.msg}", path, err.lineno, err.colno) from err
-    return _clip_from_doc(doc, path)
+    return _clip_from_doc(read_json(path, "clip file"), path)
 
 
 _INDEX_RE = re.compile(r"\b(times|values|quats|labels)\[(\d+)((?:, \d+)*)\]")

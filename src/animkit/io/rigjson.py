@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from .._fileio import atomic_write
+from .._fileio import atomic_write, read_json
 from ..errors import AnimkitWarning, InputFileError, InvalidInputError
 from ..rig.skeleton import BoneOptionError, Skeleton, check_bone_options, lecture_axes
 from .scene import Scene
@@ -46,15 +46,7 @@ _MAX_BYTES = 64 << 20
 def load_rig_json(path: str | os.PathLike[str]) -> Skeleton:
     """Read a JSON rig file into a :class:`Skeleton` (radians inside)."""
     p = Path(path)
-    size = p.stat().st_size
-    if size > _MAX_BYTES:
-        raise InputFileError(f"file is {size} bytes; a JSON rig is expected to be below {_MAX_BYTES}", p)
-    raw = p.read_bytes()
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise InputFileError(f"not UTF-8 text: {err}", p, offset=err.start) from err
-    return parse_rig_json(text, p)
+    return _from_doc(read_json(p, "JSON rig", max_bytes=_MAX_BYTES), p)
 
 
 def parse_rig_json(text: str, path: str | os.PathLike[str] | None = None) -> Skeleton:

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._fileio import read_json
 from ..errors import InputFileError, InvalidInputError
 from ..rig import Skeleton, bind_pose
 
@@ -719,14 +720,7 @@ def load_bone_map(path: str | os.PathLike[str]) -> dict[str, str | None]:
         Not JSON, not an object, or a value that is not a string or null (with the JSON pointer).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise InputFileError(f"not UTF-8 text ({err.reason})", p) from err
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputFileError(f"invalid JSON: {err.msg}", p, err.lineno, err.colno) from err
+    doc = read_json(p, "bone map")
     if not isinstance(doc, dict):
         raise InputFileError(f'a bone map must be a JSON object {{"<target bone>": "<source bone>"}}, got '
                              f"{type(doc).__name__}", p, pointer="")

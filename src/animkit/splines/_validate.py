@@ -110,6 +110,16 @@ def query_times(t: ArrayLike) -> NDArray[np.float64]:
     return arr
 
 
+def query_range(t: NDArray[np.float64], *, is_sorted: bool = False) -> tuple[float, float]:
+    """``(min, max)`` of flat query times ``t`` (n,), n > 0 (``is_sorted``: the ends); a NaN or infinite time is
+    an :class:`InvalidInputError` naming its flat index and value."""
+    lo, hi = (t[0], t[-1]) if is_sorted else (t.min(), t.max())
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        bad = int(np.argmax(~np.isfinite(t)))
+        raise InvalidInputError(f"t must be finite; t[{bad}]={float(t[bad])!r} (flat index)")
+    return float(lo), float(hi)
+
+
 def check_backend(backend: str | None) -> None:
     """Validate a ``backend=`` keyword on a curve without a compiled kernel (the name must still be known)."""
     if backend is not None:

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InvalidInputError
 from ._extrapolation import apply_extrapolation
 from ._recipe import Recipe
-from ._validate import check_backend, check_mode, validate_values
+from ._validate import check_backend, check_mode, query_range, validate_values
 from .piecewise import PiecewiseCubic
 
 __all__ = ["BSpline", "bspline_knots"]
@@ -184,10 +184,7 @@ class BSpline:
         V = int(np.prod(self.value_shape, dtype=np.int64))
         if flat.size == 0:
             return np.empty(tq.shape + self.value_shape)
-        lo, hi = flat.min(), flat.max()
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            bad = int(np.argmax(~np.isfinite(flat)))
-            raise InvalidInputError(f"t must be finite; t[{bad}]={flat[bad]!r} (flat index)")
+        lo, hi = query_range(flat)
         t0, t1 = self.domain
 
         def end_slopes() -> tuple[F64, F64]:

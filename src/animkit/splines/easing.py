@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InvalidInputError
 from ._extrapolation import apply_extrapolation
 from ._recipe import Recipe
-from ._validate import check_backend, check_mode, query_times
+from ._validate import check_backend, check_mode, query_range, query_times
 
 __all__ = ["EASINGS", "FAMILIES", "EasedSpline", "ease"]
 
@@ -352,10 +352,7 @@ class EasedSpline:
         V = self._v.shape[1]
         if flat.size == 0:
             return np.empty(tq.shape + self.value_shape)
-        lo, hi = flat.min(), flat.max()
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            bad = int(np.argmax(~np.isfinite(flat)))
-            raise InvalidInputError(f"t must be finite; t[{bad}]={flat[bad]!r} (flat index)")
+        lo, hi = query_range(flat)
         if self.knots.size == 1:
             out = np.broadcast_to(self._v[0] if total == 0 else np.zeros(V), (flat.size, V)).copy()
         else:

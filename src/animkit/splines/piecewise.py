@@ -56,7 +56,7 @@ from ..backend import choose, requested
 from ..errors import InvalidInputError
 from ._extrapolation import EXTRAPOLATION_MODES, apply_extrapolation
 from ._recipe import Recipe
-from ._validate import check_mode, query_times, validate_times
+from ._validate import check_mode, query_range, query_times, validate_times
 from .ppoly import KERNEL, derivative_coeffs, evaluate, gather_table, horner
 
 __all__ = ["EXTRAPOLATION_MODES", "PiecewiseCubic"]
@@ -336,13 +336,7 @@ class PiecewiseCubic:
                 result: F64 = np.interp(t, knots, lin[0]).reshape(-1, 1)
                 return result
         is_sorted = t.size > 64 and bool((t[1:] >= t[:-1]).all())  # (False whenever a NaN is present)
-        if is_sorted:
-            lo, hi = t[0], t[-1]
-        else:
-            lo, hi = t.min(), t.max()
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            bad = int(np.argmax(~np.isfinite(t)))
-            raise InvalidInputError(f"t must be finite; t[{bad}]={t[bad]!r} (flat index)")
+        lo, hi = query_range(t, is_sorted=is_sorted)
         c = self._coef(nu)
         if knots.size == 1:  # one key: a constant in every mode (its derivatives are 0)
             return np.broadcast_to(c[3, 0], (t.size, V)).copy()

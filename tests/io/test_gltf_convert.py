@@ -11,8 +11,9 @@ from numpy.testing import assert_allclose
 
 from _helpers import DATA
 from animkit.cli.main import main
+from animkit.io.bake import bake_file
 from animkit.io.bvh import read_bvh
-from animkit.io.gltf import bake, bake_to_npz, read_gltf
+from animkit.io.gltf import bake, read_gltf
 
 _spec = importlib.util.spec_from_file_location("_gltf_export_helpers", Path(__file__).with_name("test_gltf_export.py"))
 assert _spec is not None and _spec.loader is not None
@@ -77,7 +78,7 @@ def test_glb_to_glb_and_back_to_bvh(tmp_path: Path) -> None:
     doc = read_gltf(a)
     assert [x.name for x in doc.animations] == ["Survey", "Walk", "Run"]
     assert run("convert", str(a), str(tmp_path / "fox.bvh"), "--animation", "Walk") == 0
-    assert read_bvh(tmp_path / "fox.bvh").motion.n_frames == 22  # 0.708 s at 30 fps
+    assert read_bvh(tmp_path / "fox.bvh").motion.n_frames == 23  # 0.708 s at 30 fps: 0..21/30 and the end key
 
 
 def test_convert_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -88,10 +89,10 @@ def test_convert_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert rc == 1 and "must be .glb or .bvh" in capsys.readouterr().err
 
 
-def test_bake_to_npz_layout(tmp_path: Path) -> None:
+def test_bake_matrices_layout(tmp_path: Path) -> None:
     out = tmp_path / "b.npz"
     src = G / "RiggedSimple" / "glTF-Binary" / "RiggedSimple.glb"
-    arrays = bake_to_npz(src, out, times=[0.0, 0.5, 99.0])
+    arrays = bake_file(src, out, matrices=True, times=(0.0, 0.5, 99.0))
     z = np.load(out)
     doc = read_gltf(src)
     assert set(z.files) == set(arrays) and list(z["node_names"]) == doc.node_names
@@ -129,7 +130,7 @@ def test_bake_refuses_absurd_sizes() -> None:
 
     with pytest.raises(InvalidInputError, match="fps"):
         bake(RIGGED, fps=-1)
-    with pytest.raises(InvalidInputError, match="too many"):
+    with pytest.raises(InvalidInputError, match="frames"):
         bake(RIGGED, fps=1e8)
     with pytest.raises(InvalidInputError, match="GiB"):
         bake(RIGGED, fps=5e6)
@@ -145,7 +146,7 @@ def test_convert_to_bvh_bad_fps_is_one_line_error(tmp_path: Path, capsys: pytest
     rc = run("convert", str(RIGGED), str(out), "--fps", fps)
     err = capsys.readouterr().err
     assert rc == 1 and err.startswith("animkit: error: ") and err.count("\n") == 1, err
-    assert ("fps must be positive" in err) or ("GiB" in err)
+    assert ("fps must be" in err) or ("GiB" in err)
     assert not out.exists()
 
 

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 from .._fileio import atomic_write
 from ..animation.paths import bone_path
 from ..errors import InvalidInputError
+from ..rig.motion import frame_times
 from .model import run_model_demo
 from .output import DemoResult, has_module, plot_curves, progress_stages, write_animation
 from .scenario import DEG, DEMO_SPLINES, DOOR, HAND, LIGHT, TARGET, ZOOM, demo_keys, key_frames
@@ -147,7 +148,7 @@ def run_demo(
 
         step("keys")
         t0 = time.perf_counter()
-        times = np.arange(n_frames) / fps_v
+        times = frame_times((n_frames - 1) / fps_v, fps_v)  # the one sampling rule: n_frames frames k / fps
         duration = float(times[-1])
         kf = key_frames(n_frames)
         clip = demo_keys(ch, duration, kind, key_times=np.asarray(kf, dtype=float) / fps_v)
@@ -208,7 +209,7 @@ def run_demo(
 
         step("glTF export")
         t0 = time.perf_counter()
-        files["glb"], files["clip"] = export_glb_and_clip(out, ch, poses, trans, times, fps_v, clip, door, knob)
+        files["glb"], files["clip"] = export_glb_and_clip(out, ch, poses, trans, times, fps_v, clip, door, knob, cam)
         timed("glb", t0)
 
         step("plots")

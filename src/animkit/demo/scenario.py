@@ -16,8 +16,8 @@ from numpy.typing import NDArray
 
 from ..animation.paths import channel_path
 
-__all__ = ["DEG", "DEMO_SPLINES", "DOOR", "HAND", "HEAT_BONE", "LIGHT", "TARGET", "ZOOM", "demo_keys", "key_frames",
-           "spline_options"]
+__all__ = ["DEG", "DEMO_SPLINES", "DOOR", "HAND", "HEAT_BONE", "KNOB_COLOR", "KNOB_COLORS", "LIGHT", "TARGET", "ZOOM",
+           "demo_keys", "key_frames", "spline_options"]
 
 # spline kinds the demo accepts (float kinds of animkit.splines.make that need no per-key extra data)
 DEMO_SPLINES = ("step", "linear", "natural", "catmull-rom", "monotone", "tcb", "bspline", "eased")
@@ -33,10 +33,13 @@ HEAT_BONE = "forearm_l"
 _KEY_U = (0.0, 0.28, 0.52, 0.76, 1.0)
 _ZOOM = (1.0, 1 / 0.96, 1 / 0.84, 1 / 0.8, 1 / 0.92)  # magnification (the camera distance divides by it)
 _LIGHT = (0.55, 0.85, 1.05, 1.15, 0.75)
+# the knob's colour (linear RGB): gold, lit up green while the hand turns it, back to gold
+KNOB_COLORS = ((0.85, 0.7, 0.2), (0.85, 0.7, 0.2), (0.95, 0.8, 0.3), (0.35, 0.85, 0.35), (0.85, 0.7, 0.2))
 
 DEG = math.pi / 180.0  # radians per degree (the keys below are in degrees)
 ZOOM = channel_path("cameras", "main", "zoom")
 LIGHT = channel_path("lights", "key", "intensity")
+KNOB_COLOR = channel_path("materials", "knob", "color")
 TARGET = channel_path("handles", HAND, "target")
 
 
@@ -86,7 +89,7 @@ def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_
     Channels (times in seconds, ``key_times`` default: five keys spread over ``[0, duration]``), made by
     :func:`animkit.animation.bone_channels`: ``bones/<bone>/euler`` (3,) and ``bones/<hinge>/angle`` radians for
     the keyed bones, ``bones/hips/translation`` (3,) (the keyed shift from the rest offset), ``cameras/main/zoom``
-    (magnification), ``lights/key/intensity``, and
+    (magnification), ``lights/key/intensity``, ``materials/knob/color`` (linear RGB), and
     ``handles/hand_r/target`` (3,) world-space IK target (from the hand's rest position to the doorknob, a turn
     of the knob, back on the knob).  Every channel uses ``spline`` except the handle path, which uses
     Catmull-Rom when ``spline`` does not interpolate its keys (B-spline): the hand has to reach the knob.
@@ -107,6 +110,7 @@ def demo_keys(character: Any, duration: float, spline: str = "catmull-rom", key_
     chans += bone_channels(sk, "hips", kt, None, np.asarray(_HIPS), kind=kind, **opts)
     chans.append(Channel(ZOOM, kt, np.asarray(_ZOOM), kind, **opts))
     chans.append(Channel(LIGHT, kt, np.asarray(_LIGHT), kind, **opts))
+    chans.append(Channel(KNOB_COLOR, kt, np.asarray(KNOB_COLORS), kind, **opts))
     # the handle path: hand's start position -> above the knob -> knob -> knob turned down -> knob
     tip0 = forward_kinematics(sk, pose0, backend="numpy").tips[sk.index(HAND)]
     knob = np.asarray(DOOR["knob"])

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .output import write_png
-from .scenario import DEG, HAND, HEAT_BONE
+from .scenario import DEG, HAND, HEAT_BONE, KNOB_COLOR, KNOB_COLORS, LIGHT, ZOOM
 
 __all__ = ["arm_chain", "export_glb_and_clip", "solve_reach", "weights_png"]
 
@@ -66,25 +66,41 @@ def solve_reach(sk: Any, body: Array, trans: Array, targets: Array, ik_backend: 
     return poses, tips, {"steps": steps, "converged": conv}
 
 
-def export_glb_and_clip(out: Path, ch: Any, poses: Array, trans: Array, times: Array, fps: float, clip: Any, door: Any,
-            knob: Any) -> tuple[Path, Path]:
-    """glb (rig + skinned mesh + door + baked animation) and the keyed clip as JSON."""
-    from ..animation import clip_from_poses, save_clip
-    from ..io.gltf import export_glb
+def export_glb_and_clip(out: Path, ch: Any, poses: Array, trans: Array, times: Array, fps: float, clip: Any,
+                        door: Any, knob: Any, cam: Any) -> tuple[Path, Path]:
+    """glb (rig + skinned mesh + door and knob with their materials + the camera and key light + the baked
+    animation with the keyed zoom, light and knob colour as KHR_animation_pointer tracks) and the clip as JSON."""
+    from ..animation import Clip, clip_from_poses, save_clip
+    from ..io.gltf import GltfCamera, GltfLight, GltfMaterial, export_glb
     from ..skinning import vertex_normals
 
     sk = ch.skeleton
-    # every frame a key: bones/<b>/euler (ball), .../angle (hinge), bones/hips/translation
+    # every frame a key: bones/<b>/euler (ball), .../angle (hinge), bones/hips/translation; the keyed camera
+    # zoom (written as the camera's yfov), light intensity and knob colour as they were keyed
     baked = clip_from_poses(sk, times, poses, trans, kind="linear", name="demo")
-    dpos = np.concatenate([np.asarray(door.positions)[0], np.asarray(knob.positions)[0]])
-    dtri = np.concatenate([np.asarray(door.triangles), np.asarray(knob.triangles) + door.n_vertices])
+    keyed = [c for c in clip.channels if c.path in (ZOOM, LIGHT, KNOB_COLOR)]
+    baked = Clip("demo", baked.duration, list(baked.channels) + keyed)
+    dpos, kpos = np.asarray(door.positions)[0], np.asarray(knob.positions)[0]
+    dtri, ktri = np.asarray(door.triangles), np.asarray(knob.triangles)
     meshes = [
         {"name": "humanoid", "positions": ch.positions, "normals": ch.normals, "triangles": ch.triangles,
-         "weights": ch.weights},
-        {"name": "door", "positions": dpos, "normals": vertex_normals(dpos, dtri), "triangles": dtri},
+         "weights": ch.weights, "material": "skin"},
+        {"name": "door", "positions": dpos, "normals": vertex_normals(dpos, dtri), "triangles": dtri,
+         "material": "door"},
+        {"name": "knob", "positions": kpos, "normals": vertex_normals(kpos, ktri), "triangles": ktri,
+         "material": "knob"},
     ]
+    materials = [GltfMaterial("skin", np.array([0.80, 0.64, 0.52, 1.0])),
+                 GltfMaterial("door", np.array([0.55, 0.38, 0.22, 1.0])),
+                 GltfMaterial("knob", np.array([*KNOB_COLORS[0], 1.0]))]
+    # the fitted camera of the render (before its keyed zoom), and the key light shining the way it looks (the
+    # renderer's light sits over the camera's shoulder)
+    world_from_camera = np.linalg.inv(cam.camera_from_world())
+    camera = GltfCamera("main", yfov=float(cam.fov_y), znear=float(cam.near), zfar=float(cam.far))
+    light = GltfLight("key", "directional", intensity=1.0)
     glb = out / "demo.glb"
-    export_glb(glb, sk, meshes, [baked], fps=fps)
+    export_glb(glb, sk, meshes, [baked], fps=fps, materials=materials, cameras=[(camera, world_from_camera)],
+               lights=[(light, world_from_camera)])
     cpath = out / "demo_keys.clip.json"
     save_clip(clip, cpath)
     return glb, cpath

@@ -267,8 +267,9 @@ def add_spring_bones(doc: GltfDocument, springs: Any, node_of_bone: dict[str, in
 
 def bone_nodes(doc: GltfDocument, skeleton: Any) -> dict[str, int]:
     """Node of every bone of ``skeleton`` in a document written by animkit (the first skin's joints, in bone
-    order; by name when there is no skin)."""
-    if doc.skins and len(doc.skins[0].joints) == skeleton.n_bones:
+    order, then the leaves' tip joints; by name when there is no skin)."""
+    if doc.skins and len(doc.skins[0].joints) >= skeleton.n_bones and all(
+            doc.nodes[int(n)].name == b for b, n in zip(skeleton.names, doc.skins[0].joints)):
         return {name: int(n) for name, n in zip(skeleton.names, doc.skins[0].joints)}
     by_name = {nd.name: i for i, nd in enumerate(doc.nodes)}
     missing = [b for b in skeleton.names if b not in by_name]

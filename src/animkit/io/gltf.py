@@ -5,7 +5,8 @@
 * :func:`load_scene` -- what :func:`animkit.load` returns for ``.gltf``/``.glb``: an :class:`animkit.io.Scene`
   with one skeleton per skin, one :class:`SkinnedMesh` per mesh primitive instance, and the animations.
 * :func:`save_glb` -- write a document (or a rig + skinned mesh + clips via :func:`build_document`) to ``.glb``.
-* :func:`bake_to_npz` -- world matrices of every node and deformed vertices of every skinned/morphed primitive.
+* :func:`bake` -- world matrices of every node and deformed vertices of every skinned/morphed primitive at given
+  times (``animkit bake --matrices`` writes them: :mod:`animkit.io.bake`).
 * :func:`document_from_motion` / :func:`motion_from_document` -- a :class:`animkit.rig.Motion` (BVH-style
   skeleton and frames) as a glTF document, and a skin's animation sampled back into a Motion.
 
@@ -32,42 +33,55 @@ from ._gltf_read import DEFAULT_MAX_DEPTH, GltfWarning, read_document
 from ._gltf_rig import JointRest, clips_from_document
 from ._gltf_types import (
     GltfAnimation,
+    GltfCamera,
     GltfChannel,
     GltfDocument,
+    GltfImage,
+    GltfLight,
+    GltfMaterial,
     GltfMesh,
     GltfNode,
+    GltfPointerChannel,
     GltfPrimitive,
     GltfSampler,
     GltfSkin,
+    GltfTexture,
 )
 from .scene import Scene
 
 __all__ = [
     "GltfAnimation",
+    "GltfCamera",
     "GltfChannel",
     "GltfDocument",
+    "GltfImage",
+    "GltfLight",
+    "GltfMaterial",
     "GltfMesh",
     "GltfNode",
+    "GltfPointerChannel",
     "GltfPrimitive",
     "GltfSampler",
     "GltfSkin",
+    "GltfTexture",
     "GltfWarning",
     "SkinnedMesh",
     "add_animation",
     "bake",
-    "bake_to_npz",
     "deformed_vertices",
     "document_from_motion",
     "export_glb",
     "export_motion_glb",
     "load_scene",
     "motion_from_document",
+    "posed_document",
     "read_gltf",
     "replace_skin_animation",
     "sample_pose",
     "sample_sampler",
     "save_glb",
     "save_scene",
+    "transform_document",
 ]
 
 Array = NDArray[np.float64]
@@ -158,6 +172,16 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
 
     if world is None:
         world = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    # tip joints (animkit's leaf-bone ends) are not bones: they give their parent bone its extent
+    from ._gltf_convert import tip_joints
+
+    k_skin = next((i for i, s in enumerate(doc.skins) if s is skin), None)
+    tip_of = tip_joints(doc, k_skin) if k_skin is not None else {}
+    kept = np.arange(skin.joints.size, dtype=np.int64)
+    if tip_of:
+        tips = set(tip_of.values())
+        kept = np.array([k for k, j in enumerate(skin.joints.tolist()) if j not in tips], dtype=np.int64)
+        skin = GltfSkin(skin.name, skin.joints[kept], skin.inverse_bind_matrices[kept], skin.skeleton)
     joint_set = {int(j): k for k, j in enumerate(skin.joints)}
     # keep the skin's joint order when it already lists parents first (the usual case); else depth-first order
     def joint_parent(node: int) -> int:
@@ -202,8 +226,20 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
     sc = np.linalg.norm(a, axis=1, keepdims=True)
     offsets = parent_from_node[:, :3, 3]
     rots = quat_from_matrix(a / np.where(sc > 0, sc, 1.0))
-    skel = Skeleton.from_arrays(names, parents, offsets, rest_rotations=rots)
-    return skel, order
+    extents = None
+    if tip_of:
+        bone_nodes = skin.joints[order]
+        ext = np.zeros((len(names), 3))
+        for b in range(len(names) - 1, -1, -1):  # first child's offset, as Skeleton.from_arrays does
+            if parents[b] >= 0:
+                ext[parents[b]] = offsets[b]
+        for b, node in enumerate(bone_nodes.tolist()):
+            if node in tip_of:
+                t = np.linalg.solve(world[node], world[tip_of[node]])[:3, 3]
+                ext[b] = t
+        extents = ext
+    skel = Skeleton.from_arrays(names, parents, offsets, extents, rest_rotations=rots)
+    return skel, kept[order]  # indices into the file's skin joints (tip joints skipped)
 
 
 def load_scene(
@@ -292,19 +328,15 @@ def load_scene(
 
 
 def frame_times(anim: GltfAnimation | None, fps: float = 30.0) -> Array:
-    """Frame times 0, 1/fps, ... up to and including the animation's last key (just [0] without animation)."""
+    """Frame times 0, 1/fps, ... up to and including the animation's last key (just [0] without animation):
+    :func:`animkit.rig.frame_times` of the animation's duration."""
+    from ..rig.motion import frame_times as _frame_times
+
     if fps <= 0 or not np.isfinite(fps):
         raise InvalidInputError(f"fps must be positive and finite, got {fps}")
     if anim is None:
         return np.zeros(1)
-    end = anim.duration
-    n = int(np.floor(end * fps + 1e-9)) + 1
-    if n > 10_000_000:
-        raise InvalidInputError(f"{n} frames at fps={fps} is too many")
-    t = np.arange(n) / fps
-    if t[-1] < end - 1e-9:
-        t = np.append(t, end)
-    return t
+    return _frame_times(anim.duration, fps)
 
 
 def deformed_vertices(doc: GltfDocument, animation: int | str | None, times: ArrayLike) -> dict[str, Array]:
@@ -349,7 +381,25 @@ def bake(
     times: ArrayLike | None = None,
     fps: float | None = None,
 ) -> dict[str, np.ndarray]:
-    """The arrays :func:`bake_to_npz` writes, as a dict (see there)."""
+    """World matrices of every node and deformed vertices of every skinned or morphed primitive at ``times``.
+
+    Parameters
+    ----------
+    source : path or GltfDocument
+    animation : int or str, optional
+        Animation index or name (default the first; the rest pose when the file has none).
+    times : array_like (T,), optional
+        Seconds; outside the keys the pose clamps to the end keys.
+    fps : float, optional
+        Sample from 0 to the animation's end at this rate (default 30 when ``times`` is not given).
+
+    Returns
+    -------
+    dict
+        ``times[T]``, ``node_names[N]`` (glTF node order), ``node_world[T, N, 4, 4]`` (row-major, translation in
+        ``[..., :3, 3]``) and ``vertices_n{NODE}_p{PRIM}[T, V, 3]`` per skinned or morphed primitive (world
+        space).  ``animkit bake --matrices`` writes them (:func:`animkit.io.bake.bake_file`).
+    """
     doc = source if isinstance(source, GltfDocument) else read_document(source)
     idx = doc.animation_index(animation)
     if times is not None and fps is not None:
@@ -381,43 +431,6 @@ def bake(
     return out
 
 
-def bake_to_npz(
-    path: str | os.PathLike[str],
-    out: str | os.PathLike[str],
-    animation: int | str | None = None,
-    times: ArrayLike | None = None,
-    fps: float | None = None,
-) -> dict[str, np.ndarray]:
-    """Bake a glTF animation to an ``.npz`` file (written atomically).
-
-    Parameters
-    ----------
-    path : path
-        ``.gltf`` or ``.glb`` model.
-    out : path
-        The ``.npz`` to write.
-    animation : int or str, optional
-        Animation index or name (default the first; the rest pose when the file has none).
-    times : array_like (T,), optional
-        Seconds; outside the keys the pose clamps to the end keys.
-    fps : float, optional
-        Sample from 0 to the animation's end at this rate (default 30 when ``times`` is not given).
-
-    Returns
-    -------
-    dict
-        What was written: ``times[T]``, ``node_names[N]`` (glTF node order), ``node_world[T, N, 4, 4]`` (row-major,
-        translation in ``[..., :3, 3]``) and ``vertices_n{NODE}_p{PRIM}[T, V, 3]`` per skinned or morphed
-        primitive (world space).
-    """
-    from .._fileio import atomic_write
-
-    arrays = bake(path, animation, times, fps)
-    with atomic_write(out) as fh:
-        np.savez(fh, **arrays)  # type: ignore[arg-type]
-    return arrays
-
-
 def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None,
              extensions: dict[str, Any] | None = None) -> None:
     """Write ``document`` to ``path`` as ``.glb`` (atomic: temp file, fsync, rename).
@@ -425,7 +438,9 @@ def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator:
     The output passes the Khronos glTF-Validator with no errors or warnings: skinned mesh nodes are moved to the
     scene root without transform (their vertices do not move: the spec ignores that transform), skin weights are
     written with float32 sums of exactly 1 and unused slots at joint 0 / weight 0, every POSITION and animation
-    input accessor has min/max, views are 4-byte aligned.  Materials, textures and cameras are not written.
+    input accessor has min/max, views are 4-byte aligned.  Materials, textures, images (embedded), samplers,
+    cameras, ``KHR_lights_punctual`` lights, ``KHR_animation_pointer`` channels, node names and extras are written
+    as the document has them.
     ``extensions``: root-level extension objects by name (declared in ``extensionsUsed``).
     """
     from ._gltf_write import write_glb
@@ -461,6 +476,10 @@ def export_glb(
     cubic: str = "exact",
     fps: float = 30.0,
     spring_bones: Any = None,
+    materials: Any = (),
+    cameras: Any = (),
+    lights: Any = (),
+    name: str | None = None,
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -484,6 +503,15 @@ def export_glb(
     spring_bones : animkit.dynamics.SpringBones, optional
         Spring chains and colliders on ``skeleton``, written as the ``VRMC_springBone`` 1.0 extension (see
         :mod:`animkit.io._gltf_vrm`).
+    materials : sequence of GltfMaterial
+        Materials; a mesh picks one with its ``material`` key (index or name).
+    cameras, lights : sequence of GltfCamera / GltfLight or (item, world_from_item (4, 4)) pairs
+        Placed on root nodes of their names; clip channels ``cameras/<n>/yfov|zoom``,
+        ``lights/<n>/intensity|color`` and ``materials/<n>/color|emissive`` are written as
+        ``KHR_animation_pointer`` channels (see :func:`animkit.io._gltf_rig.document_from_rig`).
+    name : str, optional
+        The skin's name (Blender names the armature after it; default ``"armature"``).  Leaf bones get tip joints
+        ``<bone>_end`` at their extents, so that bone displays show every segment.
     """
     from ._gltf_rig import document_from_rig
 
@@ -491,7 +519,8 @@ def export_glb(
         meshes = [meshes]
     if not isinstance(clips, (list, tuple)):
         clips = [clips]
-    doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps)
+    doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps, materials=materials, cameras=cameras,
+                            lights=lights, name=name)
     doc, ext = _spring_extension(doc, skeleton, spring_bones)
     save_glb(path, doc, extensions=ext)
     return doc
@@ -505,8 +534,6 @@ def export_motion_glb(path: str | os.PathLike[str], motion: Any, *, spring_bones
     translation tracks where the motion has them, optionally a bone mesh; ``spring_bones`` (on the motion's
     skeleton) is written as the ``VRMC_springBone`` extension.
     """
-    from ._gltf_convert import document_from_motion
-
     doc = document_from_motion(motion, with_mesh=with_mesh, name=name)
     doc, ext = _spring_extension(doc, motion.skeleton, spring_bones)
     save_glb(path, doc, extensions=ext)
@@ -523,6 +550,69 @@ def _spring_extension(doc: GltfDocument, skeleton: Any, spring_bones: Any) -> tu
     return add_spring_bones(doc, spring_bones, bone_nodes(doc, skeleton))
 
 
+def posed_document(scene: Scene, pose: ArrayLike, translations: ArrayLike | None = None, *,
+                   skin: int = 0) -> GltfDocument:
+    """The glTF document of ``scene`` with skin ``skin``'s joints set to ``pose`` (everything else kept).
+
+    The joints' node rotations become ``q_node_rest q_joint`` and their translations ``t_node_rest + M^T row``
+    (the exact inverse of how :func:`load_scene` reads a joint's channels), the bind matrices stay, so every viewer
+    shows the skinned mesh in the pose; materials, textures, cameras, lights and animations are kept.
+
+    Parameters
+    ----------
+    scene : Scene
+        What :func:`load_scene` returned for a glTF file.
+    pose : array_like (J, 3)
+        Joint values of ``scene.skeletons[skin]`` (radians), as :func:`animkit.rig.forward_kinematics` takes.
+    translations : array_like (J, 3), optional
+        Motion translation rows.
+    """
+    from dataclasses import replace
+
+    from .._shapes import as_float_array
+    from ..rig.angles import joint_rotations
+    from ..transforms import matrix_from_quat, quat_conjugate, quat_from_matrix, quat_multiply, quat_normalize
+
+    doc = scene.extras.get("document")
+    if not isinstance(doc, GltfDocument) or not scene.skeletons:
+        raise InvalidInputError("posed_document needs a glTF scene with a skin (from animkit.io.gltf.load_scene)")
+    if not 0 <= skin < len(scene.skeletons):
+        raise InvalidInputError(f"skin must be in [0, {len(scene.skeletons)}), got {skin}")
+    sk = scene.skeletons[skin]
+    p = as_float_array("pose", pose, trailing=(sk.n_bones, 3))
+    tr = None if translations is None else as_float_array("translations", translations, trailing=(sk.n_bones, 3))
+    if p.shape != (sk.n_bones, 3) or (tr is not None and tr.shape != p.shape):
+        raise InvalidInputError(f"pose (and translations) must be ({sk.n_bones}, 3), got {p.shape}")
+    order = scene.extras["skeleton_joint_order"][skin]
+    joint_nodes = doc.skins[skin].joints
+    # tip joints (animkit's leaf ends) are not bones: the bones are the skin joints listed by the order
+    nodes = list(doc.nodes)
+    q_joint = quat_from_matrix(joint_rotations(sk, p))
+    for b in range(sk.n_bones):
+        nd = nodes[int(joint_nodes[int(order[b])])]
+        if nd.matrix is not None:
+            raise InvalidInputError(f"joint node {nd.name!r} has a matrix and cannot be posed")
+        q_rest = quat_normalize(np.asarray(nd.rotation, dtype=float))
+        rot = quat_normalize(quat_multiply(q_rest, q_joint[b]))
+        t = np.asarray(nd.translation, dtype=float)
+        if tr is not None and np.any(tr[b] != 0):
+            m_r = matrix_from_quat(quat_multiply(np.asarray(sk.rest_rotations[b], dtype=float),
+                                                 quat_conjugate(q_rest)))
+            t = t + m_r.T @ tr[b]
+        nodes[int(joint_nodes[int(order[b])])] = replace(nd, rotation=rot, translation=t)
+    return replace(doc, nodes=tuple(nodes))
+
+
+def transform_document(doc: GltfDocument, scale: float = 1.0, rotation: Any = None) -> GltfDocument:
+    """``doc`` scaled by ``scale`` and turned by ``rotation`` (3, 3) about the origin, baked into its data:
+    node translations and their tracks times ``scale``, the roots' transforms and tracks rotated, mesh positions
+    and morph deltas scaled, inverse bind matrices ``D IBM D^-1``; every vertex lands at ``rotation @ (scale v)``
+    (see :mod:`animkit.io._gltf_units`)."""
+    from ._gltf_units import transform_document as _transform
+
+    return _transform(doc, scale, rotation)
+
+
 def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> GltfDocument:
     """Write an :class:`animkit.io.Scene` to ``.glb``: a glTF scene is re-written from its document (node
     graph, meshes, skins, animations kept); any other scene (e.g. BVH) from its skeleton, meshes and clips
@@ -533,8 +623,6 @@ def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> Gl
         return doc
     motion = scene.motion
     if motion is not None:  # a BVH scene: the sampled motion is exact
-        from ._gltf_convert import document_from_motion
-
         doc = document_from_motion(motion, with_mesh=bool(options.get("with_mesh", True)))
         save_glb(path, doc)
         return doc

@@ -23,10 +23,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._gltf_access import _Ctx, _get, _index, _list, _numbers, _view, check_uri
 from ._gltf_types import GltfCamera, GltfImage, GltfLight, GltfMaterial, GltfNode, GltfTexture
 
 if TYPE_CHECKING:
-    from ._gltf_read import _Ctx
     from ._gltf_types import GltfDocument
 
 __all__ = ["KEPT_EXTENSIONS", "POINTER_PROPERTIES", "pointer_of", "properties_json", "read_properties",
@@ -147,8 +147,6 @@ def _sniff_mime(data: bytes, uri: str | None) -> str | None:
 
 
 def _image(ctx: _Ctx, im: dict[str, Any], ptr: str, folder: Path | None) -> GltfImage:
-    from ._gltf_read import _get, _index, _view, check_uri
-
     name = _get(ctx, im, "name", ptr, "str", "")
     mime = _get(ctx, im, "mimeType", ptr, "str")
     uri = _get(ctx, im, "uri", ptr, "str")
@@ -185,16 +183,12 @@ def _image(ctx: _Ctx, im: dict[str, Any], ptr: str, folder: Path | None) -> Gltf
 
 
 def _factor(ctx: _Ctx, obj: Any, key: str, ptr: str, n: int, default: list[float]) -> np.ndarray:
-    from ._gltf_read import _numbers
-
     v = _numbers(ctx, obj, key, ptr, n, default)
     v.flags.writeable = False
     return v
 
 
 def _material(ctx: _Ctx, m: dict[str, Any], i: int, n_textures: int) -> GltfMaterial:
-    from ._gltf_read import _get
-
     ptr = f"/materials/{i}"
     name = _get(ctx, m, "name", ptr, "str", f"material_{i}")
     pbr = _get(ctx, m, "pbrMetallicRoughness", ptr, "dict", {})
@@ -216,8 +210,6 @@ def _material(ctx: _Ctx, m: dict[str, Any], i: int, n_textures: int) -> GltfMate
 
 
 def _camera(ctx: _Ctx, c: dict[str, Any], i: int) -> GltfCamera:
-    from ._gltf_read import _get
-
     ptr = f"/cameras/{i}"
     name = _get(ctx, c, "name", ptr, "str", f"camera_{i}")
     kind = _get(ctx, c, "type", ptr, "str", required=True)
@@ -245,8 +237,6 @@ def _camera(ctx: _Ctx, c: dict[str, Any], i: int) -> GltfCamera:
 
 
 def _light(ctx: _Ctx, lt: Any, i: int) -> GltfLight:
-    from ._gltf_read import _get
-
     ptr = f"/extensions/{LIGHTS}/lights/{i}"
     if not isinstance(lt, dict):
         raise ctx.err("a light must be an object", ptr)
@@ -276,8 +266,6 @@ def read_properties(ctx: _Ctx, nodes: list[GltfNode], folder: Path | None) -> di
     Returns the :class:`GltfDocument` fields as a dict (``nodes`` updated in place in the list).  Warns once
     (:class:`GltfWarning`) naming the extensions of ``extensionsUsed`` that are not kept.
     """
-    from ._gltf_read import _get, _index, _list
-
     doc = ctx.doc
     textures_raw = _list(ctx, "textures")
     materials = tuple(_material(ctx, m, i, len(textures_raw)) for i, m in enumerate(_list(ctx, "materials")))

@@ -31,11 +31,7 @@ DESIGN = ROOT / "docs" / "design.md"
 
 # Edges the table forbids that are still there, each with the reason it waits.  The test fails when one of them
 # is gone (so the list only shrinks): remove the entry then.
-KNOWN: dict[tuple[str, str], str] = {
-    ("animkit.demo.model", "animkit.cli.render_cmd"):
-        "load_drawables / RenderSource (what `animkit render` draws for a file) move from cli/render_cmd.py to "
-        "animkit.render once the interop branch's edits of that file have landed",
-}
+KNOWN: dict[tuple[str, str], str] = {}
 
 
 @dataclass(frozen=True)

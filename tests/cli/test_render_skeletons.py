@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from _helpers import DATA, run_cli
-from animkit.cli.render_cmd import load_drawables
+from animkit.render import load_drawables
 from animkit.io.bvh import read_bvh, write_bvh
 
 CMU = DATA / "bvh" / "cmu_02_01.bvh"

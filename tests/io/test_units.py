@@ -86,7 +86,7 @@ def test_convert_to_meters_and_from_z_up(tmp_path: Path) -> None:
 
 
 def test_render_to_meters_keeps_the_figure(tmp_path: Path) -> None:
-    from animkit.cli.render_cmd import load_drawables
+    from animkit.render import load_drawables
 
     a = np.asarray(load_drawables(CMU, still=True).meshes[0].positions)[0]
     b = np.asarray(load_drawables(CMU, still=True, to_meters=True).meshes[0].positions)[0]

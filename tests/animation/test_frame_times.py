@@ -41,9 +41,9 @@ def test_bad_input(bad: tuple[float, float]) -> None:
 
 def test_every_sampler_uses_the_rule(tmp_path) -> None:
     """Fox "Walk" (0.7083 s) at 30 fps: render, convert (BVH), bake, Clip.resample and the binding all give 23."""
-    from animkit.render import load_drawables
     from animkit.io._gltf_convert import motion_from_document
     from animkit.io.gltf import bake, read_gltf
+    from animkit.render import load_drawables
 
     doc = read_gltf(FOX)
     walk = doc.animations[doc.animation_index("Walk")]

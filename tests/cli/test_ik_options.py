@@ -116,3 +116,31 @@ def test_glb_out_is_validator_clean(tmp_path: Path) -> None:
     assert run_cli("ik", FOX, "--handle", "b_Head_05=0,100,80", "--out", outs[0]) == 0
     assert run_cli("ik", CMU, "--handle", "LeftHand=10,15,5", "--out", outs[1]) == 0
     assert_gltf_clean(*outs)
+
+
+def test_chain_mask_is_the_chain_from_the_root_minus_the_pins() -> None:
+    sk = read_bvh(CMU).skeleton
+    mask = ik.chain_mask(sk, ["LeftHand", "LeftFingerBase"], chain_root="LeftArm", pins=["LeftForeArm"])
+    want = {"LeftArm", "LeftHand", "LeftFingerBase"}  # LeftArm .. LeftHand .. LeftFingerBase, forearm pinned
+    assert mask is not None and {sk.names[j] for j in np.flatnonzero(mask)} == want
+    assert ik.chain_mask(sk, ["LeftHand"]) is None
+    assert list(np.flatnonzero(~ik.chain_mask(sk, ["LeftHand"], pins=["Hips"]))) == [0]
+    with pytest.raises(InvalidInputError, match="not above"):
+        ik.chain_mask(sk, ["RightHand"], chain_root="LeftArm")
+    with pytest.raises(InvalidInputError, match="no bone 'Nope'"):
+        ik.chain_mask(sk, ["LeftHand"], pins=["Nope"])
+
+
+def test_pose_file_round_trip(tmp_path: Path) -> None:
+    from animkit.io.posefile import pose_to_json, read_pose_file
+
+    m = read_bvh(CMU).motion
+    sk = m.skeleton
+    p = tmp_path / "pose.json"
+    tr = {"Hips": [float(v) for v in m.translations[7, 0]]}
+    p.write_text(json.dumps({"pose": pose_to_json(sk, m.rotations[7]), "translations": tr}))
+    pose, t = read_pose_file(p, sk)
+    assert_allclose(pose, m.rotations[7], atol=1e-12)
+    assert t is not None
+    assert_allclose(t[0], m.translations[7, 0], atol=0)
+    assert np.all(t[1:] == 0)

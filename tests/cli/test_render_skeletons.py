@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from _helpers import DATA, run_cli
-from animkit.render import load_drawables
 from animkit.io.bvh import read_bvh, write_bvh
+from animkit.render import load_drawables
 
 CMU = DATA / "bvh" / "cmu_02_01.bvh"
 

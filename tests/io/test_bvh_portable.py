@@ -157,8 +157,8 @@ def test_bvh_to_glb_keeps_every_end_site_as_a_tip_joint(tmp_path: Path) -> None:
 def test_two_bone_lecture_rig_shows_both_segments(tmp_path: Path) -> None:
     """The lecture's two-bone arm: its glb has a tip joint, so a display joining joints to their parents
     (three.js SkeletonHelper, ``render --bones``) draws two segments, the second ending at the tip."""
-    from animkit.render import load_drawables
     from animkit.io.gltf import export_glb
+    from animkit.render import load_drawables
 
     sk = Skeleton.from_lecture([{"name": "upper", "parent": None, "extent": [0, 1, 0]},
                                 {"name": "fore", "parent": "upper", "extent": [1, 0, 0]}])

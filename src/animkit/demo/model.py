@@ -25,8 +25,8 @@ def run_model_demo(path: Path, out: Path, n_frames: int, fps: float, wh: tuple[i
                backend: str) -> DemoResult:
     """The demo on a user's glTF or BVH file: render its animation, plot its curves, glb, summary."""
     from .. import load
-    from ..render.drawables import load_drawables
     from ..render import render_frames
+    from ..render.drawables import load_drawables
 
     if not path.exists():
         raise FileNotFoundError(2, "No such file", str(path))

@@ -348,6 +348,34 @@ def solve(
                   frames=frames[0] if frames else None)
 
 
+def chain_mask(skeleton: Skeleton, bones: Any, *, chain_root: str | None = None, pins: Any = ()
+               ) -> NDArray[np.bool_] | None:
+    """The bones IK may move, as the ``active`` argument of :func:`solve` (``(J,)`` bool), or None (all).
+
+    ``chain_root``: only the bones from it down to each of ``bones`` (the handles' bones, names) move; it must be
+    an ancestor of (or one of) them.  ``pins``: bone names held at their start values.  With neither, None.
+    """
+    pins = tuple(pins)
+    if chain_root is None and not pins:
+        return None
+    names = list(skeleton.names)
+    for b in (*([chain_root] if chain_root else []), *pins):
+        if b not in names:
+            raise InvalidInputError(f"no bone {b!r} in the rig (bones: {', '.join(names[:12])})")
+    active = np.ones(skeleton.n_bones, dtype=bool)
+    if chain_root is not None:
+        root = names.index(chain_root)
+        active[:] = False
+        for hb in bones:
+            chain = list(reversed(skeleton.chain(hb)))  # root .. bone
+            if root not in chain:
+                raise InvalidInputError(f"--chain-root {chain_root!r} is not above handle bone {hb!r}")
+            active[chain[chain.index(root):]] = True
+    for b in pins:
+        active[names.index(b)] = False
+    return active
+
+
 def _restricted(skeleton: Any, active: ArrayLike) -> Any:
     """``skeleton`` with its ``dof_mask`` limited to ``active`` ((J,) per bone or (J, 3) per DoF, bool)."""
     from dataclasses import replace

@@ -8,15 +8,7 @@ import click
 
 from ..demo.scenario import DEMO_SPLINES
 from ..errors import InvalidInputError
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    parts = text.lower().replace("*", "x").split("x")
-    try:
-        w, h = (int(p) for p in parts)
-    except ValueError as err:
-        raise InvalidInputError(f"--size must look like 480x360, got {text!r}") from err
-    return w, h
+from ._options import parse_size
 
 
 @click.command("demo")
@@ -43,18 +35,19 @@ def demo(ctx: click.Context, out: Path, spline: str, frames: int, fps: float, si
     spline_report.txt, demo_keys.clip.json and summary.txt.  With --mocap FILE.bvh: the clip retargeted onto
     the humanoid as mocap.gif (mocap.mp4), mocap.glb and summary.txt (the whole clip unless --frames is given).
     """
+    size = parse_size(size_text, "480x360")
     if mocap is not None:
         from ..demo.mocap import run_mocap_demo
 
         if model is not None:
             raise InvalidInputError("--mocap and --model are exclusive")
         given = ctx.get_parameter_source("frames") != click.core.ParameterSource.DEFAULT
-        res = run_mocap_demo(mocap, out, fps=fps, frames=frames if given else None, size=_parse_size(size_text),
+        res = run_mocap_demo(mocap, out, fps=fps, frames=frames if given else None, size=size,
                              progress=not no_progress, backend=backend)
         click.echo(res.summary.split("\n\nbone mapping")[0].rstrip())
         return
     from ..demo.pipeline import run_demo
 
-    result = run_demo(out, spline=spline, frames=frames, fps=fps, size=_parse_size(size_text), model=model,
+    result = run_demo(out, spline=spline, frames=frames, fps=fps, size=size, model=model,
                       progress=not no_progress, backend=backend)
     click.echo(result.summary.rstrip())

@@ -22,19 +22,9 @@ import click
 
 from ..errors import InvalidInputError
 from ..render.drawables import load_drawables
+from ._options import parse_size
 
 __all__ = ["render"]
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    parts = text.lower().replace("*", "x").split("x")
-    try:
-        w, h = (int(p) for p in parts)
-    except ValueError as err:
-        raise InvalidInputError(f"--size must look like 640x480, got {text!r}") from err
-    if not (8 <= w <= 8192 and 8 <= h <= 8192):
-        raise InvalidInputError(f"--size must be between 8x8 and 8192x8192 pixels, got {text!r}")
-    return w, h
 
 
 @click.command("render")
@@ -67,7 +57,7 @@ def render(file: Path, out: Path, frame_spec: str | None, fps: float | None, siz
     """Render FILE (glTF skinned/animated, or BVH) to OUT: a PNG, a GIF or an MP4, camera fitted to the motion."""
     from ..render import available_backends, iter_frames, save_animation, save_image
 
-    size = _parse_size(size_text)
+    size = parse_size(size_text, "640x480")
     suffix = out.suffix.lower()
     if suffix not in (".png", ".gif", ".mp4"):
         raise InvalidInputError(f"-o must end in .png, .gif or .mp4, got {out.name!r}")

@@ -8,16 +8,17 @@ Choosing
   every call, so a test or a user can change it while a process runs.  There is no global setter.
 * ``"numba"`` always takes the compiled kernel (an error naming the ``fast`` extra when numba is missing);
   ``"numpy"`` never does.
-* ``"auto"`` takes numba only when it pays, *counting the cost of getting the kernel ready*: importing numba
-  (~0.3 s), then loading the kernel from numba's on-disk cache (~0.05-0.3 s) or, on a first run, compiling it
-  (seconds).  Each kernel declares what numpy and numba cost per unit of work (a :class:`Kernel`, measured on the
-  benchmark machine); the policy adds up the numpy work this process has already done with a kernel, and switches
-  to numba once the time numba would have saved on that work covers the cost of readying it (the ski-rental
-  rule: never more than about twice the better choice's cost).  A kernel once compiled or loaded in this process
-  is ready, and from then on ``auto`` uses it for every call of at least ``Kernel.min_work``.
-  So a one-shot command on a small file never imports numba, a long job (a batch, the editor) moves to compiled
-  kernels as soon as they pay, and installing the ``fast`` extra never makes a command markedly slower, first
-  run included.
+* ``"auto"`` takes numba only when it pays, *counting the cost of getting the kernel ready*
+  (:func:`readying_seconds`): importing numba (:data:`IMPORT_SECONDS`), starting numba's runtime when this is the
+  first compiled kernel of the process (:data:`RUNTIME_SECONDS`), then loading the kernel from numba's on-disk
+  cache (``Kernel.load_seconds``) or, on a first run, compiling it (``Kernel.compile_seconds``), all in seconds.
+  Each kernel declares what numpy and numba cost per unit of work (a :class:`Kernel`, measured on the benchmark
+  machine); the policy adds up the numpy work this process has already done with a kernel, and switches to numba
+  once the time numba would have saved on that work covers the cost of readying it (the ski-rental rule: never
+  more than about twice the better choice's cost).  A kernel once compiled or loaded in this process is ready,
+  and from then on ``auto`` uses it for every call of at least ``Kernel.min_work``.  So a one-shot command on a
+  small file never imports numba, a long job (a batch, the editor) moves to compiled kernels as soon as they pay,
+  and installing the ``fast`` extra never makes a command markedly slower, first run included.
 
 Compiled kernels are cached on disk by numba (``cache=True``, beside their module in ``__pycache__``, or under
 ``NUMBA_CACHE_DIR``); :func:`cached_on_disk` looks for that cache without importing numba.
@@ -49,6 +50,7 @@ __all__ = [
     "choose",
     "mark_ready",
     "numba_available",
+    "readying_seconds",
     "requested",
     "use_threads",
 ]
@@ -58,8 +60,12 @@ ENV_VAR = "ANIMKIT_BACKEND"
 
 Choice = Literal["numpy", "numba"]
 
-# measured on the 2-core benchmark machine (numba 0.68): `import numba` and a kernel's load from numba's cache
-IMPORT_SECONDS = 0.3
+# Measured by `python benchmarks/run.py backend` on the shared 2-core machine (numba 0.68), medians of fresh
+# processes in two runs: `import numba` 0.45 s and 0.78 s; what the first compiled kernel of a process costs beyond
+# its own load (numba's runtime and LLVM start, paid once) 0.98 s and 1.51 s.  A kernel's `load_seconds` is what
+# loading it costs after that (0.01-0.17 s).  docs/design.md, "Backend policy", has the table.
+IMPORT_SECONDS = 0.6
+RUNTIME_SECONDS = 1.2
 # below this much parallel work one thread is as fast as two (thread start-up and the final barrier dominate)
 PARALLEL_MIN_WORK = 50_000
 
@@ -81,9 +87,9 @@ class Kernel:
     numba_seconds : float
         Seconds the compiled kernel takes per unit of work, once loaded.
     compile_seconds : float
-        Seconds to compile the kernel cold (first run, no disk cache).
+        Seconds to compile the kernel cold (first run, no disk cache), beyond numba's runtime start.
     load_seconds : float
-        Seconds to load it from numba's disk cache.
+        Seconds to load it from numba's disk cache, beyond numba's runtime start (:data:`RUNTIME_SECONDS`).
     min_work : float
         Work below which even a ready compiled kernel loses to numpy (call overhead, argument packing).
     """
@@ -212,13 +218,24 @@ def choose(kernel: Kernel, work: float, backend: str | None = None) -> Choice:
             return "numba"
         done = _numpy_work.get(kernel.name, 0.0) + work
         saving = done * max(kernel.numpy_seconds - kernel.numba_seconds, 0.0)
-        cost = (0.0 if "numba" in sys.modules else IMPORT_SECONDS) + (
-            kernel.load_seconds if cached_on_disk(kernel) else kernel.compile_seconds)
-        if saving < cost:
+        if saving < _readying_seconds(kernel):
             _numpy_work[kernel.name] = done
             return "numpy"
         _ready.add(kernel.name)
         return "numba"
+
+
+def readying_seconds(kernel: Kernel) -> float:
+    """What getting ``kernel`` ready would cost this process now, in seconds: ``import numba`` unless numba is
+    imported, numba's runtime start unless a compiled kernel is already ready, then the kernel's load from the disk
+    cache (or its compile when :func:`cached_on_disk` finds no cache)."""
+    with _lock:
+        return _readying_seconds(kernel)
+
+
+def _readying_seconds(kernel: Kernel) -> float:
+    return ((0.0 if "numba" in sys.modules else IMPORT_SECONDS) + (0.0 if _ready else RUNTIME_SECONDS)
+            + (kernel.load_seconds if cached_on_disk(kernel) else kernel.compile_seconds))
 
 
 def mark_ready(kernel: Kernel) -> None:

@@ -53,7 +53,9 @@ def test_auto_pays_back_the_cold_compile_before_switching(monkeypatch):
     # cold: readying costs import (if numba is not imported yet) + 2 s compile; each unit of work saves 0.9 us
     monkeypatch.setattr(backend, "_available", True)
     monkeypatch.setattr(backend, "cached_on_disk", lambda kernel: False)
-    cost = (0.0 if "numba" in sys.modules else backend.IMPORT_SECONDS) + K.compile_seconds
+    cost = backend.readying_seconds(K)
+    assert cost == pytest.approx((0.0 if "numba" in sys.modules else backend.IMPORT_SECONDS)
+                                 + backend.RUNTIME_SECONDS + K.compile_seconds)
     per_unit = K.numpy_seconds - K.numba_seconds
     calls = int(cost / per_unit / 1e5)  # calls of 1e5 units each before the saving covers the cost
     choices = [backend.choose(K, 1e5) for _ in range(calls + 2)]
@@ -66,7 +68,9 @@ def test_auto_pays_back_the_cold_compile_before_switching(monkeypatch):
 def test_auto_with_a_disk_cache_switches_sooner(monkeypatch):
     monkeypatch.setattr(backend, "_available", True)
     monkeypatch.setattr(backend, "cached_on_disk", lambda kernel: True)
-    cost = (0.0 if "numba" in sys.modules else backend.IMPORT_SECONDS) + K.load_seconds
+    cost = backend.readying_seconds(K)
+    assert cost == pytest.approx((0.0 if "numba" in sys.modules else backend.IMPORT_SECONDS)
+                                 + backend.RUNTIME_SECONDS + K.load_seconds)
     needed = cost / (K.numpy_seconds - K.numba_seconds)
     assert backend.choose(K, needed * 0.9) == "numpy"
     assert backend.choose(K, needed * 0.2) == "numba"  # the work done so far counts
@@ -75,6 +79,15 @@ def test_auto_with_a_disk_cache_switches_sooner(monkeypatch):
 def test_auto_without_numba_is_numpy(monkeypatch):
     monkeypatch.setattr(backend, "_available", False)
     assert backend.choose(K, 1e15) == "numpy"
+
+
+def test_the_runtime_start_is_paid_once_per_process(monkeypatch):
+    monkeypatch.setattr(backend, "_available", True)
+    monkeypatch.setattr(backend, "cached_on_disk", lambda kernel: True)
+    other = backend.Kernel("test.other", "animkit.backend", 1e-6, 1e-7, 2.0, 0.1)
+    first = backend.readying_seconds(K)
+    backend.mark_ready(other)  # another kernel is ready: numba's runtime has started
+    assert backend.readying_seconds(K) == pytest.approx(first - backend.RUNTIME_SECONDS)
 
 
 def test_mark_ready_makes_auto_use_numba(monkeypatch):

@@ -59,7 +59,7 @@ KERNEL = Kernel(
     numpy_seconds=1.6e-7,
     numba_seconds=6.5e-8,
     compile_seconds=7.9,
-    load_seconds=0.75,
+    load_seconds=0.13,
     min_work=1,
 )
 

@@ -78,7 +78,7 @@ Points = ArrayLike | Callable[[float], ArrayLike]
 # system, on the shared 2-core benchmark machine under load; numba 0.68; benchmarks/bench_dynamics.py); a cold
 # compile took ~3-6 s
 XPBD_KERNEL = _backend.Kernel("dynamics.xpbd", "animkit.dynamics._xpbd_numba", numpy_seconds=1.4e-7,
-                              numba_seconds=2e-8, compile_seconds=4.0, load_seconds=0.15, min_work=2_000)
+                              numba_seconds=2e-8, compile_seconds=4.0, load_seconds=0.01, min_work=2_000)
 
 
 def _ro(a: Any, dtype: Any = np.float64) -> Any:

@@ -86,7 +86,7 @@ _CHUNK = 512  # sub-steps whose parent transforms are evaluated at once (bounds 
 # collider passes) plus ~6 us per joint update; the compiled loop takes ~0.3 us per joint update, about 1/20 of
 # numpy's time or less (benchmarks/bench_dynamics.py); a cold compile took 5-20 s on the busy 2-core machine
 SPRING_KERNEL = _backend.Kernel("dynamics.springbone", "animkit.dynamics._spring_numba", numpy_seconds=1e-6,
-                                numba_seconds=5e-8, compile_seconds=10.0, load_seconds=0.3)
+                                numba_seconds=5e-8, compile_seconds=10.0, load_seconds=0.17)
 _LEVEL_US, _JOINT_US = 600.0, 6.0
 
 

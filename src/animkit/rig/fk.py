@@ -60,7 +60,7 @@ Array = NDArray[np.floating[Any]]
 #: wins at every size (one pose: ~20 us against ~100 us).
 FK_KERNEL = _backend.Kernel(
     name="rig.fk", module="animkit.rig.kernels", numpy_seconds=5.1e-7, numba_seconds=2.6e-7, compile_seconds=6.0,
-    load_seconds=1.45, min_work=0.0)
+    load_seconds=0.17, min_work=0.0)
 
 _NUMBA_CHUNK = 4096  # poses per chunk when numpy computes the trigonometry for the compiled loop
 _DUMMY: dict[Any, np.ndarray] = {np.float64: np.zeros((1, 1, 3)), np.float32: np.zeros((1, 1, 3), dtype=np.float32)}

@@ -29,7 +29,7 @@ __all__ = ["DQS_KERNEL", "dual_quaternion_skinning"]
 #: 0.8 s to load from numba's disk cache (beyond ``import numba``).
 DQS_KERNEL = _backend.Kernel(
     name="skinning.dqs", module="animkit.skinning._numba", numpy_seconds=7.5e-7, numba_seconds=8.2e-8,
-    compile_seconds=6.0, load_seconds=0.8, min_work=0.0)
+    compile_seconds=6.0, load_seconds=0.07, min_work=0.0)
 
 # frames per chunk so that the (F, V, K, 8) gather stays near 32 MB
 _BLOCK = 1 << 22

@@ -32,7 +32,7 @@ _BLOCK = 1 << 22
 #: compile cold, 1.2 s to load from numba's disk cache (beyond ``import numba``).
 LBS_KERNEL = _backend.Kernel(
     name="skinning.lbs", module="animkit.skinning._numba", numpy_seconds=2.7e-7, numba_seconds=2.3e-8,
-    compile_seconds=3.5, load_seconds=1.2, min_work=0.0)
+    compile_seconds=3.5, load_seconds=0.035, min_work=0.0)
 
 
 @overload

@@ -40,7 +40,7 @@ Fallback = Literal["nearest", "none", "error"]
 #: 3.9e-8 s and numba 1.5e-8 s per pair, 9.7 s to compile cold, 1.0 s to load from numba's disk cache.
 CAPSULE_KERNEL = _backend.Kernel(
     name="skinning.capsule", module="animkit.skinning._numba", numpy_seconds=3.9e-8, numba_seconds=1.5e-8,
-    compile_seconds=9.7, load_seconds=1.0, min_work=0.0)
+    compile_seconds=9.7, load_seconds=0.05, min_work=0.0)
 # Vertices per chunk in the dense (fallback / reference) distance computations: bounds temporaries to ~30 MB.
 _CHUNK = 16384
 

@@ -50,7 +50,7 @@ KERNEL = Kernel(
     numpy_seconds=6.1e-9,
     numba_seconds=2.0e-9,
     compile_seconds=3.3,
-    load_seconds=0.7,
+    load_seconds=0.09,
     min_work=2048,
 )
 

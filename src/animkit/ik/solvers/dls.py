@@ -44,7 +44,7 @@ STALLED = 3  # animkit.ik.IKStatus.STALLED (solve.finish turns it into UNREACHAB
 #: 1.26 s to load from numba's disk cache (beyond ``import numba``).
 DLS_KERNEL = _backend.Kernel(
     name="ik.dls", module="animkit.ik._dls_numba", numpy_seconds=9.5e-5, numba_seconds=1.2e-5, compile_seconds=41.0,
-    load_seconds=1.26, min_work=0.0)
+    load_seconds=0.07, min_work=0.0)
 
 
 _compiled: Any = None  # (animkit.ik._dls_numba, animkit.rig.kernels) once imported: they import numba

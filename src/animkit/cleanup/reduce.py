@@ -218,7 +218,7 @@ def _eval_at(kind: str, v: Array, m: Array, rows: NDArray[np.int64], frames: NDA
     """Curve values (N, D) of channels ``rows`` at ``frames``, between their keys ``prev`` and ``nxt``."""
     C, F, D = v.shape
     i0 = rows * F + prev  # flat (channel, frame) indices: one gather each
-    v0 = np.ascontiguousarray(v).reshape(C * F, D).take(i0, axis=0)
+    v0: Array = np.ascontiguousarray(v).reshape(C * F, D).take(i0, axis=0)
     if kind == "step":
         return v0
     i1 = rows * F + nxt
@@ -228,7 +228,8 @@ def _eval_at(kind: str, v: Array, m: Array, rows: NDArray[np.int64], frames: NDA
     if kind == "linear":
         if rotation:
             return quat_slerp(v0, v1, u)
-        return v0 + u[:, None] * (v1 - v0)
+        lerp: Array = v0 + u[:, None] * (v1 - v0)
+        return lerp
     # cubic Hermite: h00 v0 + h01 v1 + h (h10 m0 + h11 m1), u in [0, 1] over the key interval h
     mf = np.ascontiguousarray(m).reshape(C * F, D)
     u2 = u * u
@@ -665,7 +666,8 @@ def _fk_rounds(motion: Motion, q_all: Array, ch: _Channels, fits: tuple[_Fit, _F
 def _lever_sum(lever: Array, fits: tuple[_Fit, _Fit]) -> Array:
     """The lever bound ``B`` (K, F): ``sum_c L[c, k] err_c(f)``.  A plain loop in einsum (a BLAS matmul of this
     small size spins its threads on a busy machine: 0.3 ms at best, 5 ms on average, 50 ms at worst)."""
-    return np.einsum("ck,cf->kf", lever, np.concatenate([fits[0].err, fits[1].err], axis=0))
+    bound: Array = np.einsum("ck,cf->kf", lever, np.concatenate([fits[0].err, fits[1].err], axis=0))
+    return bound
 
 
 def _height(skel: Any, up_axis: int, units: str) -> float:

@@ -26,7 +26,8 @@ import numpy as np
 
 from .._fileio import atomic_write
 from ..errors import InputFileError, InvalidInputError
-from ._gltf_read import _Ctx, check_uri, load_buffers, parse_json, read_document, split_glb
+from ._gltf_access import _Ctx, check_uri
+from ._gltf_read import load_buffers, parse_json, read_document, split_glb
 from ._gltf_types import GltfAnimation
 from ._gltf_write import _pack, _times32, _unit
 

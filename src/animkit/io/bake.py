@@ -501,7 +501,8 @@ def _continuous_quats(q: Array) -> Array:
         d = np.einsum("fjk,fjk->fj", q[1:], q[:-1])
         s[1:] = np.where(d < 0, -1, 1)
     s = np.cumprod(s, axis=0)
-    return q * s[..., None]
+    out: NDArray[np.floating[Any]] = q * s[..., None]
+    return out
 
 
 # ================================================================================================ facing
@@ -538,7 +539,8 @@ def heading(positions: Array, world_rotation: Array, hips: tuple[int, int] | Non
     n = np.linalg.norm(f, axis=-1, keepdims=True)
     if np.any(n < 1e-12):
         raise InvalidInputError("the first frame has no horizontal heading (hips aligned with the up axis)")
-    return f / n
+    heading: NDArray[np.floating[Any]] = f / n
+    return heading
 
 
 def _face(m: Motion, face: str, up_axis: int) -> Motion:

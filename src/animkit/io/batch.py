@@ -422,7 +422,7 @@ def _connect(distributed: Any, scheduler: str | None, workers: int | None, timeo
 
             from .. import backend
 
-            get_mp_context()  # distributed sets its own preload list once; ours (with distributed first) replaces it
+            get_mp_context()  # type: ignore[no-untyped-call]  # distributed sets its own preload list once; ours (with distributed first) replaces it
             preload = ["distributed", "numpy", "animkit.io.batch", "animkit.io.bvh"]
             if backend.numba_available():  # the compiled kernels, ready before the workers fork
                 preload.append("animkit.io._batch_worker")

@@ -50,9 +50,8 @@ from .channel import Channel
 # (numba 0.68, load ~5; the 1,000-channel rig clip of benchmarks/bench_clips.py): numpy 0.16-0.2 us per
 # channel-frame over 1,000 frames (0.5 us at a single frame, where the fixed number of numpy calls dominates),
 # numba 0.065 us; a cold compile 7.9 s (first call with an empty NUMBA_CACHE_DIR); a load from numba's disk cache
-# 0.75 s when it is the first compiled kernel of the process (numba's runtime starts then; 0.02 s after another
-# kernel).  The compiled pass is faster at
-# every size once ready.
+# 0.13 s beyond numba's runtime start (backend.RUNTIME_SECONDS, paid once per process; benchmarks/run.py backend).
+# The compiled pass is faster at every size once ready.
 KERNEL = Kernel(
     name="animation.packed",
     module="animkit.animation._packed_numba",

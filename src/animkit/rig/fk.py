@@ -56,8 +56,8 @@ Array = NDArray[np.floating[Any]]
 #: The compiled FK family (:mod:`animkit.rig.kernels`); a unit of work is one joint transform (pose x joint).
 #: Measured by ``python benchmarks/run.py backend`` (20000 frames of the 31-joint CMU skeleton, float64, with
 #: translations) on the shared 2-core machine at load ~4.5: numpy 5.1e-7 s and numba 2.6e-7 s per unit, 6.0 s to
-#: compile cold, 1.45 s to load from numba's disk cache (beyond ``import numba``).  Once ready, the compiled kernel
-#: wins at every size (one pose: ~20 us against ~100 us).
+#: compile cold, 0.17 s to load from numba's disk cache beyond numba's runtime start (``backend.RUNTIME_SECONDS``,
+#: paid once per process).  Once ready, the compiled kernel wins at every size (one pose: ~20 us against ~100 us).
 FK_KERNEL = _backend.Kernel(
     name="rig.fk", module="animkit.rig.kernels", numpy_seconds=5.1e-7, numba_seconds=2.6e-7, compile_seconds=6.0,
     load_seconds=0.17, min_work=0.0)

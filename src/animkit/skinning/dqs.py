@@ -26,7 +26,8 @@ __all__ = ["DQS_KERNEL", "dual_quaternion_skinning"]
 #: The compiled DQS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
 #: Measured by ``python benchmarks/run.py backend`` (5000 vertices, 4 influences of 31 bones, 20 frames) on the
 #: shared 2-core machine at load ~4.5: numpy 7.5e-7 s and numba 8.2e-8 s per unit, 6.0 s to compile cold,
-#: 0.8 s to load from numba's disk cache (beyond ``import numba``).
+#: 0.07 s to load from numba's disk cache beyond numba's runtime start (``backend.RUNTIME_SECONDS``, paid once per
+#: process).
 DQS_KERNEL = _backend.Kernel(
     name="skinning.dqs", module="animkit.skinning._numba", numpy_seconds=7.5e-7, numba_seconds=8.2e-8,
     compile_seconds=6.0, load_seconds=0.07, min_work=0.0)

@@ -29,7 +29,8 @@ _BLOCK = 1 << 22
 #: The compiled LBS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
 #: Measured by ``python benchmarks/run.py backend`` (5000 vertices, 4 influences of 31 bones, 100 frames,
 #: float64) on the shared 2-core machine at load ~4.5: numpy 2.7e-7 s and numba 2.3e-8 s per unit, 3.5 s to
-#: compile cold, 1.2 s to load from numba's disk cache (beyond ``import numba``).
+#: compile cold, 0.035 s to load from numba's disk cache beyond numba's runtime start (``backend.RUNTIME_SECONDS``, paid once per
+#: process).
 LBS_KERNEL = _backend.Kernel(
     name="skinning.lbs", module="animkit.skinning._numba", numpy_seconds=2.7e-7, numba_seconds=2.3e-8,
     compile_seconds=3.5, load_seconds=0.035, min_work=0.0)

@@ -37,7 +37,8 @@ Fallback = Literal["nearest", "none", "error"]
 #: The compiled capsule-weights family (:mod:`animkit.skinning._numba`: Morton codes and the culled top-k pass); a
 #: unit of work is one vertex x bone pair.  Measured by ``python benchmarks/run.py backend`` (20000 vertices in
 #: the bind-pose box of the 31-bone CMU skeleton, radius 3) on the shared 2-core machine at load ~4.5: numpy
-#: 3.9e-8 s and numba 1.5e-8 s per pair, 9.7 s to compile cold, 1.0 s to load from numba's disk cache.
+#: 3.9e-8 s and numba 1.5e-8 s per pair, 9.7 s to compile cold, 0.05 s to load from numba's disk
+#: cache beyond numba's runtime start (``backend.RUNTIME_SECONDS``, paid once per process).
 CAPSULE_KERNEL = _backend.Kernel(
     name="skinning.capsule", module="animkit.skinning._numba", numpy_seconds=3.9e-8, numba_seconds=1.5e-8,
     compile_seconds=9.7, load_seconds=0.05, min_work=0.0)

@@ -41,8 +41,8 @@ _CHUNK = 1 << 16  # queries per chunk in the numpy kernel: keeps the temporaries
 # The compiled evaluator (animkit.splines.numba_kernels); one unit of work is one query times one value component.
 # Measured on the 2-core benchmark machine (numba 0.68, numpy 2.4, load ~5): numpy 6.1 ms per 1e6 sorted
 # queries on 1e3 keys, numba 2.0 ms (benchmarks/run.py splines); a cold compile of the scalar and vector kernels
-# 3.3 s (first call with an empty NUMBA_CACHE_DIR); a load from numba's disk cache 0.7 s when it is the first
-# compiled kernel of the process (numba's runtime starts then; later kernels load in ~0.01 s).  Below ~2000 queries the call
+# 3.3 s (first call with an empty NUMBA_CACHE_DIR); a load from numba's disk cache 0.09 s beyond numba's runtime
+# start (backend.RUNTIME_SECONDS, paid once per process; benchmarks/run.py backend).  Below ~2000 queries the call
 # overhead of the compiled path (argument checks, copies to C order) eats its gain.
 KERNEL = Kernel(
     name="splines.ppoly",

@@ -41,7 +41,8 @@ STALLED = 3  # animkit.ik.IKStatus.STALLED (solve.finish turns it into UNREACHAB
 #: a unit of work is one problem x one DoF.  Measured by ``python benchmarks/run.py backend`` (one full-body solve
 #: of the 31-joint CMU skeleton, 96 DoFs, 4 handles, whole ``ik.solve`` calls) on the shared 2-core machine at
 #: load ~4.5: numpy 9.5e-5 s and numba 1.2e-5 s per unit, 41 s to compile cold (with the rig's walk and FK),
-#: 1.26 s to load from numba's disk cache (beyond ``import numba``).
+#: 0.07 s to load from numba's disk cache beyond numba's runtime start (``backend.RUNTIME_SECONDS``, paid once per
+#: process).
 DLS_KERNEL = _backend.Kernel(
     name="ik.dls", module="animkit.ik._dls_numba", numpy_seconds=9.5e-5, numba_seconds=1.2e-5, compile_seconds=41.0,
     load_seconds=0.07, min_work=0.0)

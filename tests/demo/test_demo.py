@@ -109,7 +109,7 @@ def test_glb_reimports_with_the_same_rig_and_duration(result):
 def test_glb_holds_the_keyed_light_camera_zoom_and_colour(result):
     """The clip's cameras/main/zoom, lights/key/intensity and materials/knob/color are KHR_animation_pointer
     tracks of demo.glb (zoom as the camera's yfov), read back as the keyed curves."""
-    from animkit.demo.pipeline import KNOB_COLOR, LIGHT, ZOOM
+    from animkit.demo.scenario import KNOB_COLOR, LIGHT, ZOOM
 
     scene = animkit.load(result.files["glb"])
     doc = scene.extras["document"]

@@ -80,7 +80,6 @@ def _frame_times(duration: float, fps: float) -> np.ndarray:
 def _bvh(path: Path, fps: float | None, frames: str | None, still: bool, bones: bool, style: str,
          weights: str | None, units: dict[str, Any]) -> RenderSource:
     from ..io import load
-    from ..rig import forward_kinematics
 
     if weights is not None:
         raise InvalidInputError("--weights needs a skinned mesh; a BVH file has none (use a glTF file)")
@@ -97,11 +96,7 @@ def _bvh(path: Path, fps: float | None, frames: str | None, still: bool, bones: 
     times = _frame_times(motion.duration, out_fps)[_select(len(_frame_times(motion.duration, out_fps)), frames,
                                                           still)]
     idx = np.clip(np.rint(times * src_fps).astype(np.int64), 0, motion.n_frames - 1)
-    if hasattr(motion, "fk"):
-        fk = motion.fk(idx)  # the motion knows its channel conventions
-    else:
-        trans = None if motion.translations is None else np.asarray(motion.translations)[idx]
-        fk = forward_kinematics(skel, np.asarray(motion.rotations)[idx], trans)
+    fk = motion.fk(idx)
     segments = np.stack([np.asarray(fk.positions), np.asarray(fk.tips)], axis=-2)  # (F, J, 2, 3)
     src = RenderSource(fps=out_fps, times=times)
     # BVH has no capsule radii: they follow the bones' lengths (a metre-scale file and a CMU-unit one look alike)

@@ -1,4 +1,4 @@
-"""The bake schema (animkit.bake/1): every option against an independent computation (scipy forward kinematics from
+"""The bake schema (animkit.bake/2): every option against an independent computation (scipy forward kinematics from
 the raw channel table, matrix columns for 6D, scipy quaternions and rotation vectors, exact unit factors, hand
 finite differences, the facing rule from the hips), the table outputs, glTF, and bad options."""
 
@@ -206,18 +206,94 @@ def test_frame_selection_keeps_source_times() -> None:
     assert_array_equal(z["positions"], bake(CLIP)["positions"][10:31:5])
 
 
-def test_foot_contacts_of_the_walk() -> None:
-    z = bake(CLIP, foot_contacts=True, velocities=True, to_meters=True, dtype="float64")
-    names = z["joint_names"].tolist()
-    assert z["foot_names"].tolist() == ["LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"]
-    c = z["foot_contacts"]
-    assert c.dtype == bool and c.shape == (344, 4)
-    frac = c.mean(0)
-    assert np.all((frac > 0.25) & (frac < 0.75)), frac  # a walk: each foot down part of the time
-    for k, n in enumerate(z["foot_names"].tolist()):
-        speed = np.linalg.norm(z["velocities"][:, names.index(n)], axis=-1)
-        assert speed[c[:, k]].max() <= 0.5 * 17.0 * (1 / 0.45) * 0.0254 + 1e-9  # half a leg length per second
-        assert np.median(speed[~c[:, k]]) > np.median(speed[c[:, k]])
+def gait(fps: float = 60.0, n_steps: int = 6, step_frames: int = 30, speed: float = 1.2):
+    """A synthetic walk with known contacts: hips moving forward at ``speed`` m/s, each foot (ankle and toe)
+    planted on the floor for ``step_frames`` frames, then swung forward a stride in the next ``step_frames``
+    (an arc 10 cm high), the feet alternating (left planted on even steps).  Every rotation is zero; the feet are
+    placed by translation rows (world = hips + leg offsets + row).  Returns the motion and the expected
+    contacts (F, 2) (left, right)."""
+    names = ["Hips", "Spine", "Head", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase",
+             "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"]
+    parents = [-1, 0, 1, 0, 3, 4, 5, 0, 7, 8, 9]
+    offsets = [(0, 0.95, 0), (0, 0.25, 0), (0, 0.5, 0), (0.1, -0.05, 0), (0, -0.42, 0), (0, -0.4, 0), (0, -0.08, 0.12),
+               (-0.1, -0.05, 0), (0, -0.42, 0), (0, -0.4, 0), (0, -0.08, 0.12)]
+    sk = Skeleton.from_arrays(names, parents, np.array(offsets, dtype=float))
+    F = n_steps * step_frames
+    f = np.arange(F)
+    dt = 1.0 / fps
+    hips = np.stack([np.zeros(F), np.full(F, 0.95), speed * f * dt], -1)
+    stride = 2 * speed * step_frames * dt
+    trans = np.zeros((F, len(names), 3))
+    trans[:, 0] = hips - sk.offsets[0]
+    expected = np.zeros((F, 2), dtype=bool)
+    for side, (ankle, lateral) in enumerate(((5, 0.1), (9, -0.1))):
+        ankle_w = np.zeros((F, 3))
+        ankle_w[:, 0] = lateral
+        for k in range(n_steps):
+            fr = slice(k * step_frames, (k + 1) * step_frames)
+            planted = (k + side) % 2 == 0
+            z_stance = stride * ((k + side) // 2) - (stride / 2 if side else 0.0)  # this plant (swing: the last one)
+            if planted:
+                expected[fr, side] = True
+                ankle_w[fr, 1] = 0.08
+                ankle_w[fr, 2] = z_stance
+            else:  # from the previous plant (frame start - 1) to the next (frame end), evenly
+                u = (f[fr] - (k * step_frames - 1)) / (step_frames + 1)
+                ankle_w[fr, 2] = z_stance + stride * u
+                ankle_w[fr, 1] = 0.08 + 0.1 * np.sin(np.pi * u)
+        # world ankle = hips + (lateral, -0.87, 0) + row (zero rotations)
+        trans[:, ankle] = ankle_w - hips - np.array([lateral, -0.87, 0.0])
+    return Motion.from_arrays(sk, np.zeros((F, len(names), 3)), trans, dt, "gait"), expected
+
+
+def test_foot_contacts_of_a_synthetic_gait_are_its_planted_frames(tmp_path) -> None:
+    from animkit.io.bake import bake_motion
+    from animkit.rig import forward_kinematics
+
+    m, expected = gait()
+    # the construction: planted ankles stay still 8 cm up; swinging ones move 2.3 m/s forward
+    pos = forward_kinematics(m.skeleton, m.rotations, m.translations).positions
+    left = pos[:, 5]
+    assert_allclose(left[expected[:, 0], 1], 0.08, atol=1e-12)
+    assert_allclose(np.linalg.norm(np.diff(left[:30], axis=0), axis=-1), 0.0, atol=1e-12)
+    assert (left[31, 2] - left[30, 2]) * 60 == pytest.approx(1.2 * 60 / 31)  # a 1.2 m stride in 31 intervals
+    z = bake_motion(m, foot_contacts=True, dtype="float64")
+    assert z["foot_names"].tolist() == ["left", "right"]
+    assert z["foot_joints"].tolist() == [["LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"],
+                                         ["RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"]]
+    for key in ("foot_contacts", "heel_contacts", "toe_contacts"):
+        assert z[key].dtype == bool and z[key].shape == (180, 2)
+        assert_array_equal(z[key], expected)  # heel and toe are down together: all three are the plants
+    # the same through a BVH file, with the output scaled, Z-up, turned and root-relative
+    write_bvh(tmp_path / "gait.bvh", m)
+    zf = bake(tmp_path / "gait.bvh", foot_contacts=True, scale=100.0, up="z", face="-x", root_relative=True)
+    assert_array_equal(zf["foot_contacts"], expected)
+    # every other frame (30 fps rows): the plants of those frames
+    zs = bake(tmp_path / "gait.bvh", foot_contacts=True, step=2)
+    assert_array_equal(zs["foot_contacts"], expected[::2])
+
+
+def test_foot_contacts_of_the_walk_are_the_cleanup_detectors() -> None:
+    from animkit.cleanup import foot_contacts
+
+    fc = foot_contacts(read_bvh(CLIP).motion)
+    assert fc.spans("left") == [(3, 88), (136, 212), (269, 343)]  # CMU 02_01, 120 fps: three left plants
+    for kw in ({}, {"to_meters": True, "up": "z", "face": "+x", "root_relative": True}, {"scale": 0.5}):
+        z = bake(CLIP, foot_contacts=True, **kw)
+        assert z["foot_names"].tolist() == ["left", "right"]
+        assert_array_equal(z["foot_contacts"], fc.contact)
+        assert_array_equal(z["heel_contacts"], fc.heel)
+        assert_array_equal(z["toe_contacts"], fc.toe)
+    assert z["foot_joints"][:, 2].tolist() == ["LeftFoot", "RightFoot"]
+    z = bake(CLIP, foot_contacts=True, feet_joints="LeftFoot:LeftToeBase")
+    assert z["foot_names"].tolist() == ["left"]
+    assert_array_equal(z["foot_contacts"][:, 0], fc.contact[:, 0])
+    with pytest.raises(InvalidInputError, match="evenly spaced"):
+        bake(CLIP, foot_contacts=True, frames=(0, 1, 5))
+    with pytest.raises(InvalidInputError, match="ask for foot_contacts"):
+        bake(CLIP, feet_joints="LeftFoot")
+    with pytest.raises(InvalidInputError, match="no joint named 'Lfoot'"):
+        bake(CLIP, foot_contacts=True, feet_joints="Lfoot")
 
 
 def test_csv_and_parquet_tables_hold_the_positions(tmp_path) -> None:

@@ -217,25 +217,38 @@ def _split_slides(contact: BoolArray, toe_on: BoolArray, heel: Array, toe: Array
 
 
 def foot_contacts(motion: Motion, feet: Sequence[Foot] | Sequence[str] | str | None = None, *, up_axis: int = 1,
-                  backend: str | None = None, **params: float) -> FootContacts:
+                  backend: str | None = None, points: tuple[Any, Any] | None = None, **params: float
+                  ) -> FootContacts:
     """Foot contacts of a motion (see the module docstring for the rule and :func:`detect_contacts` for options).
 
     Parameters
     ----------
     motion : Motion
+        Its frames are taken as evenly spaced, ``motion.frame_time`` seconds apart.
     feet : sequence of Foot, or joint names for :func:`animkit.cleanup.find_feet`, optional
         Default: found by name.
     up_axis : int
         Up axis of the file (1 for BVH / glTF).
     backend : str, optional
         Forward-kinematics backend.
+    points : (positions, tips), optional
+        Joint positions and bone tips (F, J, 3) of every frame of ``motion`` in rig-local space, when the caller
+        has them already (the bake runs forward kinematics in chunks): no second forward kinematics.
     """
-    from ._fk import motion_points
-
     skel = motion.skeleton
     ft = _resolve_feet(skel, feet, up_axis)
     bh = body_height(skel, up_axis)
-    pos, tips = motion_points(motion, backend)
+    if points is None:
+        from ._fk import motion_points
+
+        pos, tips = motion_points(motion, backend)
+    else:
+        want = (motion.n_frames, skel.n_bones, 3)
+        pos = as_float_array("points[0] (positions)", points[0], trailing=(None, 3))
+        tips = as_float_array("points[1] (tips)", points[1], trailing=(None, 3))
+        if pos.shape != want or tips.shape != want:
+            raise InvalidInputError(f"points must be two arrays of shape {want} (positions, tips), got {pos.shape} "
+                                    f"and {tips.shape}")
     heel, toe = foot_points(pos, tips, ft)
     hc, tc, c = detect_contacts(heel, toe, motion.frame_time, bh, up_axis=up_axis, **params)
     return FootContacts(ft, c, hc, tc, motion.frame_time, bh)

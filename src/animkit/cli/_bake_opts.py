@@ -57,7 +57,10 @@ _OPTIONS: list[Callable[[Any], Any]] = [
                  help="Rotations relative to the parent joint or to the world."),
     click.option("--root-translation", is_flag=True, help="root_translation[F,3]: the root's world position."),
     click.option("--velocities", is_flag=True, help="velocities[F,J,3]: d positions / dt (units per second)."),
-    click.option("--foot-contacts", is_flag=True, help="foot_contacts[F,K] (bool) of the foot joints."),
+    click.option("--foot-contacts", is_flag=True,
+                 help="foot_contacts[F,K], heel_contacts, toe_contacts (bool) per foot (animkit.cleanup's detector)."),
+    click.option("--feet-joints", default=None,
+                 help="With --foot-contacts: ankle joints, e.g. LeftFoot,RightFoot (ankle:toe), when not found by name."),
     click.option("--end-sites", is_flag=True, help="end_positions[F,E,3] of the BVH End Sites."),
     click.option("--fps", type=float, default=None,
                  help="Resample to this rate (rotations by slerp); glTF default 30."),
@@ -83,7 +86,7 @@ _OPTIONS: list[Callable[[Any], Any]] = [
 ]
 
 OPTION_NAMES = ("matrices", "positions", "rotations", "rotation_space", "root_translation", "velocities",
-                "foot_contacts", "end_sites", "fps", "scale", "to_meters", "up", "source_up", "root_relative", "face",
+                "foot_contacts", "feet_joints", "end_sites", "fps", "scale", "to_meters", "up", "source_up", "root_relative", "face",
                 "float32", "compress", "frames", "start", "end", "step", "position_mode", "animation", "times")
 
 
@@ -105,7 +108,7 @@ def options_from_cli(kw: dict[str, Any]) -> Any:
     return BakeOptions(
         positions=v["positions"], rotations=v["rotations"], rotation_space=v["rotation_space"],
         root_translation=v["root_translation"], velocities=v["velocities"], foot_contacts=v["foot_contacts"],
-        end_sites=v["end_sites"], fps=v["fps"], scale=v["scale"], to_meters=v["to_meters"], up=v["up"],
+        feet_joints=v["feet_joints"], end_sites=v["end_sites"], fps=v["fps"], scale=v["scale"], to_meters=v["to_meters"], up=v["up"],
         source_up=v["source_up"], root_relative=v["root_relative"], face=v["face"],
         dtype="float32" if v["float32"] else "float64", compress=v["compress"], matrices=v["matrices"],
         frames=None if v["frames"] is None else tuple(parse_int_list(v["frames"], "--frames")),

@@ -91,7 +91,7 @@ def info(file: Path, no_tree: bool) -> None:
 @bake_options
 @click.option("--quiet", is_flag=True, help="No progress bar, no summary line.")
 def bake(file: Path, out: Path, quiet: bool, **kw: Any) -> None:
-    """Bake FILE (.bvh, .gltf, .glb) to OUT for machine learning (schema animkit.bake/1, docs/dataset.md).
+    """Bake FILE (.bvh, .gltf, .glb) to OUT for machine learning (schema animkit.bake/2, docs/dataset.md).
 
     Default keys: schema, joint_names, joint_parents, fps, times, positions[F,J,3] (float32, file units, the
     file's frame rate).  --matrices writes the pre-schema joint_world[F,J,4,4] / node_world layout instead.

@@ -5,7 +5,8 @@ The schema (``animkit.bake/1``, every key, shape, dtype, unit and frame conventi
 ``schema``, ``joint_names`` (J,), ``joint_parents`` (J,), ``fps``, ``times`` (F,), and what the options ask for:
 ``positions`` (F, J, 3) world positions of the joints (the default), ``rotations`` in a chosen representation
 (``quat`` xyzw, ``6d`` (Zhou et al. 2019), ``axis-angle``, ``matrix``), local (bone to parent) or world,
-``root_translation`` (F, 3), ``velocities`` (F, J, 3), ``foot_contacts`` (F, K), ``end_positions`` (F, E, 3).
+``root_translation`` (F, 3), ``velocities`` (F, J, 3), ``foot_contacts`` (F, K) per foot (the detector of
+:mod:`animkit.cleanup.contacts`, with ``heel_contacts`` and ``toe_contacts``), ``end_positions`` (F, E, 3).
 
 The pipeline on a :class:`~animkit.rig.motion.Motion`: select frames, resample (``fps``: rotations by slerp,
 :meth:`Motion.resample`), scale (``scale`` or ``to_meters``: :func:`animkit.rig.units.scale_motion`), change the
@@ -36,10 +37,9 @@ from numpy.typing import NDArray
 
 from .._fileio import atomic_write
 from ..errors import InputFileError, InvalidInputError, MissingDependencyError
-from ..retarget import leg_length
 from ..rig.fk import forward_kinematics
 from ..rig.motion import Motion
-from ..rig.units import UP_AXES, change_up_axis, rotate_motion, scale_motion
+from ..rig.units import UP_AXES, change_up_axis, rotate_motion, scale_motion, up_axis_rotation
 from ..rig.units import meters_per_unit as _meters_per_unit
 from ..transforms.euler import rotation_about_axis
 from ..transforms.quaternion import quat_from_matrix, quat_log
@@ -62,7 +62,7 @@ __all__ = [
 Array = NDArray[np.floating[Any]]
 Progress = Callable[[str, int, int], None]
 
-SCHEMA = "animkit.bake/1"
+SCHEMA = "animkit.bake/2"  # /2: foot contacts per foot (animkit.cleanup); /1 had one per foot joint
 ROTATION_FORMATS = ("quat", "6d", "axis-angle", "matrix")
 BVH_SUFFIXES = (".bvh",)
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -72,7 +72,8 @@ FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
 _AXIS = {"x": 0, "y": 1, "z": 2}
 _FK_CHUNK = 8192  # frames per forward-kinematics call: (chunk, J, 4, 4) float64 stays a few tens of MB
 # per-frame keys (leading axis F) and the static ones, as save_bake and the packer tell them apart
-FRAME_KEYS = ("times", "positions", "rotations", "root_translation", "velocities", "foot_contacts", "end_positions")
+FRAME_KEYS = ("times", "positions", "rotations", "root_translation", "velocities", "foot_contacts", "heel_contacts",
+              "toe_contacts", "end_positions")
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,12 @@ class BakeOptions:
     velocities : bool
         ``velocities`` (F, J, 3): time derivative of ``positions`` (output units per second).
     foot_contacts : bool
-        ``foot_contacts`` (F, K) bool and ``foot_names`` (K,).
+        Per foot (K legs, left first): ``foot_contacts``, ``heel_contacts``, ``toe_contacts`` (F, K) bool,
+        ``foot_names`` (K,) and ``foot_joints`` (K, 4) (hip, knee, ankle, toe), by
+        :func:`animkit.cleanup.foot_contacts` on the baked frames (after the unit, axis and facing changes).
+    feet_joints : str or None
+        With ``foot_contacts``: the ankle joints (``"LeftFoot,RightFoot"``, each optionally ``ankle:toe``), for
+        skeletons whose feet are not found by name (:func:`animkit.cleanup.find_feet`).
     end_sites : bool
         ``end_names`` (E,), ``end_parents`` (E,), ``end_positions`` (F, E, 3) (BVH End Sites; none for glTF).
     fps : float or None
@@ -138,6 +144,7 @@ class BakeOptions:
     root_translation: bool = False
     velocities: bool = False
     foot_contacts: bool = False
+    feet_joints: str | None = None
     end_sites: bool = False
     fps: float | None = None
     scale: float | None = None
@@ -191,6 +198,8 @@ class BakeOptions:
             raise InvalidInputError("fps resamples the clip; it cannot be combined with frames or step")
         if self.times is not None and self.fps is not None:
             raise InvalidInputError("give times or fps, not both")
+        if self.feet_joints is not None and not self.foot_contacts:
+            raise InvalidInputError("feet_joints names the feet of foot_contacts; ask for foot_contacts too")
         if self.times is not None and not self.matrices:
             raise InvalidInputError("times (arbitrary sample times) go with matrices; use fps for the schema")
         if not self.matrices and not (self.positions or self.rotations or self.root_translation or self.velocities
@@ -411,6 +420,7 @@ def bake_motion(motion: Motion, options: BakeOptions | None = None, *, times: Ar
     rot_shape = {"quat": (4,), "6d": (6,), "axis-angle": (3,), "matrix": (3, 3)}
     rot = np.empty((F, J, *rot_shape[opts.rotations]), dtype=dt) if opts.rotations else None
     end_pos = np.empty((F, E, 3)) if opts.end_sites else None
+    tips = np.empty((F, J, 3)) if opts.foot_contacts else None  # bone tips: the toe point of a foot without toes
     tr = m.translations
     for a in range(0, F, _FK_CHUNK):
         b = min(F, a + _FK_CHUNK)
@@ -418,6 +428,8 @@ def bake_motion(motion: Motion, options: BakeOptions | None = None, *, times: Ar
         w = fk.local_from_bone
         if pos is not None:
             pos[a:b] = w[..., :3, 3]
+        if tips is not None:
+            tips[a:b] = fk.tips
         if rot is not None:
             r = w[..., :3, :3] if opts.rotation_space == "world" else fk.parent_from_bone[..., :3, :3]
             rot[a:b] = _rotation_repr(r, opts.rotations or "")
@@ -441,10 +453,8 @@ def bake_motion(motion: Motion, options: BakeOptions | None = None, *, times: Ar
     }
     root = sk.roots[0] if J else 0
     root_pos = None if pos is None else pos[:, root].copy()
-    if pos is not None and opts.foot_contacts:
-        names, contacts = _foot_contacts(pos, t, m, up_axis)
-        out["foot_names"] = np.array(names, dtype=str).reshape(len(names))
-        out["foot_contacts"] = contacts
+    if pos is not None and tips is not None:
+        out.update(_foot_contacts(m, pos, tips, t, rate, opts.feet_joints, src_up, up))
     if opts.root_relative and pos is not None and root_pos is not None:
         pos -= root_pos[:, None]
         if end_pos is not None:
@@ -548,30 +558,30 @@ def _face(m: Motion, face: str, up_axis: int) -> Motion:
 
 
 # ================================================================================================ foot contacts
-def _foot_contacts(positions: Array, times: Array, motion: Motion, up_axis: int) -> tuple[list[str], NDArray[Any]]:
-    """Foot contacts (F, K) bool of the foot joints (names with Foot / Toe / Ankle).
+def _foot_contacts(motion: Motion, positions: Array, tips: Array, times: Array, rate: float,
+                   feet_joints: str | None, src_up: str, up: str) -> dict[str, NDArray[Any]]:
+    """The contact arrays of :func:`animkit.cleanup.contact_arrays` for the baked rows (positions and tips
+    (F, J, 3) from the bake's own forward kinematics), which must be evenly spaced in time (one row: ``1 / rate``
+    seconds).
 
-    The one detector of the bake, kept in this one function so that the cleanup package's detector replaces it
-    in one call when it lands.  Until then, the classic height-and-speed rule, scale-free: a foot joint touches
-    the ground in a frame when it is within 5 % of the leg length above its floor (the 5th percentile of its
-    heights over the clip, so that a stray frame such as CMU's T-pose frame 0 does not set it) and moves slower
-    than half a leg length per second (``leg_length`` of :mod:`animkit.retarget`: about 4.5 cm and 0.45 m/s
-    for an adult).
+    The skeleton's rest pose (where the detector measures the body height and finds the legs) stays in the
+    file's frame while the rows are in the output's, so the points are turned back to the file's up axis first
+    (the facing turn is about the vertical and the scale is in body heights: neither changes a contact).
     """
-    names = motion.skeleton.names
-    feet = [j for j, n in enumerate(names)
-            if any(k in n.lower() for k in ("foot", "toe", "ankle")) and "end" not in n.lower()]
-    if not feet:
-        raise InvalidInputError("foot contacts: no foot joints found (joint names with Foot, Toe or Ankle)")
-    leg = leg_length(motion.skeleton, up_axis) * 1.0
-    h = positions[:, feet, up_axis]
-    floor = np.percentile(h, 5, axis=0, keepdims=True)
-    low = (h - floor) <= 0.05 * leg
-    if positions.shape[0] >= 2:
-        speed = np.linalg.norm(np.gradient(positions[:, feet], times, axis=0), axis=-1)
-    else:
-        speed = np.zeros_like(h)
-    return [names[j] for j in feet], low & (speed <= 0.5 * leg)
+    from ..cleanup import contact_arrays
+
+    dt = 1.0 / rate
+    if times.size >= 2:
+        step = np.diff(times)
+        dt = float(step[0])
+        if not dt > 0 or np.ptp(step) > 1e-6 * dt:
+            raise InvalidInputError("foot contacts need evenly spaced frames (speeds are measured frame to frame); "
+                                    "select frames with start / end / step instead of a frame list")
+    m = dataclasses.replace(motion, frame_time=dt)
+    if up != src_up:
+        r = up_axis_rotation(src_up, up)  # output = r @ file, so file = r^T @ output: rows @ r
+        positions, tips = positions @ r, tips @ r
+    return contact_arrays(m, feet_joints, up_axis=_AXIS[src_up], points=(positions, tips))
 
 
 # ================================================================================================ matrices

@@ -10,7 +10,8 @@ Layout (``animkit.pack/1``; reading it needs numpy and h5py only, see ``docs/dat
     /clips/stop     (N,)   int64   one past its last row
     /clips/fps      (N,)   float64
     /clips/scale    (N,)   float64 length factor applied (1 without --scale / --to-meters)
-    /skeletons/<k>/joint_names (J,) str, joint_parents (J,) int64 (and end_names, end_parents, foot_names)
+    /skeletons/<k>/joint_names (J,) str, joint_parents (J,) int64 (and end_names, end_parents, foot_names,
+                                                                  foot_joints)
     /skeletons/<k>/offsets (n_k + 1,) int64   row offsets of its clips: clip i of the group is rows
                                               offsets[i]:offsets[i+1]
     /skeletons/<k>/clips   (n_k,) int64       global clip index of each
@@ -39,7 +40,7 @@ from .bake import FRAME_KEYS, SCHEMA, BakeOptions, load_bake
 __all__ = ["PACK_SCHEMA", "check_pack_path", "write_pack"]
 
 PACK_SCHEMA = "animkit.pack/1"
-_STATIC = ("joint_names", "joint_parents", "end_names", "end_parents", "foot_names", "node_names")
+_STATIC = ("joint_names", "joint_parents", "end_names", "end_parents", "foot_names", "foot_joints", "node_names")
 _PER_FRAME = (*FRAME_KEYS, "frames", "joint_world", "end_world", "node_world")  # the last three: --matrices
 
 

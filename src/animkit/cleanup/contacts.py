@@ -238,6 +238,8 @@ def foot_contacts(motion: Motion, feet: Sequence[Foot] | Sequence[str] | str | N
     skel = motion.skeleton
     ft = _resolve_feet(skel, feet, up_axis)
     bh = body_height(skel, up_axis)
+    pos: Array
+    tips: Array
     if points is None:
         from ._fk import motion_points
 

@@ -259,7 +259,8 @@ def fix_foot_skate(
         raise InvalidInputError(f"floor must be a finite height, got {floor!r}")
     skel = motion.skeleton
     if contacts is None:
-        contacts = foot_contacts(motion, feet, up_axis=up_axis, backend=backend, **(contact_options or {}))
+        contacts = foot_contacts(motion, feet, up_axis=up_axis, backend=backend, points=None,
+                                 **(contact_options or {}))
     elif contacts.contact.shape[0] != motion.n_frames:
         raise InvalidInputError(f"contacts has {contacts.contact.shape[0]} frames, the motion {motion.n_frames}")
     ft = contacts.feet

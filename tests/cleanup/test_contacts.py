@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from _synth import gait_points
 
-from animkit.cleanup import contact_arrays, detect_contacts, find_feet, foot_contacts
+from animkit.cleanup import body_height, contact_arrays, detect_contacts, find_feet, foot_contacts
 from animkit.errors import InvalidInputError
 
 
@@ -69,6 +69,23 @@ def test_contact_arrays_for_a_bake(walk):
     assert np.array_equal(arrays["toe_contacts"], fc.toe) and np.array_equal(arrays["heel_contacts"], fc.heel)
     assert arrays["foot_joints"].tolist() == [["LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"],
                                               ["RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"]]
+
+
+def test_given_points_replace_the_forward_kinematics(walk):
+    from animkit.rig import forward_kinematics
+
+    fk = forward_kinematics(walk.skeleton, walk.rotations, walk.translations, backend="numpy")
+    fc = foot_contacts(walk, backend="numpy")
+    given = foot_contacts(walk, points=(fk.positions, fk.tips))
+    assert np.array_equal(given.contact, fc.contact) and np.array_equal(given.toe, fc.toe)
+    # the points are what is measured: the right foot's points sliding 10 body heights per second from frame 100 on
+    pos, tips = fk.positions.copy(), fk.tips.copy()
+    right = [walk.skeleton.index(n) for n in ("RightFoot", "RightToeBase")]
+    pos[100:, right, 0] += (np.arange(walk.n_frames - 100) * 10 * body_height(walk.skeleton) / 120)[:, None]
+    moved = foot_contacts(walk, points=(pos, tips))
+    assert np.array_equal(moved.contact[:, 0], fc.contact[:, 0]) and not moved.contact[101:, 1].any()
+    with pytest.raises(InvalidInputError, match="points must be two arrays of shape"):
+        foot_contacts(walk, points=(fk.positions[:10], fk.tips[:10]))
 
 
 def test_explicit_feet(walk):

@@ -135,6 +135,19 @@ def test_feet_stay_on_the_floor(retargeted):
     for f in rep.feet:
         assert f.contact_frames > 50, f  # the walk plants each foot about half the time
         assert f.lowest_height >= -0.01, f  # metres
+    # the contacts are animkit.cleanup's on the target's legs, and the lowest height is over them
+    from animkit.cleanup import foot_contacts
+
+    m = res.result.motion
+    fc = foot_contacts(m, list(res.result.plan.feet))
+    fk = m.fk()
+    for i, f in enumerate(rep.feet):
+        assert f.contact_frames == int(fc.contact[:, i].sum())
+        leg = res.result.plan.feet[i]
+        bones = [leg.ankle] + ([] if leg.toe is None else [leg.toe])
+        assert [m.skeleton.names[b] for b in bones] == list(f.bones)
+        low = np.minimum(fk.positions[:, bones, 1].min(1), fk.tips[:, bones, 1].min(1))
+        assert f.lowest_height == pytest.approx(low[fc.contact[:, i]].min(), abs=1e-12)
     # the hips follow the source's hips scaled by the hip heights: metre-sized (the CMU file's unit is ~5.6 cm)
     plan = res.result.plan
     hips = res.result.motion.fk().positions[:, plan.hips]

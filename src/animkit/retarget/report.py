@@ -4,10 +4,11 @@
   space (the segment from the bone's joint to its mapped child's joint, or to its tip for a leaf), per frame; the
   report gives the median over all frames (degrees).  Where the two skeletons' proportions differ (CMU's hip joints
   sit lower and further forward than the humanoid's) a bone's figure includes the rest-pose difference.
-* **Feet.**  Per foot of the target (its ``foot`` and ``toe`` bones, joints and tips), the frames where the foot is
-  planted: its lowest point moves slower than 0.3 hip heights per second and lies within 10% of a hip height of its
-  2nd percentile height over the clip.  The report gives the lowest height over those frames (the floor is height 0):
-  negative means the foot sinks into the floor.
+* **Feet.**  Per foot of the target, the frames where it is planted, by the motion-capture cleanup's detector
+  (:func:`animkit.cleanup.detect_contacts` on the heel and toe points of :func:`animkit.cleanup.foot_points`: the
+  foot bone's joint, and the toe bone's joint or the foot bone's tip; thresholds in the target's body heights).
+  The report gives the lowest height over those frames of the foot's points (the joints and tips of its foot and
+  toe bones; the floor is height 0): negative means the foot sinks into the floor.
 * **Clamps.**  Values clamped to the target's joint limits, per joint, and the frames with any clamp.
 """
 
@@ -20,6 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..cleanup.body import Foot, body_height
+from ..cleanup.contacts import detect_contacts, foot_points
 from ..rig import forward_kinematics
 from ..rig.motion import Motion
 from .mapping import BoneMapping
@@ -141,9 +144,8 @@ def quality_report(
     motion: Motion,
     source_segments: Array,
     directions: Sequence[tuple[int, int, int, int]],
-    feet: Sequence[tuple[str, tuple[int, ...]]],
+    feet: Sequence[Foot],
     *,
-    hip_height: float,
     scale: float,
     clamps: NDArray[np.int64],
     clamped_frames: NDArray[np.bool_],
@@ -154,26 +156,25 @@ def quality_report(
     :meth:`animkit.retarget.RetargetPlan.apply`, which passes its ``directions`` and ``feet``).
 
     ``source_segments`` (F, n, 3) are the source's segment vectors of ``directions`` per frame (see
-    :func:`segment_vectors`); ``hip_height`` is the target's (the contact thresholds scale with it).
+    :func:`segment_vectors`); ``feet`` the target's legs (the contact thresholds are in the
+    target's body heights, :func:`animkit.cleanup.body_height`).
     """
     tgt = mapping.target
     F = motion.n_frames
     tdirs = [(k, kd) for k, kd, _, _ in directions]
-    foot_bones = sorted({b for _, bs in feet for b in bs})
     seg_t = np.zeros((F, len(tdirs), 3))
-    tp = np.zeros((F, len(foot_bones), 3))
-    ttips = np.zeros((F, len(foot_bones), 3))
+    tp = np.zeros((F, tgt.n_bones, 3))  # joints and bone tips per frame (the feet's points come from them)
+    ttips = np.zeros((F, tgt.n_bones, 3))
     ext_t = np.asarray(tgt.extents, dtype=float)
     chunk = 8192
     for c0 in range(0, F, chunk):
         c1 = min(F, c0 + chunk)
         tr = None if motion.translations is None else motion.translations[c0:c1]
-        m = forward_kinematics(tgt, motion.rotations[c0:c1], tr, backend=backend).local_from_bone
-        seg_t[c0:c1] = segment_vectors(m, ext_t, tdirs)
-        mf = m[:, foot_bones]
-        tp[c0:c1] = mf[..., :3, 3]
-        ttips[c0:c1] = np.einsum("fjik,jk->fji", mf[..., :3, :3], ext_t[foot_bones]) + mf[..., :3, 3]
-        del m, mf
+        fk = forward_kinematics(tgt, motion.rotations[c0:c1], tr, backend=backend)
+        seg_t[c0:c1] = segment_vectors(fk.local_from_bone, ext_t, tdirs)
+        tp[c0:c1] = fk.positions
+        ttips[c0:c1] = fk.tips
+        del fk
     ang = _angles_deg(seg_t, source_segments)  # (F, n)
     bones = []
     for i, pair in enumerate(mapping.pairs):
@@ -183,25 +184,17 @@ def quality_report(
         else:
             bones.append(BoneQuality(pair.target, pair.source, pair.confidence, float(np.nanmedian(col)),
                                      float(np.nanmax(col))))
-    col_of = {b: i for i, b in enumerate(foot_bones)}
     out_feet = []
     up = up_axis
-    H = hip_height
-    ft = motion.frame_time
-    for side, fb in feet:
-        cols = [col_of[b] for b in fb]
-        pts = np.concatenate([tp[:, cols], ttips[:, cols]], axis=1)  # (F, p, 3)
-        low_i = np.argmin(pts[..., up], axis=1)
-        low = pts[np.arange(F), low_i]
-        h = low[:, up]
-        if F > 1:
-            v = np.linalg.norm(np.gradient(pts, ft, axis=0), axis=-1)  # (F, p)
-            speed = v[np.arange(F), low_i]
-        else:
-            speed = np.zeros(F)
-        contact = (speed < 0.3 * H) & (h <= np.percentile(h, 2) + 0.1 * H)
-        lowest = float(h[contact].min()) if contact.any() else float("nan")
-        out_feet.append(FootQuality(side, tuple(tgt.names[b] for b in fb), int(contact.sum()), lowest))
+    if feet:
+        heel, toe = foot_points(tp, ttips, feet)
+        _, _, contact = detect_contacts(heel, toe, motion.frame_time, body_height(tgt, up), up_axis=up)
+    for i, foot in enumerate(feet):
+        fb = [foot.ankle] + ([] if foot.toe is None else [foot.toe])
+        h = np.concatenate([tp[:, fb, up], ttips[:, fb, up]], axis=1).min(axis=1)  # the foot's lowest point
+        c = contact[:, i]
+        lowest = float(h[c].min()) if c.any() else float("nan")
+        out_feet.append(FootQuality(foot.name, tuple(tgt.names[b] for b in fb), int(c.sum()), lowest))
     cl = {tgt.names[j]: int(clamps[j].sum()) for j in range(tgt.n_bones) if clamps[j].sum()}
     return RetargetReport(tuple(bones), tuple(out_feet), cl, int(np.asarray(clamped_frames).sum()), F, scale,
                           mapping.unmapped_target, mapping.unmapped_source)

@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._shapes import as_float_array
+from ..cleanup.body import Foot
 from ..errors import InvalidInputError
 from ..rig import Skeleton, bind_pose, forward_kinematics, joint_angles_from_local
 from ..rig.motion import Motion
@@ -207,8 +208,9 @@ class RetargetPlan:
         Per pair ``(target bone, target child, source bone, source child)`` of the segment the quality report
         measures (-1 children when the pair has no segment: a leaf without extents); a child equal to the bone
         means its tip.
-    feet : tuple of (str, tuple of int)
-        Target foot names ("l", "r") and the target bones (foot, toe) whose joints and tips make the foot.
+    feet : tuple of animkit.cleanup.Foot
+        The target's legs (named "l", "r"): thigh, shin, foot and toe bones (toe None when the leg has none), whose
+        contacts the quality report detects.
     """
 
     mapping: BoneMapping
@@ -219,7 +221,7 @@ class RetargetPlan:
     hips_source: int
     up_axis: int
     directions: tuple[tuple[int, int, int, int], ...]
-    feet: tuple[tuple[str, tuple[int, ...]], ...]
+    feet: tuple[Foot, ...]
     _levels: tuple[_Level, ...] = field(repr=False)
     _rest_local: Array = field(repr=False)  # (Jt, 3, 3) rest local rotation of each target joint
     _hips_parent: tuple[Array, Array] = field(repr=False)  # rest world rotation and position of the hips' parent
@@ -352,8 +354,8 @@ class RetargetPlan:
         rep = None
         if report:
             rep = quality_report(self.mapping, out, np.concatenate(src_segs), self.directions, self.feet,
-                                 hip_height=hip_height(tgt, self.hips, up), scale=self.scale, clamps=clamps,
-                                 clamped_frames=clamped_frames, up_axis=up, backend=be)
+                                 scale=self.scale, clamps=clamps, clamped_frames=clamped_frames, up_axis=up,
+                                 backend=be)
         return RetargetResult(out, self, rep, clamps, int(clamped_frames.sum()), in_place)
 
     def calibrated(self, motion: Motion | None = None, *, world_from_bone: ArrayLike | None = None,
@@ -712,10 +714,12 @@ def plan_retarget(
         hips_parent = (np.eye(3), np.zeros(3))
     roles_t = bone_roles(tgt, up_axis).roles
     feet = []
-    for s in ("l", "r"):
-        bones = tuple(j for j, r in enumerate(roles_t) if r in (f"foot.{s}", f"toe.{s}"))
-        if bones:
-            feet.append((s, bones))
+    for s in ("l", "r"):  # each leg as animkit.cleanup's Foot (its contact detector reads ankle and toe)
+        role = {r.split(".")[0]: j for j, r in enumerate(roles_t) if r.endswith(f".{s}")}
+        if "foot" in role:
+            ankle = role["foot"]
+            knee = role.get("shin", max(int(tgt.parents[ankle]), 0))
+            feet.append(Foot(s, role.get("thigh", max(int(tgt.parents[knee]), 0)), knee, ankle, role.get("toe")))
     hinges = []
     for i, k in enumerate(tix.tolist()):  # hinges whose parent is a mapped ball joint (it can roll)
         p = int(tgt.parents[k])

@@ -13,6 +13,7 @@ from _helpers import DATA
 from animkit.animation import load_clip, motion_from_clip
 from animkit.characters import humanoid_skeleton
 from animkit.cli.main import main
+from animkit.errors import InvalidInputError
 from animkit.io.bvh import read_bvh
 from animkit.io.retargeting import load_retarget_source, load_retarget_target, retarget_file
 from animkit.retarget import hip_height, leg_length, plan_retarget, retarget
@@ -213,6 +214,27 @@ def test_bvh_and_clip_outputs_read_back(walk, tmp_path):
     m = motion_from_clip(clip, humanoid_skeleton(), fps=30)
     assert m.n_frames == r2.result.motion.n_frames == 86
     assert_allclose(m.fk().positions, r2.result.motion.fk().positions, atol=1e-9)
+
+
+def test_postprocess_runs_before_the_file_is_written(tmp_path):
+    from dataclasses import replace
+
+    head = humanoid_skeleton().index("head")
+
+    def nod(m):  # 0.3 rad about x on the head, every frame
+        rot = m.rotations.copy()
+        rot[:, head, 0] += 0.3
+        return replace(m, rotations=rot)
+
+    plain = retarget_file(WALK, "humanoid", tmp_path / "plain.clip.json", fps=30)
+    post = retarget_file(WALK, "humanoid", tmp_path / "post.clip.json", fps=30, postprocess=nod)
+    assert_allclose(post.result.motion.rotations[:, head, 0], plain.result.motion.rotations[:, head, 0] + 0.3,
+                    atol=1e-12)
+    m = motion_from_clip(load_clip(tmp_path / "post.clip.json"), humanoid_skeleton(), fps=30)
+    assert_allclose(m.fk().positions, post.result.motion.fk().positions, atol=1e-9)  # the file has the nod
+    with pytest.raises(InvalidInputError, match="postprocess must return a Motion of the same skeleton and frames"):
+        retarget_file(WALK, "humanoid", tmp_path / "bad.bvh", postprocess=lambda m: m.take([0, 1]))
+    assert not (tmp_path / "bad.bvh").exists()
 
 
 def test_command_line_report(tmp_path, capsys):

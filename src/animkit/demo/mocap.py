@@ -1,15 +1,18 @@
 """``animkit demo --mocap FILE.bvh``: a motion capture clip played on the built-in skinned humanoid.
 
 :func:`run_mocap_demo` retargets the clip onto :func:`animkit.characters.default_character`
-(:func:`animkit.io.retargeting.retarget_file`, resampled to the demo's frame rate), skins every frame, renders
-them with a camera that follows the hips (GIF, and MP4 with the ``video`` extra) and writes the character with the
-clip as ``.glb`` and the bone mapping and quality report as ``summary.txt``.
+(:func:`animkit.io.retargeting.retarget_file`, resampled to the demo's frame rate), swings the ponytail's spring bones
+on top of the retargeted body (:func:`animkit.demo.secondary.swing_springs`, the main demo's secondary motion: the
+mocap has no ponytail, so without it the ponytail would stay at rest), skins every frame, renders them with a camera
+that follows the hips (GIF, and MP4 with the ``video`` extra) and writes the character with the clip (ponytail
+included) as ``.glb`` and the bone mapping, spring figures and quality report as ``summary.txt``.
 """
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -52,12 +55,18 @@ def run_mocap_demo(
     Returns
     -------
     DemoResult
-        ``poses``/``translations`` hold the retargeted motion; ``extras["retarget"]`` the
-        :class:`animkit.io.retargeting.RetargetFileResult`.
+        ``poses``/``translations`` hold the retargeted motion with the ponytail swung; ``extras["retarget"]`` the
+        :class:`animkit.io.retargeting.RetargetFileResult`, ``extras["springs"]`` the spring figures
+        (:func:`animkit.demo.secondary.swing_springs`).
     """
+    from dataclasses import replace
+
+    from ..characters import default_character
     from ..errors import InvalidInputError
     from ..io.retargeting import retarget_file
     from ..render import Camera, Mesh, fit_camera, iter_frames
+    from ..rig.motion import Motion
+    from .secondary import swing_springs
 
     path = Path(bvh)
     if path.suffix.lower() != ".bvh":
@@ -72,15 +81,26 @@ def run_mocap_demo(
     notes: list[str] = []
     files: dict[str, Path] = {}
     t_all = time.perf_counter()
+    swing: dict[str, Any] = {}
+    springs_s = [0.0]
+
+    def swing_ponytail(m: Motion) -> Motion:  # secondary motion on the retargeted body, before the glb is written
+        t = time.perf_counter()
+        poses, info = swing_springs(default_character(), m.rotations, m.translations, m.fps)
+        swing.update(info)
+        springs_s[0] = time.perf_counter() - t
+        return replace(m, rotations=poses)
+
     with _stages(4, progress) as step:
-        step("retarget")
+        step("retarget + springs")
         t0 = time.perf_counter()
         files["glb"] = out / "mocap.glb"
-        rf = retarget_file(path, "humanoid", files["glb"], fps=fps)
+        rf = retarget_file(path, "humanoid", files["glb"], fps=fps, postprocess=swing_ponytail)
         res = rf.result
         motion = res.motion
         ch = rf.target.character
-        timings["retarget"] = time.perf_counter() - t0
+        timings["retarget"] = time.perf_counter() - t0 - springs_s[0]
+        timings["springs"] = springs_s[0]
 
         step("skinning")
         t0 = time.perf_counter()
@@ -125,6 +145,9 @@ def run_mocap_demo(
         f"character   : {ch.name}: {ch.skeleton.n_bones} bones, {ch.n_vertices} vertices",
         f"retarget    : {len(res.mapping.pairs)} of {ch.skeleton.n_bones} bones mapped, root motion scale "
         f"{res.plan.scale:.6g}, {res.n_clamped} values clamped to joint limits",
+        (f"springs     : {', '.join(swing['bones'])} (unmapped, swung by spring bones on the retargeted body): "
+         f"swing up to {swing['max_swing_deg']:.1f} deg, closest tail {swing['min_clearance_m'] * 1000:.1f} mm "
+         "from a collider" if swing else "springs     : none"),
         f"render      : backend {info.backend if info is not None else '?'}, {size[0]}x{size[1]}",
         "files       :",
     ]
@@ -141,4 +164,5 @@ def run_mocap_demo(
     with atomic_write(files["summary"], "w", encoding="utf-8") as fh:
         fh.write(text)
     return DemoResult(out, files, n, fps, size, "mocap", str(info.backend if info is not None else ""), timings,
-                      notes, np.arange(n) / fps, poses, trans, summary=text, extras={"retarget": rf})
+                      notes, np.arange(n) / fps, poses, trans, summary=text,
+                      extras={"retarget": rf, "springs": swing})

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 __all__ = ["swing_springs"]
 
 
-def swing_springs(character: Any, poses: NDArray[Any], translations: NDArray[Any], fps: float
+def swing_springs(character: Any, poses: NDArray[Any], translations: NDArray[Any] | None, fps: float
                   ) -> tuple[NDArray[Any], dict[str, Any]]:
     """Poses (F, J, 3) with the spring bones of ``character`` simulated over ``poses`` / ``translations``.
 

@@ -18,8 +18,8 @@ parent (a Mixamo armature at 0.01) has joint positions in world units; writing b
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -342,6 +342,7 @@ def retarget_file(
     limits: bool = True,
     report: bool = True,
     backend: str | None = None,
+    postprocess: Callable[[Motion], Motion] | None = None,
 ) -> RetargetFileResult:
     """Retarget the motion of ``src`` onto ``onto`` and write ``out`` (see the module docstring).
 
@@ -359,6 +360,10 @@ def retarget_file(
         See :func:`load_retarget_source`.
     scale, in_place, limits, report, backend
         See :func:`animkit.retarget.plan_retarget` and :meth:`animkit.retarget.RetargetPlan.apply`.
+    postprocess : callable(Motion) -> Motion, optional
+        Applied to the retargeted motion before it is written (same skeleton and frames; ``animkit demo
+        --mocap`` swings the humanoid's spring bones here); ``result.motion`` is what it returns (the report
+        describes the retarget before it).
 
     Raises
     ------
@@ -388,6 +393,12 @@ def retarget_file(
     else:
         res = plan.apply(world_from_bone=source.world_from_bone, frame_time=source.frame_time, name=name,
                          in_place=in_place, limits=limits, report=report, backend=backend)
+    if postprocess is not None:
+        post = postprocess(res.motion)
+        if not (isinstance(post, Motion) and post.skeleton.same_as(res.motion.skeleton)
+                and post.n_frames == res.motion.n_frames):
+            raise InvalidInputError("postprocess must return a Motion of the same skeleton and frames")
+        res = replace(res, motion=post)
     motion = res.motion
     if suffix == ".bvh":
         from .bvh import write_bvh
@@ -407,8 +418,6 @@ def retarget_file(
             doc = add_animation(target.path, o, anim)
             name = doc["animations"][-1]["name"]
         else:
-            from dataclasses import replace
-
             from ._gltf_rig import document_from_rig
             from .gltf import save_glb
 

@@ -13,7 +13,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from scipy.spatial.transform import Rotation
 
 import animkit.io
-from animkit.io.gltf import bake, export_glb, read_gltf, sample_sampler
+from animkit.io.gltf import GltfWarning, bake, export_glb, read_gltf, sample_sampler
 from animkit.rig import Skeleton
 
 # the validator helpers live in test_gltf_export.py (tests/io is not on sys.path under --import-mode=importlib)
@@ -259,3 +259,50 @@ def test_skeleton_only_export_reads_back_as_a_skeleton(tmp_path: Path) -> None:
     back_fk = forward_kinematics(back.skeleton, np.zeros((3, 3))).positions
     assert_allclose(back_fk, rest_fk, atol=1e-6)
     assert back.clips and back.clips[0].duration == pytest.approx(clip().duration)
+
+
+@pytest.mark.parametrize("frame_time", [0.0083333, 1 / 120])  # CMU's rounded 120 fps, and 120 fps exactly
+def test_a_120_fps_cmu_clip_exports_at_any_rate_and_round_trips(tmp_path: Path, frame_time: float) -> None:
+    """Euler channels are baked over their keys and a frame grid; where a key and a grid point round to one
+    float32 time (k * 1/120 against j / 30, or the clip's own 120.0005 fps grid) they are one sample, so the file
+    keeps strictly increasing float32 times and plays the motion."""
+    from _helpers import DATA
+    from animkit.animation import clip_from_motion
+    from animkit.io.bvh import read_bvh
+    from animkit.rig.motion import Motion
+
+    m0 = read_bvh(DATA / "bvh" / "cmu_02_01.bvh").motion
+    m = Motion.from_arrays(m0.skeleton, m0.rotations, m0.translations, frame_time, "walk")
+    clip = clip_from_motion(m)
+    extent = float(np.ptp(m.fk().positions.reshape(-1, 3), axis=0).max())
+    for fps in (m.fps, 30.0):  # the clip's own rate (the editor exports at its document's) and the default
+        p = tmp_path / f"walk_{fps:.0f}.glb"
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a baked track merges its samples quietly
+            export_glb(p, m.skeleton, [], [clip], fps=fps)
+        doc = read_gltf(p)
+        anim = doc.animations[0]
+        for s in anim.samplers:
+            assert s.input.dtype == np.float32 or np.array_equal(s.input, s.input.astype(np.float32))
+            assert np.all(np.diff(s.input.astype(np.float32)) > 0)
+        assert anim.duration == pytest.approx(m.duration, abs=1e-6)
+        # the file's joints, sampled by the glTF sampler at the frame times, are where FK of the motion puts them
+        nodes = [[n.name for n in doc.nodes].index(b) for b in m.skeleton.names]
+        world = doc.world_matrices(0, m.times)[:, nodes]
+        assert_allclose(world[..., :3, 3], m.fk().positions, atol=2e-6 * extent)
+    # validator-clean, the rate that used to fail included
+    report = validate(tmp_path / f"walk_{m.fps:.0f}.glb")[0]
+    assert problems(report) == []
+
+
+def test_keys_closer_than_a_float32_step_move_to_the_next_float32_time(tmp_path: Path) -> None:
+    sk = Skeleton.from_arrays(["root", "tip"], [-1, 0], [[0, 0, 0], [0, 1, 0]])
+    t = np.array([0.0, 1.0, 1.0 + 5e-8, 2.0])  # a deliberate jump at t = 1 (linear keys 50 ns apart)
+    ch = Channel("bones/root/translation", t, np.array([[0, 0, 0], [1, 0, 0], [5, 0, 0], [5, 0, 0]], float),
+                 "linear")
+    with pytest.warns(GltfWarning, match=r"1 key time\(s\) less than a float32 step .* moved to the next float32"):
+        export_glb(tmp_path / "jump.glb", sk, [], [Clip("jump", 2.0, [ch])])
+    s = read_gltf(tmp_path / "jump.glb").animations[0].samplers[0]
+    one = np.float32(1.0)
+    assert_array_equal(s.input, np.array([0.0, one, np.nextafter(one, np.float32(2)), 2.0], dtype=np.float32))
+    assert_allclose(s.output[:, 0], [0, 1, 5, 5])  # the values are kept: the jump is still there

@@ -150,6 +150,51 @@ def _frame_grid(t0: float, t1: float, fps: float) -> Array:
     return t
 
 
+# glTF stores key times as float32.  Two rules keep every valid clip exportable (strictly increasing float32 times),
+# for the tracks whose times would collide after rounding (any other keeps its float64 times; the writer rounds):
+# a baked track is sampled at float32 times (its keys and a frame grid rounded to float32, merged where they round
+# to the same value: a 1/120 s key and a 1/30 s grid point 1e-17 s apart are one sample), so it holds the curve
+# exactly at the times written; a track written key for key keeps its values and moves a key that would collide
+# with the one before it to the next float32 time after it (with a warning: keys less than a float32 step apart).
+def _collide32(t: Array) -> bool:
+    return bool(t.size > 1 and np.any(np.diff(np.asarray(t, dtype=np.float64).astype(np.float32)) <= 0))
+
+
+def _bake_times(times: Array, t0: float, t1: float, fps: float) -> tuple[Array, Array]:
+    """Times (T,) of a track baked at ``fps`` over the keys ``times``, and where to sample the curve for them:
+    the keys and the frame grid, or, where two of them round to one float32 time, the distinct float32 values
+    (sampled at those times, clamped to [t0, t1])."""
+    t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)]))
+    if not _collide32(t):
+        return t, t
+    t = np.unique(t.astype(np.float32)).astype(np.float64)
+    return t, np.clip(t, t0, t1)
+
+
+def _key_times(times: Array, path: str) -> Array:
+    """Key times, strictly increasing after rounding to float32: where a key rounds onto (or before) the previous
+    one, the keys become float32 values and that key moves to the next float32 number after the previous one (a
+    :class:`GltfWarning` says how many moved and how far)."""
+    if not _collide32(times):
+        return np.asarray(times, dtype=np.float64)
+    t32 = np.asarray(times, dtype=np.float64).astype(np.float32)
+    import warnings
+
+    from ._gltf_read import GltfWarning
+
+    out = t32.copy()
+    moved = 0
+    for k in range(1, out.size):  # only reached for a track with colliding keys
+        if out[k] <= out[k - 1]:
+            out[k] = np.nextafter(out[k - 1], np.float32(np.inf))
+            moved += 1
+    shift = float(np.abs(out.astype(np.float64) - np.asarray(times, dtype=np.float64)).max())
+    warnings.warn(f"channel {path!r}: {moved} key time(s) less than a float32 step after the previous key moved "
+                  f"to the next float32 time (glTF stores float32 times; at most {shift:.3g} s)", GltfWarning,
+                  stacklevel=4)
+    return out.astype(np.float64)
+
+
 def _bone_rotations(skel: Any, bone: int, angles: Array) -> Array:
     """Local rotation matrices (T, 3, 3) of ``bone`` posed by ``angles`` (T, 3), by the rig's FK model."""
     from ..rig.fk import parent_from_bone_transforms
@@ -176,8 +221,8 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
         # joint angles -> full local rotation quaternions, baked (Euler interpolation is not slerp); the rig's own
         # bone-to-parent transform gives R_rest A R(pose) A^T for every joint kind (ball, hinge, ...)
         skel, bone = euler
-        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)])) if times.size > 1 else times
-        ang = np.asarray(channel.sample(t), dtype=float)
+        t, ts = _bake_times(times, t0, t1, fps) if times.size > 1 else (_key_times(times, channel.path), times)
+        ang = np.asarray(channel.sample(ts), dtype=float)
         if ang.ndim == 1:  # a hinge angle: component 0 of the pose row
             ang = np.stack([ang, np.zeros_like(ang), np.zeros_like(ang)], axis=-1)
         local = _bone_rotations(skel, bone, ang)
@@ -199,11 +244,11 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
 
         vals = frame(np.asarray(channel.values, dtype=float))
         if kind == "step" or times.size == 1:
-            return GltfSampler(times, vals, "STEP")
+            return GltfSampler(_key_times(times, channel.path), vals, "STEP")
         if kind in ("slerp", "linear"):
-            return GltfSampler(times, vals, "LINEAR")
-        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)]))
-        return GltfSampler(t, frame(np.asarray(channel.sample(t), dtype=float)), "LINEAR")
+            return GltfSampler(_key_times(times, channel.path), vals, "LINEAR")
+        t, ts = _bake_times(times, t0, t1, fps)
+        return GltfSampler(t, frame(np.asarray(channel.sample(ts), dtype=float)), "LINEAR")
     if channel.value_type != "float":
         raise InvalidInputError(f"channel {channel.path!r}: glTF animates numbers only, got {channel.value_type}")
     if (left is not None or right is not None) and tuple(channel.value_shape) == (4,):
@@ -222,9 +267,9 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
     shift = 0.0 if offset is None else np.asarray(offset, dtype=float).reshape(1, width)
     vals = np.asarray(channel.values, dtype=float).reshape(times.size, width) + shift
     if kind == "step" or times.size == 1:
-        return GltfSampler(times, vals, "STEP")
+        return GltfSampler(_key_times(times, channel.path), vals, "STEP")
     if kind == "linear":
-        return GltfSampler(times, vals, "LINEAR")
+        return GltfSampler(_key_times(times, channel.path), vals, "LINEAR")
     spline = channel.spline
     coeffs = getattr(spline, "coeffs", None)
     knots = getattr(spline, "knots", None)
@@ -241,10 +286,9 @@ def _sampler_for(channel: Channel, cubic: str, fps: float, euler: tuple[Any, int
         in_t[1:] = 3 * c[0] * h**2 + 2 * c[1] * h + c[2]
         in_t[0] = out_t[0]
         out_t[-1] = in_t[-1]
-        return GltfSampler(kn, v + shift, "CUBICSPLINE", in_t, out_t)
-    t = _frame_grid(t0, t1, fps)
-    t = np.unique(np.concatenate([times, t]))
-    return GltfSampler(t, np.asarray(channel.sample(t), dtype=float).reshape(t.size, width) + shift, "LINEAR")
+        return GltfSampler(_key_times(kn, channel.path), v + shift, "CUBICSPLINE", in_t, out_t)
+    t, ts = _bake_times(times, t0, t1, fps)
+    return GltfSampler(t, np.asarray(channel.sample(ts), dtype=float).reshape(t.size, width) + shift, "LINEAR")
 
 
 def _piston_sampler(channel: Channel, skel: Any, bone: int, fps: float) -> GltfSampler:
@@ -257,10 +301,10 @@ def _piston_sampler(channel: Channel, skel: Any, bone: int, fps: float) -> GltfS
         raise InvalidInputError(f"channel {channel.path!r}: glTF key times must be >= 0, got {t0}")
     kind = channel.kind
     if kind in ("step", "linear") or times.size == 1:
-        t = times  # the translation is affine in the DoF: the keys reproduce it exactly
+        t, ts = _key_times(times, channel.path), times  # the translation is affine in the DoF: keys reproduce it
     else:
-        t = np.unique(np.concatenate([times, _frame_grid(t0, t1, fps)]))
-    vals = np.asarray(channel.sample(t), dtype=float).reshape(t.size, -1)
+        t, ts = _bake_times(times, t0, t1, fps)
+    vals = np.asarray(channel.sample(ts), dtype=float).reshape(t.size, -1)
     pose = np.zeros((t.size, len(skel.names), 3))
     pose[:, bone, 0] = vals[:, 0]
     trans = np.asarray(parent_from_bone_transforms(skel, pose)[:, bone, :3, 3], dtype=float)

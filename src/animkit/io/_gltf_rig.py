@@ -45,13 +45,16 @@ Array = NDArray[np.float64]
 
 
 class JointRest:
-    """What the reader needs of a skin joint: its bone name and the skeleton's rest rotation (x, y, z, w) of it."""
+    """What the reader needs of a skin joint: its bone name, the skeleton's rest rotation (x, y, z, w) of it and,
+    optionally, the (3, 3) map from its node's translation to the bone's Motion translation row (scale included;
+    default: the rotation ``R_rest(skeleton) R_rest(node)^-1``, exact without scaled ancestors)."""
 
-    __slots__ = ("name", "rest_rotation")
+    __slots__ = ("name", "rest_rotation", "translation_map")
 
-    def __init__(self, name: str, rest_rotation: Any) -> None:
+    def __init__(self, name: str, rest_rotation: Any, translation_map: Any = None) -> None:
         self.name = name
         self.rest_rotation = quat_normalize(np.asarray(rest_rotation, dtype=float))
+        self.translation_map = None if translation_map is None else np.asarray(translation_map, dtype=float)
 
 
 # ------------------------------------------------------------------------------------------------ glTF -> Clip
@@ -93,9 +96,12 @@ def clips_from_document(doc: GltfDocument, joints: Mapping[int, JointRest] | Non
                     left = quat_conjugate(quat_normalize(np.asarray(nd.rotation, dtype=float)))
                 elif joint is not None and c.path == "translation":
                     # M_R = R_rest(skeleton) R_rest(node)^-1 turns node-frame displacements into the parent's
-                    m_r = quat_multiply(joint.rest_rotation, quat_conjugate(quat_normalize(
-                        np.asarray(nd.rotation, dtype=float))))
-                    right = matrix_from_quat(m_r)
+                    # (the reader's translation_map: the same with the parent node's scale, into world units)
+                    if joint.translation_map is not None:
+                        right = joint.translation_map
+                    else:
+                        right = matrix_from_quat(quat_multiply(joint.rest_rotation, quat_conjugate(quat_normalize(
+                            np.asarray(nd.rotation, dtype=float)))))
                     offset = -np.asarray(nd.translation, dtype=float)
                 chans.append(_channel_of(sample_sampler, path, s, c.path == "rotation", rotation_fps, left, right,
                                          offset))

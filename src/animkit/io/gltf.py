@@ -148,7 +148,8 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
                         ) -> tuple[Skeleton, NDArray[np.int64]]:
     """An :class:`animkit.rig.Skeleton` of a skin's joints, ordered parents first; returns (skeleton, order)
     where ``order[b]`` is the skin joint index of bone b.  Non-joint nodes between joints are folded into the
-    child's rest offset and rotation; scale is dropped (kept in the document)."""
+    child's rest offset and rotation; scale is dropped (kept in the document), lengths are world units
+    (:func:`_in_world_units`)."""
     from ..transforms import quat_from_matrix
 
     if world is None:
@@ -198,7 +199,52 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
     offsets = parent_from_node[:, :3, 3]
     rots = quat_from_matrix(a / np.where(sc > 0, sc, 1.0))
     skel = Skeleton.from_arrays(names, parents, offsets, rest_rotations=rots)
-    return skel, order
+    return _in_world_units(skel, world[skin.joints[order]]), order
+
+
+def _in_world_units(skeleton: Skeleton, world: Array) -> Skeleton:
+    """``skeleton`` with its offsets in world units, from the bones' rest world matrices ``world`` (J, 4, 4).
+
+    A bone whose parent joint's world matrix scales (a Mixamo armature at 0.01 above it, a scaled joint) gets as
+    its offset its joint's world position relative to the parent joint's, in the parent's rest world rotation, so
+    forward kinematics of the rest pose puts every joint where the file's world matrices do: a scale's only
+    effect on a Skeleton is on its lengths.  Roots (whose offset is their world position) and bones under an
+    unscaled parent keep the offset as built (the node's own translation: float32-exact).
+    """
+    from ..rig import bind_pose
+
+    par = np.asarray(skeleton.parents)
+    lin = world[:, :3, :3]
+    rigid = np.abs(np.swapaxes(lin, -1, -2) @ lin - np.eye(3)).max(axis=(-2, -1)) < 1e-9  # no scale on or above
+    redo = (par >= 0) & ~rigid[np.maximum(par, 0)]
+    if not redo.any():
+        return skeleton
+    rot = bind_pose(skeleton).local_from_bind[:, :3, :3]  # rest world rotations (offsets play no part)
+    pos = world[:, :3, 3]
+    off = np.array(skeleton.offsets, dtype=float)
+    off[redo] = np.einsum("bji,bj->bi", rot[par[redo]], pos[redo] - pos[par[redo]])  # R_parent^T (p - p_parent)
+    return Skeleton.from_arrays(skeleton.names, par, off, rest_rotations=skeleton.rest_rotations)
+
+
+def _translation_maps(doc: GltfDocument, nodes: NDArray[np.int64], skeleton: Skeleton, world: Array
+                      ) -> list[Array | None]:
+    """Per bone, where its node hangs below a scale: the (3, 3) map from the node's translation (in its parent
+    node's frame and units) to the bone's Motion translation row (in the skeleton's parent frame, world units),
+    ``R_parent^T L`` with ``L`` the linear part (scale included) of the parent node's rest world matrix and
+    ``R_parent`` the parent bone's rest world rotation (identity for roots); None elsewhere (the reader's
+    rotation-only map is exact there)."""
+    from ..rig import bind_pose
+
+    par = np.asarray(skeleton.parents)
+    up = np.asarray(doc.parents, dtype=np.int64)[nodes]
+    lin = np.where((up >= 0)[:, None, None], world[np.maximum(up, 0), :3, :3], np.eye(3))
+    scaled = np.abs(np.swapaxes(lin, -1, -2) @ lin - np.eye(3)).max(axis=(-2, -1)) >= 1e-9
+    if not scaled.any():
+        return [None] * len(nodes)
+    rot = bind_pose(skeleton).local_from_bind[:, :3, :3]
+    r_par = np.where((par >= 0)[:, None, None], rot[np.maximum(par, 0)], np.eye(3))
+    maps = np.swapaxes(r_par, -1, -2) @ lin
+    return [maps[b] if scaled[b] else None for b in range(len(nodes))]
 
 
 def load_scene(
@@ -241,8 +287,10 @@ def load_scene(
         skel, order = _skeleton_from_skin(doc, skin, rest_world)
         skeletons.append(skel)
         joint_orders.append(order)
+        assert rest_world is not None
+        maps = _translation_maps(doc, skin.joints[order], skel, rest_world)
         for b, k in enumerate(order.tolist()):  # a joint shared by several skins: the first skin's bone
-            joints.setdefault(int(skin.joints[k]), JointRest(skel.names[b], skel.rest_rotations[b]))
+            joints.setdefault(int(skin.joints[k]), JointRest(skel.names[b], skel.rest_rotations[b], maps[b]))
     meshes: list[SkinnedMesh] = []
     for ni, nd in enumerate(doc.nodes):
         if nd.mesh is None:

@@ -29,7 +29,8 @@ def test_mocap_demo_writes_gif_glb_and_summary(demo):
     assert res.files["glb"].name == "mocap.glb"
     doc = read_gltf(res.files["glb"])
     assert [a.name for a in doc.animations] == ["cmu_02_01"] and doc.meshes[0].primitives[0].positions.shape[0] > 1000
-    assert doc.animations[0].duration == pytest.approx(68 / 24, abs=1e-6)  # the whole clip, resampled to 24 fps
+    # the whole clip (2.858 s) resampled to 24 fps by frame_times: 70 frames, the end key the last at 69 / 24
+    assert doc.animations[0].duration == pytest.approx(69 / 24, abs=1e-6)
     text = res.files["summary"].read_text()
     assert "21 of 26 bones mapped" in text and "thigh_l" in text and "bone directions: median" in text
     if "gif" in res.files:
@@ -56,7 +57,7 @@ def test_the_ponytail_swings_on_the_mocap_and_stays_out_of_the_body(demo):
     sk = ch.skeleton
     tail = [sk.index(n) for n in PONYTAIL]
     motion = demo.extras["retarget"].result.motion  # the whole clip, as written to the glb
-    assert motion.n_frames == 69
+    assert motion.n_frames == 70  # frame_times: 0 .. 68 / 24 and the end key (labelled 69 / 24)
     # the ponytail has no mocap counterpart: the spring bones swing it, frame to frame
     swing_deg = np.degrees(np.ptp(motion.rotations[:, tail], axis=0).max())
     assert swing_deg > 10.0, swing_deg

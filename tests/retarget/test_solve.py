@@ -212,7 +212,7 @@ def test_bvh_and_clip_outputs_read_back(walk, tmp_path):
     r2 = retarget_file(WALK, "humanoid", tmp_path / "walk.clip.json", fps=30)
     clip = load_clip(tmp_path / "walk.clip.json")
     m = motion_from_clip(clip, humanoid_skeleton(), fps=30)
-    assert m.n_frames == r2.result.motion.n_frames == 86
+    assert m.n_frames == r2.result.motion.n_frames == 87  # 2.858 s at 30 fps: 86 grid frames and the end key
     assert_allclose(m.fk().positions, r2.result.motion.fk().positions, atol=1e-9)
 
 
@@ -246,5 +246,5 @@ def test_command_line_report(tmp_path, capsys):
     assert "thigh_l      LeftUpLeg" in text and "confidence" in text
     assert "unmapped source bones (10, folded into mapped descendants): LeftToeBase" in text
     assert "bone directions: median" in text and "foot l (foot_l):" in text and "joint limits:" in text
-    assert text.strip().splitlines()[-1].startswith(f"wrote {out} (clip 'cmu_02_01', 86 frames at 30 fps")
+    assert text.strip().splitlines()[-1].startswith(f"wrote {out} (clip 'cmu_02_01', 87 frames at 30 fps")
     assert out.exists()

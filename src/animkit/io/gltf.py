@@ -30,25 +30,37 @@ from ._gltf_read import DEFAULT_MAX_DEPTH, GltfWarning, read_document
 from ._gltf_rig import JointRest, clips_from_document
 from ._gltf_types import (
     GltfAnimation,
+    GltfCamera,
     GltfChannel,
     GltfDocument,
+    GltfImage,
+    GltfLight,
+    GltfMaterial,
     GltfMesh,
     GltfNode,
+    GltfPointerChannel,
     GltfPrimitive,
     GltfSampler,
     GltfSkin,
+    GltfTexture,
 )
 from .scene import Scene
 
 __all__ = [
     "GltfAnimation",
+    "GltfCamera",
     "GltfChannel",
     "GltfDocument",
+    "GltfImage",
+    "GltfLight",
+    "GltfMaterial",
     "GltfMesh",
     "GltfNode",
+    "GltfPointerChannel",
     "GltfPrimitive",
     "GltfSampler",
     "GltfSkin",
+    "GltfTexture",
     "GltfWarning",
     "SkinnedMesh",
     "add_animation",
@@ -57,12 +69,14 @@ __all__ = [
     "export_glb",
     "export_motion_glb",
     "load_scene",
+    "posed_document",
     "read_gltf",
     "replace_skin_animation",
     "sample_pose",
     "sample_sampler",
     "save_glb",
     "save_scene",
+    "transform_document",
 ]
 
 Array = NDArray[np.float64]
@@ -154,6 +168,16 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
 
     if world is None:
         world = world_from_local(doc, doc.rest_local_matrices()[None])[0]
+    # tip joints (animkit's leaf-bone ends) are not bones: they give their parent bone its extent
+    from ._gltf_convert import tip_joints
+
+    k_skin = next((i for i, s in enumerate(doc.skins) if s is skin), None)
+    tip_of = tip_joints(doc, k_skin) if k_skin is not None else {}
+    kept = np.arange(skin.joints.size, dtype=np.int64)
+    if tip_of:
+        tips = set(tip_of.values())
+        kept = np.array([k for k, j in enumerate(skin.joints.tolist()) if j not in tips], dtype=np.int64)
+        skin = GltfSkin(skin.name, skin.joints[kept], skin.inverse_bind_matrices[kept], skin.skeleton)
     joint_set = {int(j): k for k, j in enumerate(skin.joints)}
     # keep the skin's joint order when it already lists parents first (the usual case); else depth-first order
     def joint_parent(node: int) -> int:
@@ -198,18 +222,39 @@ def _skeleton_from_skin(doc: GltfDocument, skin: GltfSkin, world: Array | None =
     sc = np.linalg.norm(a, axis=1, keepdims=True)
     offsets = parent_from_node[:, :3, 3]
     rots = quat_from_matrix(a / np.where(sc > 0, sc, 1.0))
-    skel = Skeleton.from_arrays(names, parents, offsets, rest_rotations=rots)
-    return _in_world_units(skel, world[skin.joints[order]]), order
+    extents = None
+    if tip_of:
+        bone_nodes = skin.joints[order]
+        ext = np.zeros((len(names), 3))
+        for b in range(len(names) - 1, -1, -1):  # first child's offset, as Skeleton.from_arrays does
+            if parents[b] >= 0:
+                ext[parents[b]] = offsets[b]
+        for b, node in enumerate(bone_nodes.tolist()):
+            if node in tip_of:
+                t = np.linalg.solve(world[node], world[tip_of[node]])[:3, 3]
+                ext[b] = t
+        extents = ext
+    skel = Skeleton.from_arrays(names, parents, offsets, extents, rest_rotations=rots)
+    bone_nodes = skin.joints[order]
+    tip_world = np.full((len(names), 3), np.nan)
+    for b, node in enumerate(bone_nodes.tolist()):
+        if node in tip_of:
+            tip_world[b] = world[tip_of[node], :3, 3]
+    skel = _in_world_units(skel, world[bone_nodes], tip_world)
+    return skel, kept[order]  # indices into the file's skin joints (tip joints skipped)
 
 
-def _in_world_units(skeleton: Skeleton, world: Array) -> Skeleton:
-    """``skeleton`` with its offsets in world units, from the bones' rest world matrices ``world`` (J, 4, 4).
+def _in_world_units(skeleton: Skeleton, world: Array, tip_world: Array) -> Skeleton:
+    """``skeleton`` with its offsets and extents in world units, from the bones' rest world matrices ``world``
+    (J, 4, 4) and the world positions ``tip_world`` (J, 3) of their tip joints (NaN rows: no tip joint).
 
     A bone whose parent joint's world matrix scales (a Mixamo armature at 0.01 above it, a scaled joint) gets as
     its offset its joint's world position relative to the parent joint's, in the parent's rest world rotation, so
     forward kinematics of the rest pose puts every joint where the file's world matrices do: a scale's only
     effect on a Skeleton is on its lengths.  Roots (whose offset is their world position) and bones under an
-    unscaled parent keep the offset as built (the node's own translation: float32-exact).
+    unscaled parent keep the offset as built (the node's own translation: float32-exact).  Extents follow: a
+    tip joint's relative world position in the bone's rest world rotation where the bone scales, else the
+    first child's (new) offset as :meth:`Skeleton.from_arrays` defaults, or the extent as built.
     """
     from ..rig import bind_pose
 
@@ -217,13 +262,20 @@ def _in_world_units(skeleton: Skeleton, world: Array) -> Skeleton:
     lin = world[:, :3, :3]
     rigid = np.abs(np.swapaxes(lin, -1, -2) @ lin - np.eye(3)).max(axis=(-2, -1)) < 1e-9  # no scale on or above
     redo = (par >= 0) & ~rigid[np.maximum(par, 0)]
-    if not redo.any():
+    has_tip = np.asarray(~np.isnan(tip_world).any(axis=-1), dtype=bool)
+    redo_tip = has_tip & ~rigid
+    if not redo.any() and not redo_tip.any():
         return skeleton
     rot = bind_pose(skeleton).local_from_bind[:, :3, :3]  # rest world rotations (offsets play no part)
     pos = world[:, :3, 3]
     off = np.array(skeleton.offsets, dtype=float)
     off[redo] = np.einsum("bji,bj->bi", rot[par[redo]], pos[redo] - pos[par[redo]])  # R_parent^T (p - p_parent)
-    return Skeleton.from_arrays(skeleton.names, par, off, rest_rotations=skeleton.rest_rotations)
+    ext = np.array(skeleton.extents, dtype=float)
+    for b in range(len(par) - 1, -1, -1):  # the first child's offset, as Skeleton.from_arrays defaults
+        if par[b] >= 0 and not has_tip[par[b]]:
+            ext[par[b]] = off[b]
+    ext[redo_tip] = np.einsum("bji,bj->bi", rot[redo_tip], tip_world[redo_tip] - pos[redo_tip])
+    return Skeleton.from_arrays(skeleton.names, par, off, ext, rest_rotations=skeleton.rest_rotations)
 
 
 def _translation_maps(doc: GltfDocument, nodes: NDArray[np.int64], skeleton: Skeleton, world: Array
@@ -335,19 +387,15 @@ def load_scene(
 
 
 def frame_times(anim: GltfAnimation | None, fps: float = 30.0) -> Array:
-    """Frame times 0, 1/fps, ... up to and including the animation's last key (just [0] without animation)."""
+    """Frame times 0, 1/fps, ... up to and including the animation's last key (just [0] without animation):
+    :func:`animkit.rig.frame_times` of the animation's duration."""
+    from ..rig.motion import frame_times as _frame_times
+
     if fps <= 0 or not np.isfinite(fps):
         raise InvalidInputError(f"fps must be positive and finite, got {fps}")
     if anim is None:
         return np.zeros(1)
-    end = anim.duration
-    n = int(np.floor(end * fps + 1e-9)) + 1
-    if n > 10_000_000:
-        raise InvalidInputError(f"{n} frames at fps={fps} is too many")
-    t = np.arange(n) / fps
-    if t[-1] < end - 1e-9:
-        t = np.append(t, end)
-    return t
+    return _frame_times(anim.duration, fps)
 
 
 def deformed_vertices(doc: GltfDocument, animation: int | str | None, times: ArrayLike) -> dict[str, Array]:
@@ -449,7 +497,9 @@ def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator:
     The output passes the Khronos glTF-Validator with no errors or warnings: skinned mesh nodes are moved to the
     scene root without transform (their vertices do not move: the spec ignores that transform), skin weights are
     written with float32 sums of exactly 1 and unused slots at joint 0 / weight 0, every POSITION and animation
-    input accessor has min/max, views are 4-byte aligned.  Materials, textures and cameras are not written.
+    input accessor has min/max, views are 4-byte aligned.  Materials, textures, images (embedded), samplers,
+    cameras, ``KHR_lights_punctual`` lights, ``KHR_animation_pointer`` channels, node names and extras are written
+    as the document has them.
     ``extensions``: root-level extension objects by name (declared in ``extensionsUsed``).
     """
     from ._gltf_write import write_glb
@@ -485,6 +535,10 @@ def export_glb(
     cubic: str = "exact",
     fps: float = 30.0,
     spring_bones: Any = None,
+    materials: Any = (),
+    cameras: Any = (),
+    lights: Any = (),
+    name: str | None = None,
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -508,6 +562,15 @@ def export_glb(
     spring_bones : animkit.dynamics.SpringBones, optional
         Spring chains and colliders on ``skeleton``, written as the ``VRMC_springBone`` 1.0 extension (see
         :mod:`animkit.io._gltf_vrm`).
+    materials : sequence of GltfMaterial
+        Materials; a mesh picks one with its ``material`` key (index or name).
+    cameras, lights : sequence of GltfCamera / GltfLight or (item, world_from_item (4, 4)) pairs
+        Placed on root nodes of their names; clip channels ``cameras/<n>/yfov|zoom``,
+        ``lights/<n>/intensity|color`` and ``materials/<n>/color|emissive`` are written as
+        ``KHR_animation_pointer`` channels (see :func:`animkit.io._gltf_rig.document_from_rig`).
+    name : str, optional
+        The skin's name (Blender names the armature after it; default ``"armature"``).  Leaf bones get tip joints
+        ``<bone>_end`` at their extents, so that bone displays show every segment.
     """
     from ._gltf_rig import document_from_rig
 
@@ -515,7 +578,8 @@ def export_glb(
         meshes = [meshes]
     if not isinstance(clips, (list, tuple)):
         clips = [clips]
-    doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps)
+    doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps, materials=materials, cameras=cameras,
+                            lights=lights, name=name)
     doc, ext = _spring_extension(doc, skeleton, spring_bones)
     save_glb(path, doc, extensions=ext)
     return doc
@@ -545,6 +609,69 @@ def _spring_extension(doc: GltfDocument, skeleton: Any, spring_bones: Any) -> tu
     if skeleton is None or not spring_bones.skeleton.same_as(skeleton):
         raise InvalidInputError("spring_bones must be built on the exported skeleton")
     return add_spring_bones(doc, spring_bones, bone_nodes(doc, skeleton))
+
+
+def posed_document(scene: Scene, pose: ArrayLike, translations: ArrayLike | None = None, *,
+                   skin: int = 0) -> GltfDocument:
+    """The glTF document of ``scene`` with skin ``skin``'s joints set to ``pose`` (everything else kept).
+
+    The joints' node rotations become ``q_node_rest q_joint`` and their translations ``t_node_rest + M^T row``
+    (the exact inverse of how :func:`load_scene` reads a joint's channels), the bind matrices stay, so every viewer
+    shows the skinned mesh in the pose; materials, textures, cameras, lights and animations are kept.
+
+    Parameters
+    ----------
+    scene : Scene
+        What :func:`load_scene` returned for a glTF file.
+    pose : array_like (J, 3)
+        Joint values of ``scene.skeletons[skin]`` (radians), as :func:`animkit.rig.forward_kinematics` takes.
+    translations : array_like (J, 3), optional
+        Motion translation rows.
+    """
+    from dataclasses import replace
+
+    from .._shapes import as_float_array
+    from ..rig.angles import joint_rotations
+    from ..transforms import matrix_from_quat, quat_conjugate, quat_from_matrix, quat_multiply, quat_normalize
+
+    doc = scene.extras.get("document")
+    if not isinstance(doc, GltfDocument) or not scene.skeletons:
+        raise InvalidInputError("posed_document needs a glTF scene with a skin (from animkit.io.gltf.load_scene)")
+    if not 0 <= skin < len(scene.skeletons):
+        raise InvalidInputError(f"skin must be in [0, {len(scene.skeletons)}), got {skin}")
+    sk = scene.skeletons[skin]
+    p = as_float_array("pose", pose, trailing=(sk.n_bones, 3))
+    tr = None if translations is None else as_float_array("translations", translations, trailing=(sk.n_bones, 3))
+    if p.shape != (sk.n_bones, 3) or (tr is not None and tr.shape != p.shape):
+        raise InvalidInputError(f"pose (and translations) must be ({sk.n_bones}, 3), got {p.shape}")
+    order = scene.extras["skeleton_joint_order"][skin]
+    joint_nodes = doc.skins[skin].joints
+    # tip joints (animkit's leaf ends) are not bones: the bones are the skin joints listed by the order
+    nodes = list(doc.nodes)
+    q_joint = quat_from_matrix(joint_rotations(sk, p))
+    for b in range(sk.n_bones):
+        nd = nodes[int(joint_nodes[int(order[b])])]
+        if nd.matrix is not None:
+            raise InvalidInputError(f"joint node {nd.name!r} has a matrix and cannot be posed")
+        q_rest = quat_normalize(np.asarray(nd.rotation, dtype=float))
+        rot = quat_normalize(quat_multiply(q_rest, q_joint[b]))
+        t = np.asarray(nd.translation, dtype=float)
+        if tr is not None and np.any(tr[b] != 0):
+            m_r = matrix_from_quat(quat_multiply(np.asarray(sk.rest_rotations[b], dtype=float),
+                                                 quat_conjugate(q_rest)))
+            t = t + m_r.T @ tr[b]
+        nodes[int(joint_nodes[int(order[b])])] = replace(nd, rotation=rot, translation=t)
+    return replace(doc, nodes=tuple(nodes))
+
+
+def transform_document(doc: GltfDocument, scale: float = 1.0, rotation: Any = None) -> GltfDocument:
+    """``doc`` scaled by ``scale`` and turned by ``rotation`` (3, 3) about the origin, baked into its data:
+    node translations and their tracks times ``scale``, the roots' transforms and tracks rotated, mesh positions
+    and morph deltas scaled, inverse bind matrices ``D IBM D^-1``; every vertex lands at ``rotation @ (scale v)``
+    (see :mod:`animkit.io._gltf_units`)."""
+    from ._gltf_units import transform_document as _transform
+
+    return _transform(doc, scale, rotation)
 
 
 def save_scene(path: str | os.PathLike[str], scene: Scene, **options: Any) -> GltfDocument:

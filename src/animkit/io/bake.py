@@ -1,7 +1,7 @@
 """Baking motion files into arrays for machine learning: one schema for BVH and glTF, shared by ``animkit bake``,
 ``animkit batch`` and Python callers.
 
-The schema (``animkit.bake/1``, every key, shape, dtype, unit and frame convention in ``docs/dataset.md``):
+The schema (``animkit.bake/2``, every key, shape, dtype, unit and frame convention in ``docs/dataset.md``):
 ``schema``, ``joint_names`` (J,), ``joint_parents`` (J,), ``fps``, ``times`` (F,), and what the options ask for:
 ``positions`` (F, J, 3) world positions of the joints (the default), ``rotations`` in a chosen representation
 (``quat`` xyzw, ``6d`` (Zhou et al. 2019), ``axis-angle``, ``matrix``), local (bone to parent) or world,

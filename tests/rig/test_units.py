@@ -19,6 +19,7 @@ from animkit.rig.units import (
     meters_per_unit,
     rest_height,
     rotate_motion,
+    rotate_skeleton,
     scale_motion,
     scale_skeleton,
     up_axis_rotation,
@@ -82,6 +83,25 @@ def test_rotate_motion_rotates_the_world_about_a_pivot(motion: Motion) -> None:
         assert_allclose(b[..., :3, :3], np.einsum("fij,fkjl->fkil", rr, a[..., :3, :3]), atol=1e-9)
         assert out.skeleton is motion.skeleton  # children and offsets untouched: still a plain BVH rig
         assert_allclose(out.rotations[:, 1:], motion.rotations[:, 1:])
+
+
+def test_rotate_motion_rest_turns_the_rest_pose_and_every_frame(motion: Motion) -> None:
+    from animkit.rig import bind_pose
+
+    r = Rotation.random(random_state=11).as_matrix()
+    c = np.array([0.5, 1.0, -3.0])
+    out = rotate_motion(motion, r, pivot=c, rest=True)
+    a, b = world(motion), world(out)
+    assert_allclose(b[..., :3, 3], (a[..., :3, 3] - c) @ r.T + c, atol=1e-9)
+    assert_allclose(b[..., :3, :3], np.einsum("ij,fkjl->fkil", r, a[..., :3, :3]), atol=1e-9)
+    assert_allclose(out.rotations, motion.rotations)  # the pose rows are the file's: only the rest turned
+    rest_a = bind_pose(motion.skeleton).local_from_bind
+    rest_b = bind_pose(out.skeleton).local_from_bind
+    assert_allclose(rest_b[:, :3, 3], rest_a[:, :3, 3] @ r.T, atol=1e-9)  # rotate_skeleton: about the origin
+    assert_allclose(rest_b[:, :3, :3], np.einsum("ij,kjl->kil", r, rest_a[:, :3, :3]), atol=1e-9)
+    assert rotate_skeleton(motion.skeleton, np.eye(3)) is motion.skeleton
+    with pytest.raises(InvalidInputError, match="shape"):
+        rotate_motion(motion, np.broadcast_to(r, (motion.n_frames, 3, 3)), rest=True)
 
 
 def test_rotate_motion_refuses_what_is_not_a_rotation(motion: Motion) -> None:

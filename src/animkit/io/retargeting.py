@@ -29,8 +29,10 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputFileError, InvalidInputError
 from ..rig import Skeleton, forward_kinematics
 from ..rig.motion import Motion
+from ..rig.units import rotate_skeleton, up_axis_rotation
 from ..transforms import matrix_from_quat, quat_from_matrix, quat_normalize
 from .gltf import GltfAnimation, GltfChannel, GltfDocument, GltfSampler
+from .units import document_in_units, motion_in_units, units_factor
 
 __all__ = [
     "RetargetFileResult",
@@ -138,6 +140,7 @@ def load_retarget_source(
     *,
     animation: int | str | None = None,
     fps: float | None = None,
+    up: str = "y",
 ) -> RetargetSource:
     """Read the motion of a BVH file or a glTF animation (see the module docstring).
 
@@ -149,6 +152,9 @@ def load_retarget_source(
         glTF: the animation (index or name; default the first).
     fps : float, optional
         Resample to this rate (BVH default: its own frames; glTF default 30).
+    up : {"y", "z"}
+        The file's up axis; the source is turned to Y-up, its rest pose with it
+        (:func:`animkit.io.units.motion_in_units` with ``rest=True``, :func:`animkit.rig.units.rotate_skeleton`).
 
     Raises
     ------
@@ -159,6 +165,7 @@ def load_retarget_source(
     suffix = p.suffix.lower()
     if fps is not None and not (np.isfinite(fps) and fps > 0):
         raise InvalidInputError(f"fps must be a positive number, got {fps!r}")
+    up_axis_rotation(up, "y")  # checks up
     if not p.exists():
         raise FileNotFoundError(2, "No such file", str(p))
     if suffix == ".bvh":
@@ -169,6 +176,7 @@ def load_retarget_source(
         m = read_bvh(p).motion
         if fps is not None:
             m = m.resample(fps)
+        m = motion_in_units(m, up=up, rest=True)
         return RetargetSource(m.skeleton, m, None, m.frame_time, p.stem, p)
     if suffix in (".glb", ".gltf"):
         from .gltf import load_scene
@@ -193,6 +201,10 @@ def load_retarget_source(
         w[..., :3, :3] = r
         w[..., :3, 3] = t
         w[..., 3, 3] = 1.0
+        if up != "y":
+            q = up_axis_rotation(up, "y")
+            sk = rotate_skeleton(sk, q)
+            w[..., :3, :] = np.einsum("ij,fbjk->fbik", q, w[..., :3, :])
         return RetargetSource(sk, None, w, 1.0 / rate, doc.animations[ai].name or p.stem, p)
     raise InvalidInputError(f"SRC must be a .bvh, .glb or .gltf file, got {p.name!r}")
 
@@ -310,14 +322,17 @@ def _bone_world(skeleton: Skeleton, motion: Motion) -> Array:
 
 @dataclass(frozen=True, eq=False)
 class RetargetFileResult:
-    """What :func:`retarget_file` did: the ``result`` (:class:`animkit.retarget.RetargetResult`: motion, mapping,
-    report), the ``source`` and ``target`` read, the file written (``out``) and the clip ``name``."""
+    """What :func:`retarget_file` did: the ``result`` (:class:`animkit.retarget.RetargetResult`: motion as
+    written, mapping, report), the ``source`` and ``target`` read, the file written (``out``), the clip ``name``
+    and ``length_scale``, the factor ``scale`` / ``to_meters`` multiplied the output's lengths by (1 without;
+    the report's figures are in the target's own units, before it)."""
 
     result: Any
     source: RetargetSource
     target: RetargetTarget
     out: Path
     name: str
+    length_scale: float = 1.0
 
     def summary(self) -> str:
         """One line on what was written."""
@@ -325,8 +340,9 @@ class RetargetFileResult:
         mp = self.result.mapping
         tname = "humanoid" if self.target.path is None else self.target.path.name
         return (f"wrote {self.out} (clip {self.name!r}, {m.n_frames} frames at {m.fps:.6g} fps onto {tname}: "
-                f"{len(mp.pairs)} of {mp.target.n_bones} target bones mapped, scale {self.result.plan.scale:.6g}, "
-                f"{self.result.n_clamped} values clamped to joint limits)")
+                f"{len(mp.pairs)} of {mp.target.n_bones} target bones mapped, root scale "
+                f"{self.result.plan.scale:.6g}, {self.result.n_clamped} values clamped to joint limits"
+                + ("" if self.length_scale == 1.0 else f"; lengths x {self.length_scale:.6g}") + ")")
 
 
 def retarget_file(
@@ -337,7 +353,10 @@ def retarget_file(
     bone_map: Mapping[str, str | None] | str | os.PathLike[str] | None = None,
     animation: int | str | None = None,
     fps: float | None = None,
+    root_scale: float | None = None,
     scale: float | None = None,
+    to_meters: bool = False,
+    up: str = "y",
     in_place: bool = False,
     limits: bool = True,
     report: bool = True,
@@ -356,9 +375,18 @@ def retarget_file(
         ``.glb``, ``.bvh`` or ``.json`` (a clip); written atomically.
     bone_map : mapping or path, optional
         ``{target bone: source bone | None}`` overrides, or a JSON file holding one.
-    animation, fps : optional
-        See :func:`load_retarget_source`.
-    scale, in_place, limits, report, backend
+    animation, fps, up : optional
+        See :func:`load_retarget_source` (``up``: the source's up axis; the target is Y-up, as BVH and glTF are).
+    root_scale : float, optional
+        Root motion scale, target units per source unit (``scale`` of :func:`animkit.retarget.plan_retarget`;
+        default the ratio of the hips' heights).
+    scale, to_meters : optional
+        The output's lengths, as ``animkit convert`` does (:func:`animkit.io.units.motion_in_units`,
+        :func:`~animkit.io.units.document_in_units`): every length of the retargeted result (skeleton, root
+        motion, a ``.glb``'s meshes and bind matrices) times ``scale``, or times the target's metres per unit
+        (``to_meters``: glTF targets and the humanoid are metres already, factor 1; a BVH or JSON rig target by
+        :func:`animkit.rig.units.meters_per_unit` of its rest height, CMU's 0.0564444 for CMU skeletons).
+    in_place, limits, report, backend
         See :func:`animkit.retarget.plan_retarget` and :meth:`animkit.retarget.RetargetPlan.apply`.
     postprocess : callable(Motion) -> Motion, optional
         Applied to the retargeted motion before it is written (same skeleton and frames; ``animkit demo
@@ -383,9 +411,13 @@ def retarget_file(
         bm = bone_map
     else:
         bm = load_bone_map(bone_map)
-    source = load_retarget_source(src, animation=animation, fps=fps)
+    if scale is not None and not (np.isfinite(scale) and scale > 0):
+        raise InvalidInputError(f"scale must be a positive number, got {scale!r}")
+    source = load_retarget_source(src, animation=animation, fps=fps, up=up)
     target = load_retarget_target(onto)
-    plan = plan_retarget(source.skeleton, target.skeleton, bm, scale=scale)
+    # glTF is in metres by the spec and the humanoid is built in metres: --to-meters keeps their lengths
+    f = units_factor(target.skeleton, scale, to_meters, 1.0 if target.kind in ("gltf", "humanoid") else None)
+    plan = plan_retarget(source.skeleton, target.skeleton, bm, scale=root_scale)
     name = source.name
     if source.motion is not None:
         res = plan.apply(source.motion, name=name, in_place=in_place, limits=limits, report=report,
@@ -400,15 +432,17 @@ def retarget_file(
             raise InvalidInputError("postprocess must return a Motion of the same skeleton and frames")
         res = replace(res, motion=post)
     motion = res.motion
+    if f != 1.0:
+        res = replace(res, motion=motion_in_units(motion, scale=f))
     if suffix == ".bvh":
         from .bvh import write_bvh
 
-        write_bvh(o, motion)
+        write_bvh(o, res.motion)
     elif suffix == ".json":
         from ..animation import clip_from_motion, save_clip
 
-        save_clip(clip_from_motion(motion, name=name), o)
-    else:
+        save_clip(clip_from_motion(res.motion, name=name), o)
+    else:  # written in the target's units, then the whole document scaled (meshes, bind matrices, keys)
         world = _bone_world(target.skeleton, motion)
         if target.kind == "gltf":
             from .gltf import add_animation
@@ -417,6 +451,10 @@ def retarget_file(
             anim = skin_animation(target.document, target.joint_nodes, world, motion.frame_time, name)
             doc = add_animation(target.path, o, anim)
             name = doc["animations"][-1]["name"]
+            if f != 1.0:
+                from .gltf import read_gltf, save_glb
+
+                save_glb(o, document_in_units(read_gltf(o), scale=f))
         else:
             from ._gltf_rig import document_from_rig
             from .gltf import save_glb
@@ -430,7 +468,7 @@ def retarget_file(
             # the skin lists the bones in order, then the leaves' tip joints (which follow their bones)
             bones = rig_doc.skins[0].joints[: target.skeleton.n_bones]
             anim = skin_animation(rig_doc, bones, world, motion.frame_time, name)
-            save_glb(o, replace(rig_doc, animations=(anim,)))
+            save_glb(o, document_in_units(replace(rig_doc, animations=(anim,)), scale=f))
     if not o.exists():  # pragma: no cover - every writer above writes or raises
         raise InputFileError("nothing was written", o)
-    return RetargetFileResult(res, source, target, o, name)
+    return RetargetFileResult(res, source, target, o, name, f)

@@ -1,6 +1,7 @@
 """Units and up axis of whole files: a Motion or a glTF document in metres (or scaled) and Y-up.
 
-The conversions behind ``--scale F``, ``--to-meters`` and ``--up y|z`` of ``animkit convert`` and ``render``:
+The conversions behind ``--scale F``, ``--to-meters`` and ``--up y|z`` of ``animkit convert``, ``render`` and
+``retarget``:
 ``up`` names the *source's* up axis (BVH and glTF are Y-up by convention; a Z-up export says ``--up z``), and the
 result is Y-up, as both formats expect.  ``--to-meters`` takes the factor from the rest height
 (:func:`animkit.rig.units.meters_per_unit`: CMU's own factor for CMU skeletons, else the one of m, cm, mm, inch,
@@ -36,9 +37,11 @@ def units_factor(skeleton: Any, scale: float | None, to_meters: bool, meters_per
 
 
 def motion_in_units(motion: Motion, *, scale: float | None = None, to_meters: bool = False,
-                    up: str = "y", meters_per_unit: float | None = None) -> Motion:
-    """``motion`` turned from ``up`` to Y-up, then scaled by ``scale`` or to metres (see the module docstring)."""
-    m = change_up_axis(motion, up, "y")
+                    up: str = "y", meters_per_unit: float | None = None, rest: bool = False) -> Motion:
+    """``motion`` turned from ``up`` to Y-up, then scaled by ``scale`` or to metres (see the module docstring);
+    ``rest=True`` turns the rest pose too (:func:`animkit.rig.units.rotate_motion`: what a retarget source
+    needs; the default keeps a BVH skeleton plain)."""
+    m = change_up_axis(motion, up, "y", rest=rest)
     f = units_factor(m.skeleton, scale, to_meters, meters_per_unit)
     return m if f == 1.0 else scale_motion(m, f)
 

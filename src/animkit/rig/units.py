@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
+from ..transforms import quat_from_matrix, quat_multiply
 from .angles import joint_angles_from_local
 from .fk import bind_pose, parent_from_bone_transforms
 from .motion import Motion
@@ -30,6 +31,7 @@ __all__ = [
     "meters_per_unit",
     "rest_height",
     "rotate_motion",
+    "rotate_skeleton",
     "scale_motion",
     "scale_skeleton",
     "up_axis_rotation",
@@ -102,7 +104,34 @@ def up_axis_rotation(src: str, dst: str) -> Array:
     return y_to_z if (src, dst) == ("y", "z") else y_to_z.T
 
 
-def rotate_motion(motion: Motion, rotation: ArrayLike, *, pivot: ArrayLike | None = None) -> Motion:
+def _check_rotation(rotation: ArrayLike, shapes: tuple[tuple[int, ...], ...]) -> Array:
+    m = np.asarray(rotation, dtype=float)
+    if m.shape not in shapes:
+        raise InvalidInputError(f"rotation must have shape {' or '.join(str(s) for s in shapes)}, got {m.shape}")
+    if not np.isfinite(m).all() or not np.allclose(m @ np.swapaxes(m, -1, -2), np.eye(3), atol=1e-9) or \
+            not np.allclose(np.linalg.det(m), 1.0, atol=1e-9):
+        raise InvalidInputError("rotation must be a proper rotation matrix (orthonormal, determinant +1)")
+    return m
+
+
+def rotate_skeleton(skeleton: Skeleton, rotation: ArrayLike) -> Skeleton:
+    """The skeleton standing in a rotated world: each root's offset becomes ``rotation @ offset`` and its rest
+    rotation ``rotation @ R_rest``, so its rest pose is the input's rest pose turned by ``rotation`` (3, 3) about
+    the origin, exactly.  Non-root joints, pose rows and every length are unchanged (the skeleton may no longer
+    be a plain BVH one: its roots carry rest rotations)."""
+    m = _check_rotation(rotation, ((3, 3),))
+    if np.array_equal(m, np.eye(3)):
+        return skeleton
+    roots = list(skeleton.roots)
+    off = np.array(skeleton.offsets, dtype=float)
+    rest = np.array(skeleton.rest_rotations, dtype=float)
+    off[roots] = off[roots] @ m.T
+    rest[roots] = quat_multiply(quat_from_matrix(m), rest[roots])
+    return dataclasses.replace(skeleton, offsets=_ro(off), rest_rotations=_ro(rest))
+
+
+def rotate_motion(motion: Motion, rotation: ArrayLike, *, pivot: ArrayLike | None = None,
+                  rest: bool = False) -> Motion:
     """The motion seen in a rotated world: every world position ``p`` becomes ``rotation @ (p - pivot) + pivot``.
 
     Parameters
@@ -112,6 +141,11 @@ def rotate_motion(motion: Motion, rotation: ArrayLike, *, pivot: ArrayLike | Non
         A proper rotation, the same for every frame or one per frame.
     pivot : array_like (3,), optional
         Fixed point of the rotation (default the origin).
+    rest : bool
+        Turn the rest pose too (``rotation`` (3, 3) only): the skeleton becomes :func:`rotate_skeleton`'s and
+        the pose rows stay as they are (only the roots' translations turn), so the rest pose and every frame are
+        the input's turned by ``rotation``.  What a retarget needs of a Z-up source, whose rest pose is compared
+        with the target's; the default keeps the skeleton (a plain BVH stays BVH-writable).
 
     Returns
     -------
@@ -124,19 +158,20 @@ def rotate_motion(motion: Motion, rotation: ArrayLike, *, pivot: ArrayLike | Non
     ------
     InvalidInputError
         ``rotation`` is not a rotation, or a root that must turn has fewer than 3 rotational degrees of freedom
-        (a hinge, piston or fixed root cannot hold an arbitrary world rotation).
+        (a hinge, piston or fixed root cannot hold an arbitrary world rotation; with ``rest=True`` any root can).
     """
-    m = np.asarray(rotation, dtype=float)
     F = motion.n_frames
-    if m.shape not in ((3, 3), (F, 3, 3)):
-        raise InvalidInputError(f"rotation must have shape (3, 3) or ({F}, 3, 3), got {m.shape}")
-    if not np.isfinite(m).all() or not np.allclose(m @ np.swapaxes(m, -1, -2), np.eye(3), atol=1e-9) or \
-            not np.allclose(np.linalg.det(m), 1.0, atol=1e-9):
-        raise InvalidInputError("rotation must be a proper rotation matrix (orthonormal, determinant +1)")
+    m = _check_rotation(rotation, ((3, 3),) if rest else ((3, 3), (F, 3, 3)))
     c = np.zeros(3) if pivot is None else np.asarray(pivot, dtype=float).reshape(3)
     if np.array_equal(m, np.eye(3)) and pivot is None:
         return motion
     skel = motion.skeleton
+    if rest:  # root position o + t -> m (o + t - c) + c with offset m o: t -> m t + c - m c
+        roots_r = list(skel.roots)
+        tr_r = np.zeros_like(motion.rotations) if motion.translations is None else \
+            np.array(motion.translations, dtype=float)
+        tr_r[:, roots_r] = tr_r[:, roots_r] @ m.T + (c - m @ c)
+        return dataclasses.replace(motion, skeleton=rotate_skeleton(skel, m), translations=tr_r)
     roots = list(skel.roots)
     for r in roots:
         if skel.joint_kinds[r] not in ("ball", "free") or not np.all(skel.dof_mask[r]):
@@ -155,11 +190,11 @@ def rotate_motion(motion: Motion, rotation: ArrayLike, *, pivot: ArrayLike | Non
     return dataclasses.replace(motion, rotations=rot, translations=tr)
 
 
-def change_up_axis(motion: Motion, src: str, dst: str) -> Motion:
+def change_up_axis(motion: Motion, src: str, dst: str, *, rest: bool = False) -> Motion:
     """The motion with ``dst`` up instead of ``src`` up (``"y"`` / ``"z"``): :func:`rotate_motion` by
-    :func:`up_axis_rotation`."""
+    :func:`up_axis_rotation` (``rest=True``: the rest pose turned too)."""
     r = up_axis_rotation(src, dst)
-    return motion if src == dst else rotate_motion(motion, r)
+    return motion if src == dst else rotate_motion(motion, r, rest=rest)
 
 
 def rest_height(skeleton: Skeleton, up_axis: int = 1) -> float:

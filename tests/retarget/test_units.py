@@ -44,11 +44,11 @@ def test_to_meters_onto_the_cmu_skeleton_is_the_file_times_cmus_factor(walk, tmp
     got = read_bvh(out).motion
     raw = positions(walk)
     assert CMU_M == pytest.approx(0.0564444, abs=1e-7)
-    # the hips: 16.7048 units above the file's origin on frame 0 (its first MOTION row), 0.9429 m (docs/retarget.md)
+    # the hips: 16.7048 units above the file's origin on frame 0 (its first MOTION row), 0.94289 m (docs/retarget.md)
     hip_raw = raw[0, 0, 1]
     assert hip_raw == pytest.approx(16.7048, abs=1e-9)
     assert positions(got)[0, 0, 1] == pytest.approx(hip_raw * CMU_M, rel=1e-6)
-    assert positions(got)[0, 0, 1] == pytest.approx(0.942892, abs=1e-6)
+    assert positions(got)[0, 0, 1] == pytest.approx(0.9428932, abs=2e-6)  # 16.7048 x 0.05644444
     # every joint of every frame (BVH text keeps 6 decimals of the metre-sized values)
     assert_allclose(positions(got), raw * CMU_M, atol=2e-6)
     assert_allclose(got.skeleton.offsets, walk.skeleton.offsets * CMU_M, atol=1e-6)

@@ -213,6 +213,37 @@ def test_bake_with_progress_bar(capsys, tmp_path, monkeypatch):
     assert rd and rd[-1]["completed"] == rd[-1]["total"] == 994
 
 
+@pytest.mark.parametrize(("args", "frames"), [(("--step", "3"), 332), (("--fps", "30"), 250),
+                                             (("--start", "10", "--end", "19", "--foot-contacts"), 10)])
+def test_bake_schema_progress_totals_are_the_frames(capsys, tmp_path, monkeypatch, args, frames):
+    """The schema bake's bar: reading counts the file's frames (994), forward kinematics the rows written
+    (994 / 3 rounded up; 993 x 0.0083333 s = 8.275 s at 30 fps: frames 0 .. 248 and the end key, 250; a 10-frame
+    range);
+    each ends complete."""
+    from rich.progress import Progress
+
+    import animkit.cli.rig_cmd as rc
+
+    monkeypatch.setattr(rc, "_PROGRESS_BYTES", 0)
+    calls = []
+    real_update = Progress.update
+
+    def update(self, task_id, **kw):
+        calls.append((self.tasks[task_id].description, kw))
+        return real_update(self, task_id, **kw)
+
+    monkeypatch.setattr(Progress, "update", update)
+    out = tmp_path / "o.npz"
+    code, _, err = run(capsys, "bake", str(CLIP), "--out", str(out), *args)
+    assert code == 0, err
+    assert np.load(out)["positions"].shape[0] == frames
+    for stage, total in (("reading frames", 994), ("forward kinematics", frames)):
+        got = [kw for d, kw in calls if d == stage]
+        assert got and {kw["total"] for kw in got} == {total}, stage
+        done = [kw["completed"] for kw in got]
+        assert done == sorted(done) and done[-1] == total, stage
+
+
 @pytest.mark.parametrize(
     ("args", "code", "match"),
     [(("--frames", "99999999999999999999999"), 1, "out of range"),

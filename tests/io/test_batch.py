@@ -204,6 +204,39 @@ def test_resume_after_a_kill_redoes_only_the_missing_files(tmp_path: Path, dask_
     assert not list(out.rglob("*.tmp"))
 
 
+def test_progress_bar_counts_every_input_and_ends_full(tmp_path: Path, dask_cli_cluster: str,
+                                                        capsys: pytest.CaptureFixture[str],
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bar's total is the number of inputs; it ends at total (100 %) with a broken file among them and on a
+    --resume whose skipped files start it (rate and ETA then count the bakes only)."""
+    from rich.progress import Progress
+
+    seen: list[dict[str, object]] = []
+    real_stop = Progress.stop
+
+    def stop(self: Progress) -> None:
+        t = self.tasks[0]
+        seen.append({"total": t.total, "completed": t.completed, "rate": t.fields.get("rate")})
+        real_stop(self)
+
+    monkeypatch.setattr(Progress, "stop", stop)
+    inp = tmp_path / "in"
+    walks = variations(inp, 3, frames=40)
+    (inp / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    out = tmp_path / "out"
+    args = ["batch", str(inp), "--out", str(out), "--scheduler", dask_cli_cluster]
+    assert run(args) == 1  # the broken file fails, the rest are baked
+    cap = capsys.readouterr()
+    assert "3 baked, 0 skipped (done before), 1 failed" in cap.out
+    assert seen[-1]["total"] == seen[-1]["completed"] == 4
+    assert "files/s" in str(seen[-1]["rate"]) and "frames/s" in str(seen[-1]["rate"])
+    os.utime(walks[0], ns=(time.time_ns(), time.time_ns()))
+    assert run([*args, "--resume"]) == 1  # walk 0 again, walks 1 and 2 skipped, the broken file tried again
+    cap = capsys.readouterr()
+    assert "1 baked, 2 skipped (done before), 1 failed" in cap.out
+    assert seen[-1]["total"] == seen[-1]["completed"] == 4
+
+
 def _kill_now(proc: subprocess.Popen[bytes]) -> None:
     if proc.poll() is None:
         try:

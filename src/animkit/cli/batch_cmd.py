@@ -38,7 +38,7 @@ def batch(inputs: tuple[str, ...], out: Path, workers: int | None, scheduler: st
     opts = options_from_cli(kw)
     bar: Any = None
     task: Any = None
-    state = {"frames": 0, "t0": time.perf_counter()}
+    state = {"frames": 0, "baked": 0, "t0": time.perf_counter()}
 
     def on_start(total: int, to_do: int, n_workers: int) -> None:
         nonlocal bar, task
@@ -51,16 +51,19 @@ def batch(inputs: tuple[str, ...], out: Path, workers: int | None, scheduler: st
         bar = Progress(TextColumn("baking"), BarColumn(), MofNCompleteColumn(),
                        TextColumn("{task.fields[rate]}"), TimeRemainingColumn(), transient=True)
         bar.start()
-        task = bar.add_task("baking", total=total, rate="")
+        # the bar counts every input; skipped ones (done before, --resume) start it, so rate and ETA are the bakes'
+        task = bar.add_task("baking", total=total, completed=total - to_do, rate="")
         state["t0"] = time.perf_counter()
 
     def on_record(rec: dict[str, Any]) -> None:
+        if rec["status"] == "skipped":
+            return
         if rec["status"] == "ok":
             state["frames"] += int(rec.get("frames") or 0)
+        state["baked"] += 1
         if bar is not None:
             dt = max(time.perf_counter() - state["t0"], 1e-9)
-            done = bar.tasks[0].completed + 1
-            bar.update(task, advance=1, rate=f"{done / dt:.1f} files/s, {state['frames'] / dt:,.0f} frames/s")
+            bar.update(task, advance=1, rate=f"{state['baked'] / dt:.1f} files/s, {state['frames'] / dt:,.0f} frames/s")
 
     try:
         res = run_batch(inputs, out, opts, workers=workers, scheduler=scheduler, resume=resume, pack=pack,

@@ -133,3 +133,21 @@ def test_the_clip_through_fk_follows_the_files_world_matrices(glb: Path) -> None
     assert np.ptp(want[:, 0, :3, 3], axis=0).max() == pytest.approx(0.6, abs=1e-6)
     r = want[..., :3, :3] / np.linalg.norm(want[..., :3, :3], axis=-2, keepdims=True)
     assert_allclose(fk[..., :3, :3], r, atol=1e-6)
+
+
+def test_retarget_onto_itself_reproduces_the_files_animation(glb: Path, tmp_path: Path) -> None:
+    """animkit retarget reads source and target through the same world-unit skeleton: the file's clip retargeted
+    onto the file itself, appended as a second animation, moves every joint as the original does (metres)."""
+    from animkit.io.gltf import read_gltf
+    from animkit.io.retargeting import retarget_file
+
+    out = tmp_path / "again.glb"
+    res = retarget_file(glb, glb, out, fps=20, report=False)
+    assert res.result.plan.scale == pytest.approx(1.0, rel=1e-9)
+    doc = read_gltf(out)
+    assert [a.name for a in doc.animations] == ["move", "move.001"]
+    t = np.linspace(0.0, 1.0, 11)  # on the 20 fps grid: the retargeted keys, exact up to float32
+    a = doc.world_matrices(0, t)[:, JOINTS, :3, 3]
+    b = doc.world_matrices(1, t)[:, JOINTS, :3, 3]
+    assert_allclose(b, a, atol=2e-7)  # 0.2 um on a 0.6 m move
+    assert [p for p in problems(validate(out)[0]) if p[0] != "UNUSED_OBJECT"] == []

@@ -11,8 +11,9 @@
   the humanoid with its skinned mesh; other targets as a skinned rig), ``.bvh`` (the target skeleton), or a clip
   ``.json`` (:func:`animkit.animation.save_clip`).
 
-glTF skeletons are rebuilt from the nodes' rest *world* transforms with scale removed, so that a rig under a scaled
-parent (a Mixamo armature at 0.01) has joint positions in world units; writing back puts each node's scale back.
+glTF skeletons are :func:`animkit.io.gltf.load_scene`'s: rest poses from the nodes' rest *world* transforms with
+scale removed, so that a rig under a scaled parent (a Mixamo armature at 0.01) has joint positions in world units;
+writing back puts each node's scale back.
 """
 
 from __future__ import annotations
@@ -108,22 +109,10 @@ def _rigid(m: Array) -> tuple[Array, Array]:
     return np.asarray(r, dtype=float), m[..., :3, 3]
 
 
-def _skin_skeleton(doc: GltfDocument, skin: int, order: IntArray, template: Skeleton) -> tuple[Skeleton, IntArray]:
-    """The skin's joints (in ``order``, names and parents from ``template``) with offsets and rest rotations from
-    the nodes' rest world transforms, scale removed: forward kinematics gives world positions in world units."""
-    nodes = np.asarray(doc.skins[skin].joints, dtype=np.int64)[order]
-    rot, pos = _rigid(doc.world_matrices()[nodes])
-    par = np.asarray(template.parents)
-    offsets = np.empty((nodes.size, 3))
-    local = np.empty((nodes.size, 3, 3))
-    for b, p in enumerate(par):  # a loop over bones
-        if p < 0:
-            offsets[b], local[b] = pos[b], rot[b]
-        else:
-            offsets[b] = rot[p].T @ (pos[b] - pos[p])
-            local[b] = rot[p].T @ rot[b]
-    sk = Skeleton.from_arrays(template.names, par, offsets, rest_rotations=quat_from_matrix(local))
-    return sk, nodes
+def _skin_skeleton(doc: GltfDocument, skin: int, order: IntArray, skeleton: Skeleton) -> tuple[Skeleton, IntArray]:
+    """The loaded skeleton of a skin (:func:`animkit.io.gltf.load_scene`: rest pose from the nodes' rest world
+    transforms, scale removed, lengths in world units) and the node of each bone."""
+    return skeleton, np.asarray(doc.skins[skin].joints, dtype=np.int64)[order]
 
 
 def _skin_driven(doc: GltfDocument, anim: int | None) -> int:

@@ -164,7 +164,7 @@ def test_every_command_exits_0_without_traceback(case: str, tmp_path: Path, caps
 def test_hidden_by_parent_skeleton_bake_and_bvh(tmp_path: Path) -> None:
     """Under the hider, both joints' world matrices have a zero linear part and its translation: every vertex
     collapses onto (1, 2, 3).  The skeleton keeps the hider's rotation (the TRS fallback, with a warning naming
-    the joint) and translation; the BVH root turns 90 degrees about x at every frame."""
+    the joint) and translation, its child's offset is 0 (world units); the BVH root turns 90 degrees about x at every frame."""
     import animkit
     from animkit.io._gltf_convert import motion_from_document
     from animkit.io.gltf import bake, read_gltf
@@ -172,7 +172,9 @@ def test_hidden_by_parent_skeleton_bake_and_bvh(tmp_path: Path) -> None:
     src = hidden_by_parent(tmp_path)
     with pytest.warns(animkit.io.gltf.GltfWarning, match="'node_1'.*zero scale"):
         sk = animkit.load(src).skeleton
-    assert_allclose(sk.offsets, [HIDER_T, [0, 1, 0]], atol=1e-12)
+    # lengths are world units (main's scaled-armature rule): under the hider both joints sit at HIDER_T, so the
+    # child's offset is 0 and forward kinematics of the rest pose puts the joints where the file does
+    assert_allclose(sk.offsets, [HIDER_T, [0, 0, 0]], atol=1e-12)
     assert_allclose(np.abs(np.sum(np.asarray(sk.rest_rotations) * [HIDER_Q, [0, 0, 0, 1]], axis=-1)), 1, atol=1e-12)
     z = bake(src, fps=10)
     (key,) = [k for k in z if k.startswith("vertices_")]
@@ -235,7 +237,7 @@ def test_zero_joint_bvh_and_skeleton(tmp_path: Path) -> None:
 
     with pytest.warns(animkit.io.gltf.GltfWarning, match="'node_1'"):
         sk = animkit.load(zero_joint(tmp_path)).skeleton
-    assert_allclose(sk.offsets, [[0, 0, 0], [0, 1, 0]], atol=1e-12)
+    assert_allclose(sk.offsets, [[0, 0, 0], [0, 0, 0]], atol=1e-12)  # world units: both joints at the origin
     assert_allclose(np.abs(np.asarray(sk.rest_rotations)[:, 3]), 1.0, atol=1e-12)
 
 
@@ -250,7 +252,8 @@ def test_rigged_simple_mutation_keeps_the_rotations(tmp_path: Path) -> None:
 
     mut = rigged_simple_mutation(tmp_path)
     a, b = animkit.load(RIGGED_SIMPLE).skeleton, animkit.load(mut).skeleton
-    assert_allclose(a.offsets, b.offsets, atol=1e-12)
+    # world units: the collapsed x axis zeroes the x of Bone.001's offset (1.2e-11 in the unchanged file)
+    assert_allclose(a.offsets, b.offsets, atol=1e-10)
     assert_allclose(np.abs(np.sum(np.asarray(a.rest_rotations) * np.asarray(b.rest_rotations), -1)), 1, atol=1e-12)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -393,7 +396,7 @@ def test_retarget_from_and_onto_a_skin_collapsed_at_rest(case: str, tmp_path: Pa
                                                          capsys: pytest.CaptureFixture[str]) -> None:
     """A skin whose rest pose is collapsed by a zero scale has no hip height: retargeting from it raised
     ZeroDivisionError in ``plan_retarget``; now the same animkit error as any motion whose scale cannot be
-    measured (give ``--scale``), and with ``--scale`` both directions write finite files."""
+    measured (give ``--root-scale``), and with it both directions write finite files."""
     from animkit.io.bvh import read_bvh
     from animkit.io.gltf import read_gltf
 
@@ -402,14 +405,14 @@ def test_retarget_from_and_onto_a_skin_collapsed_at_rest(case: str, tmp_path: Pa
     (tmp_path / "onto.json").write_text(json.dumps({"node_1": "Hips", "node_2": "LowerBack"}))
     args = ["retarget", str(src), "--onto", "humanoid", "--map", str(tmp_path / "from.json")]
     code, _, err = run(capsys, *args, "--out", str(tmp_path / "a.bvh"))
-    assert code == 1 and "animkit: error: cannot scale the root motion" in err and "--scale" in err, err
+    assert code == 1 and "animkit: error: cannot scale the root motion" in err and "--root-scale" in err, err
     assert "Traceback" not in err
-    code, _, err = run(capsys, *args, "--out", str(tmp_path / "a.bvh"), "--scale", "1")
+    code, _, err = run(capsys, *args, "--out", str(tmp_path / "a.bvh"), "--root-scale", "1")
     assert code == 0, err
     m = read_bvh(tmp_path / "a.bvh").motion
     assert m.n_frames == 166 and np.isfinite(np.asarray(m.rotations)).all()
     code, _, err = run(capsys, "retarget", str(WALK), "--onto", str(src), "--map", str(tmp_path / "onto.json"),
-                       "--out", str(tmp_path / "b.glb"), "--scale", "0.05")
+                       "--out", str(tmp_path / "b.glb"), "--root-scale", "0.05")
     assert code == 0, err
     an = read_gltf(tmp_path / "b.glb").animations[-1]
     assert an.channels and all(np.isfinite(s.output).all() for s in an.samplers)

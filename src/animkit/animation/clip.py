@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._fileio import atomic_write
+from .._fileio import atomic_write, read_json
 from .._shapes import as_float_array
 from ..errors import InputFileError, InvalidInputError
 from ..rig.motion import check_sample_bytes, frame_times
@@ -140,7 +140,8 @@ class Clip:
 
     def __getitem__(self, path: str) -> Channel:
         try:
-            return self.channels[self.__dict__["_index"][path]]
+            i: int = self.__dict__["_index"][path]
+            return self.channels[i]
         except KeyError:
             raise KeyError(f"clip {self.name!r} has no channel {path!r}") from None
 
@@ -183,7 +184,8 @@ class Clip:
         tt = as_float_array("t", t)
         flat = tt.reshape(-1)
         out = self._sampler.sample(flat, backend)
-        return out.reshape((*tt.shape, self.layout.width))
+        result: NDArray[np.float64] = out.reshape((*tt.shape, self.layout.width))
+        return result
 
     def sample(self, t: ArrayLike, *, backend: str | None = None) -> ClipSample:
         """All channels at times ``t`` (shape ``S``): a read-only mapping ``{path: S + value_shape}``.
@@ -416,18 +418,7 @@ def load_clip(path: str | os.PathLike[str]) -> Clip:
         Unreadable file, invalid JSON (with line and column), wrong format/version, or a bad field: the error's
         ``pointer`` is the JSON pointer of the field (e.g. ``/channels/3/times/5``).
     """
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except UnicodeDecodeError as err:
-        raise InputFileError(f"not UTF-8 text: {err}", path) from err
-    except OSError as err:
-        raise InputFileError(f"cannot read clip file: {err.strerror or err}", path) from err
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputFileError(f"invalid JSON: {err.msg}", path, err.lineno, err.colno) from err
-    return _clip_from_doc(doc, path)
+    return _clip_from_doc(read_json(path, "clip file"), path)
 
 
 _INDEX_RE = re.compile(r"\b(times|values|quats|labels)\[(\d+)((?:, \d+)*)\]")

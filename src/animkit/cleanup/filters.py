@@ -40,7 +40,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,6 +50,9 @@ from ..errors import InvalidInputError
 from ..rig import joint_angles_from_local
 from ..rig.motion import Motion
 from ..transforms import matrix_from_quat, quat_conjugate, quat_exp, quat_log, quat_multiply, quat_normalize
+
+if TYPE_CHECKING:
+    from ..animation import Clip
 
 __all__ = ["DEFAULT_CUTOFF", "FILTERS", "filter_clip", "filter_min_frames", "filter_motion", "filter_rotations",
            "filter_signal", "find_cuts", "hemisphere_continuous"]
@@ -206,7 +209,8 @@ def hemisphere_continuous(q: ArrayLike) -> Array:
         return qq
     flip = np.sum(qq[1:] * qq[:-1], axis=-1) < 0
     sign = np.concatenate([np.ones((1, *flip.shape[1:])), np.cumprod(np.where(flip, -1.0, 1.0), axis=0)])
-    return qq * sign[..., None]
+    result: Array = qq * sign[..., None]
+    return result
 
 
 def filter_rotations(quats: ArrayLike, fps: float, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF,
@@ -341,8 +345,8 @@ def filter_motion(motion: Motion, method: str = "butterworth", cutoff: float = D
     return replace(motion, rotations=rot, translations=tr)
 
 
-def filter_clip(clip: Any, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF, *,
-                paths: Sequence[str] | None = None, order: int = 2, polyorder: int = 3) -> Any:
+def filter_clip(clip: Clip, method: str = "butterworth", cutoff: float = DEFAULT_CUTOFF, *,
+                paths: Sequence[str] | None = None, order: int = 2, polyorder: int = 3) -> Clip:
     """Low-pass filter the keys of a clip's float and quaternion channels (keys evenly spaced in time).
 
     Each channel is filtered at its own key rate (``1 / key spacing``); quaternion channels on the manifold

@@ -15,7 +15,6 @@ import click
 import numpy as np
 
 from ._bake_opts import bake_options, options_from_cli
-from .splines_cmd import OneLineUsageCommand
 
 _PROGRESS_BYTES = 2 << 20  # files above this size get a progress bar
 
@@ -64,7 +63,7 @@ def _print_tree(skel: Any, channels: Any = None, end_names: Any = None, end_pare
             click.echo("  " * min(d + 1, cap) + f"{e}  [end site]")
 
 
-@click.command("info", cls=OneLineUsageCommand)
+@click.command("info")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--no-tree", is_flag=True, help="Only the summary, not every joint.")
 def info(file: Path, no_tree: bool) -> None:
@@ -130,14 +129,14 @@ def _print_clip(clip: Any, tree: bool) -> None:
             click.echo(f"  {ch.path}  [{ch.kind}, {ch.n_keys} keys, {float(ch.times[0]):.4g}..{float(ch.times[-1]):.4g} s]")
 
 
-@click.command("bake", cls=OneLineUsageCommand)
+@click.command("bake")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output .npz, .csv or .parquet (positions only), written atomically.")
 @bake_options
 @click.option("--quiet", is_flag=True, help="No progress bar, no summary line.")
 def bake(file: Path, out: Path, quiet: bool, **kw: Any) -> None:
-    """Bake FILE (.bvh, .gltf, .glb) to OUT for machine learning (schema animkit.bake/1, docs/dataset.md).
+    """Bake FILE (.bvh, .gltf, .glb) to OUT for machine learning (schema animkit.bake/2, docs/dataset.md).
 
     Default keys: schema, joint_names, joint_parents, fps, times, positions[F,J,3] (float32, file units, the
     file's frame rate).  --matrices writes the pre-schema joint_world[F,J,4,4] / node_world layout instead.

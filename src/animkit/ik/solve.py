@@ -104,13 +104,13 @@ class IKResult:
     extras: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def converged(self) -> Any:
+    def converged(self) -> bool | NDArray[np.bool_]:
         """True where the status is CONVERGED (bool, or a bool array for batches)."""
         c = self.status_code == IKStatus.CONVERGED
         return bool(c) if c.ndim == 0 else c
 
     @property
-    def status(self) -> Any:
+    def status(self) -> Any:  # IKStatus, or an object array for batches (a union would make every caller narrow)
         """:class:`IKStatus` (or an object array of them for batches)."""
         if self.status_code.ndim == 0:
             return IKStatus(int(self.status_code))
@@ -182,7 +182,8 @@ def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: A
     moved = None
     if translations is None:
         dist = np.linalg.norm(targets - o, axis=-1)                            # (B, H)
-        out = (on & ((dist > hi[bones] * (1 + 1e-9) + tol) | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
+        out: NDArray[np.bool_] = (on & ((dist > hi[bones] * (1 + 1e-9) + tol)
+                                       | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
     else:
         chains = model.ancestors[bones]                                        # (H, J)
         moved = np.any(translations != 0, axis=-1)                             # (B, J)
@@ -345,6 +346,34 @@ def solve(
     q, f, n_steps, status, hist, *frames = run(prob, steps=steps, record_history=record_history, **opts)
     return finish(prob, q, f, n_steps, status, hist, m, translations is not None,
                   frames=frames[0] if frames else None)
+
+
+def chain_mask(skeleton: Skeleton, bones: Any, *, chain_root: str | None = None, pins: Any = ()
+               ) -> NDArray[np.bool_] | None:
+    """The bones IK may move, as the ``active`` argument of :func:`solve` (``(J,)`` bool), or None (all).
+
+    ``chain_root``: only the bones from it down to each of ``bones`` (the handles' bones, names) move; it must be
+    an ancestor of (or one of) them.  ``pins``: bone names held at their start values.  With neither, None.
+    """
+    pins = tuple(pins)
+    if chain_root is None and not pins:
+        return None
+    names = list(skeleton.names)
+    for b in (*([chain_root] if chain_root else []), *pins):
+        if b not in names:
+            raise InvalidInputError(f"no bone {b!r} in the rig (bones: {', '.join(names[:12])})")
+    active = np.ones(skeleton.n_bones, dtype=bool)
+    if chain_root is not None:
+        root = names.index(chain_root)
+        active[:] = False
+        for hb in bones:
+            chain = list(reversed(skeleton.chain(hb)))  # root .. bone
+            if root not in chain:
+                raise InvalidInputError(f"--chain-root {chain_root!r} is not above handle bone {hb!r}")
+            active[chain[chain.index(root):]] = True
+    for b in pins:
+        active[names.index(b)] = False
+    return active
 
 
 def _restricted(skeleton: Any, active: ArrayLike) -> Any:

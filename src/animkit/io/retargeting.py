@@ -11,15 +11,16 @@
   the humanoid with its skinned mesh; other targets as a skinned rig), ``.bvh`` (the target skeleton), or a clip
   ``.json`` (:func:`animkit.animation.save_clip`).
 
-glTF skeletons are rebuilt from the nodes' rest *world* transforms with scale removed, so that a rig under a scaled
-parent (a Mixamo armature at 0.01) has joint positions in world units; writing back puts each node's scale back.
+glTF skeletons are :func:`animkit.io.gltf.load_scene`'s: rest poses from the nodes' rest *world* transforms with
+scale removed, so that a rig under a scaled parent (a Mixamo armature at 0.01) has joint positions in world units;
+writing back puts each node's scale back.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +30,10 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InputFileError, InvalidInputError
 from ..rig import Skeleton, forward_kinematics
 from ..rig.motion import MOTION_FRAME_BYTES, Motion, check_sample_bytes, sample_limit
+from ..rig.units import rotate_skeleton, up_axis_rotation
 from ..transforms import invert_affine, polar_rotation, quat_from_matrix
 from .gltf import GltfAnimation, GltfChannel, GltfDocument, GltfSampler
+from .units import document_in_units, motion_in_units, units_factor
 
 __all__ = [
     "RetargetFileResult",
@@ -103,22 +106,10 @@ def _rigid(m: Array) -> tuple[Array, Array]:
     return np.asarray(r, dtype=float), m[..., :3, 3]
 
 
-def _skin_skeleton(doc: GltfDocument, skin: int, order: IntArray, template: Skeleton) -> tuple[Skeleton, IntArray]:
-    """The skin's joints (in ``order``, names and parents from ``template``) with offsets and rest rotations from
-    the nodes' rest world transforms, scale removed: forward kinematics gives world positions in world units."""
-    nodes = np.asarray(doc.skins[skin].joints, dtype=np.int64)[order]
-    rot, pos = _rigid(doc.world_matrices()[nodes])
-    par = np.asarray(template.parents)
-    offsets = np.empty((nodes.size, 3))
-    local = np.empty((nodes.size, 3, 3))
-    for b, p in enumerate(par):  # a loop over bones
-        if p < 0:
-            offsets[b], local[b] = pos[b], rot[b]
-        else:
-            offsets[b] = rot[p].T @ (pos[b] - pos[p])
-            local[b] = rot[p].T @ rot[b]
-    sk = Skeleton.from_arrays(template.names, par, offsets, rest_rotations=quat_from_matrix(local))
-    return sk, nodes
+def _skin_skeleton(doc: GltfDocument, skin: int, order: IntArray, skeleton: Skeleton) -> tuple[Skeleton, IntArray]:
+    """The loaded skeleton of a skin (:func:`animkit.io.gltf.load_scene`: rest pose from the nodes' rest world
+    transforms, scale removed, lengths in world units) and the node of each bone."""
+    return skeleton, np.asarray(doc.skins[skin].joints, dtype=np.int64)[order]
 
 
 def _skin_driven(doc: GltfDocument, anim: int | None) -> int:
@@ -135,6 +126,7 @@ def load_retarget_source(
     *,
     animation: int | str | None = None,
     fps: float | None = None,
+    up: str = "y",
 ) -> RetargetSource:
     """Read the motion of a BVH file or a glTF animation (see the module docstring).
 
@@ -146,6 +138,9 @@ def load_retarget_source(
         glTF: the animation (index or name; default the first).
     fps : float, optional
         Resample to this rate (BVH default: its own frames; glTF default 30).
+    up : {"y", "z"}
+        The file's up axis; the source is turned to Y-up, its rest pose with it
+        (:func:`animkit.io.units.motion_in_units` with ``rest=True``, :func:`animkit.rig.units.rotate_skeleton`).
 
     Raises
     ------
@@ -156,6 +151,7 @@ def load_retarget_source(
     suffix = p.suffix.lower()
     if fps is not None and not (np.isfinite(fps) and fps > 0):
         raise InvalidInputError(f"fps must be a positive number, got {fps!r}")
+    up_axis_rotation(up, "y")  # checks up
     if not p.exists():
         raise FileNotFoundError(2, "No such file", str(p))
     if suffix == ".bvh":
@@ -166,6 +162,7 @@ def load_retarget_source(
         m = read_bvh(p).motion
         if fps is not None:
             m = m.resample(fps)
+        m = motion_in_units(m, up=up, rest=True)
         return RetargetSource(m.skeleton, m, None, m.frame_time, p.stem, p)
     if suffix in (".glb", ".gltf"):
         from .gltf import load_scene
@@ -191,6 +188,10 @@ def load_retarget_source(
         w[..., :3, :3] = r
         w[..., :3, 3] = t
         w[..., 3, 3] = 1.0
+        if up != "y":
+            q = up_axis_rotation(up, "y")
+            sk = rotate_skeleton(sk, q)
+            w[..., :3, :] = np.einsum("ij,fbjk->fbik", q, w[..., :3, :])
         return RetargetSource(sk, None, w, 1.0 / rate, doc.animations[ai].name or p.stem, p)
     raise InvalidInputError(f"SRC must be a .bvh, .glb or .gltf file, got {p.name!r}")
 
@@ -319,14 +320,17 @@ def _bone_world(skeleton: Skeleton, motion: Motion) -> Array:
 
 @dataclass(frozen=True, eq=False)
 class RetargetFileResult:
-    """What :func:`retarget_file` did: the ``result`` (:class:`animkit.retarget.RetargetResult`: motion, mapping,
-    report), the ``source`` and ``target`` read, the file written (``out``) and the clip ``name``."""
+    """What :func:`retarget_file` did: the ``result`` (:class:`animkit.retarget.RetargetResult`: motion as
+    written, mapping, report), the ``source`` and ``target`` read, the file written (``out``), the clip ``name``
+    and ``length_scale``, the factor ``scale`` / ``to_meters`` multiplied the output's lengths by (1 without;
+    the report's figures are in the target's own units, before it)."""
 
     result: Any
     source: RetargetSource
     target: RetargetTarget
     out: Path
     name: str
+    length_scale: float = 1.0
 
     def summary(self) -> str:
         """One line on what was written."""
@@ -334,8 +338,9 @@ class RetargetFileResult:
         mp = self.result.mapping
         tname = "humanoid" if self.target.path is None else self.target.path.name
         return (f"wrote {self.out} (clip {self.name!r}, {m.n_frames} frames at {m.fps:.6g} fps onto {tname}: "
-                f"{len(mp.pairs)} of {mp.target.n_bones} target bones mapped, scale {self.result.plan.scale:.6g}, "
-                f"{self.result.n_clamped} values clamped to joint limits)")
+                f"{len(mp.pairs)} of {mp.target.n_bones} target bones mapped, root scale "
+                f"{self.result.plan.scale:.6g}, {self.result.n_clamped} values clamped to joint limits"
+                + ("" if self.length_scale == 1.0 else f"; lengths x {self.length_scale:.6g}") + ")")
 
 
 def retarget_file(
@@ -346,11 +351,15 @@ def retarget_file(
     bone_map: Mapping[str, str | None] | str | os.PathLike[str] | None = None,
     animation: int | str | None = None,
     fps: float | None = None,
+    root_scale: float | None = None,
     scale: float | None = None,
+    to_meters: bool = False,
+    up: str = "y",
     in_place: bool = False,
     limits: bool = True,
     report: bool = True,
     backend: str | None = None,
+    postprocess: Callable[[Motion], Motion] | None = None,
 ) -> RetargetFileResult:
     """Retarget the motion of ``src`` onto ``onto`` and write ``out`` (see the module docstring).
 
@@ -364,10 +373,23 @@ def retarget_file(
         ``.glb``, ``.bvh`` or ``.json`` (a clip); written atomically.
     bone_map : mapping or path, optional
         ``{target bone: source bone | None}`` overrides, or a JSON file holding one.
-    animation, fps : optional
-        See :func:`load_retarget_source`.
-    scale, in_place, limits, report, backend
+    animation, fps, up : optional
+        See :func:`load_retarget_source` (``up``: the source's up axis; the target is Y-up, as BVH and glTF are).
+    root_scale : float, optional
+        Root motion scale, target units per source unit (``scale`` of :func:`animkit.retarget.plan_retarget`;
+        default the ratio of the hips' heights).
+    scale, to_meters : optional
+        The output's lengths, as ``animkit convert`` does (:func:`animkit.io.units.motion_in_units`,
+        :func:`~animkit.io.units.document_in_units`): every length of the retargeted result (skeleton, root
+        motion, a ``.glb``'s meshes and bind matrices) times ``scale``, or times the target's metres per unit
+        (``to_meters``: glTF targets and the humanoid are metres already, factor 1; a BVH or JSON rig target by
+        :func:`animkit.rig.units.meters_per_unit` of its rest height, CMU's 0.0564444 for CMU skeletons).
+    in_place, limits, report, backend
         See :func:`animkit.retarget.plan_retarget` and :meth:`animkit.retarget.RetargetPlan.apply`.
+    postprocess : callable(Motion) -> Motion, optional
+        Applied to the retargeted motion before it is written (same skeleton and frames; ``animkit demo
+        --mocap`` swings the humanoid's spring bones here); ``result.motion`` is what it returns (the report
+        describes the retarget before it).
 
     Raises
     ------
@@ -387,9 +409,13 @@ def retarget_file(
         bm = bone_map
     else:
         bm = load_bone_map(bone_map)
-    source = load_retarget_source(src, animation=animation, fps=fps)
+    if scale is not None and not (np.isfinite(scale) and scale > 0):
+        raise InvalidInputError(f"scale must be a positive number, got {scale!r}")
+    source = load_retarget_source(src, animation=animation, fps=fps, up=up)
     target = load_retarget_target(onto)
-    plan = plan_retarget(source.skeleton, target.skeleton, bm, scale=scale)
+    # glTF is in metres by the spec and the humanoid is built in metres: --to-meters keeps their lengths
+    f = units_factor(target.skeleton, scale, to_meters, 1.0 if target.kind in ("gltf", "humanoid") else None)
+    plan = plan_retarget(source.skeleton, target.skeleton, bm, scale=root_scale)
     # the solve holds a few (frames, bones, 4, 4) arrays of both skeletons (~440 bytes a joint and frame measured
     # on the humanoid): counted and refused before it runs, with the rate that fits
     n_frames = source.n_frames
@@ -406,16 +432,24 @@ def retarget_file(
     else:
         res = plan.apply(world_from_bone=source.world_from_bone, frame_time=source.frame_time, name=name,
                          in_place=in_place, limits=limits, report=report, backend=backend)
+    if postprocess is not None:
+        post = postprocess(res.motion)
+        if not (isinstance(post, Motion) and post.skeleton.same_as(res.motion.skeleton)
+                and post.n_frames == res.motion.n_frames):
+            raise InvalidInputError("postprocess must return a Motion of the same skeleton and frames")
+        res = replace(res, motion=post)
     motion = res.motion
+    if f != 1.0:
+        res = replace(res, motion=motion_in_units(motion, scale=f))
     if suffix == ".bvh":
         from .bvh import write_bvh
 
-        write_bvh(o, motion)
+        write_bvh(o, res.motion)
     elif suffix == ".json":
         from ..animation import clip_from_motion, save_clip
 
-        save_clip(clip_from_motion(motion, name=name), o)
-    else:
+        save_clip(clip_from_motion(res.motion, name=name), o)
+    else:  # written in the target's units, then the whole document scaled (meshes, bind matrices, keys)
         world = _bone_world(target.skeleton, motion)
         if target.kind == "gltf":
             from .gltf import add_animation
@@ -424,9 +458,11 @@ def retarget_file(
             anim = skin_animation(target.document, target.joint_nodes, world, motion.frame_time, name)
             doc = add_animation(target.path, o, anim)
             name = doc["animations"][-1]["name"]
-        else:
-            from dataclasses import replace
+            if f != 1.0:
+                from .gltf import read_gltf, save_glb
 
+                save_glb(o, document_in_units(read_gltf(o), scale=f))
+        else:
             from ._gltf_rig import document_from_rig
             from .gltf import save_glb
 
@@ -439,7 +475,7 @@ def retarget_file(
             # the skin lists the bones in order, then the leaves' tip joints (which follow their bones)
             bones = rig_doc.skins[0].joints[: target.skeleton.n_bones]
             anim = skin_animation(rig_doc, bones, world, motion.frame_time, name)
-            save_glb(o, replace(rig_doc, animations=(anim,)))
+            save_glb(o, document_in_units(replace(rig_doc, animations=(anim,)), scale=f))
     if not o.exists():  # pragma: no cover - every writer above writes or raises
         raise InputFileError("nothing was written", o)
-    return RetargetFileResult(res, source, target, o, name)
+    return RetargetFileResult(res, source, target, o, name, f)

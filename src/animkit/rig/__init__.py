@@ -1,4 +1,5 @@
-"""Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`.
+"""Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`,
+and :class:`Motion` (a skeleton with sampled frames of poses, e.g. a BVH take).
 
 See :mod:`animkit.rig.skeleton` for the model, :mod:`animkit.rig.dofs` for its degree-of-freedom view,
 :mod:`animkit.rig.fk` for the transform formula, :mod:`animkit.rig.angles` for its inverse
@@ -20,13 +21,14 @@ from .fk import (
     parent_from_bone_transforms,
     point_jacobian,
 )
-from .motion import MAX_SAMPLE_BYTES, check_sample_bytes, frame_count, frame_times
+from .motion import MAX_SAMPLE_BYTES, Motion, check_sample_bytes, frame_count, frame_times
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
 from .units import (
     change_up_axis,
     meters_per_unit,
     rest_height,
     rotate_motion,
+    rotate_skeleton,
     scale_motion,
     scale_skeleton,
     up_axis_rotation,
@@ -38,6 +40,7 @@ __all__ = [
     "BindPose",
     "DofModel",
     "FKResult",
+    "Motion",
     "Skeleton",
     "bind_pose",
     "chain_transforms",
@@ -55,6 +58,7 @@ __all__ = [
     "point_jacobian",
     "rest_height",
     "rotate_motion",
+    "rotate_skeleton",
     "scale_motion",
     "scale_skeleton",
     "up_axis_rotation",

@@ -7,6 +7,7 @@ take its DoF vector ``q`` (..., D) and run the rig's forward kinematics on it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -34,15 +35,16 @@ def require_skeleton(skeleton: Any) -> Skeleton:
 def bone_index(skeleton: Skeleton, bone: Any) -> int:
     """Index of a bone given by name or index (an :class:`InvalidInputError` lists the names otherwise)."""
     n = skeleton.n_bones
+    if isinstance(bone, str):
+        try:
+            return skeleton.index(bone)  # a dict lookup on the frozen skeleton
+        except InvalidInputError:
+            shown = ", ".join(skeleton.names[:12]) + (" ..." if n > 12 else "")
+            raise InvalidInputError(f"handle bone {bone!r} is not in the skeleton (bones: {shown})") from None
     if isinstance(bone, (int, np.integer)) and not isinstance(bone, bool):
         if not -n <= int(bone) < n:
             raise InvalidInputError(f"handle bone index {bone} out of range for {n} bones")
         return int(bone) % n
-    if isinstance(bone, str):
-        if bone in skeleton.names:
-            return skeleton.names.index(bone)
-        shown = ", ".join(skeleton.names[:12]) + (" ..." if n > 12 else "")
-        raise InvalidInputError(f"handle bone {bone!r} is not in the skeleton (bones: {shown})")
     raise InvalidInputError(f"handle bone must be a name or an index, got {type(bone).__name__}")
 
 
@@ -66,12 +68,26 @@ class Handles:
         return int(self.bones.shape[0])
 
 
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+
+
 def _parse_target(name: str, value: Any) -> Array:
-    arr = as_float_array(name, value, trailing=(3,))
-    if np.abs(arr).max(initial=0.0) > 1e150:
+    arr = _quick_float(value)
+    if arr is None or arr.shape[-1:] != (3,):
+        arr = as_float_array(name, value, trailing=(3,))
+    if float(np.abs(arr).max(initial=0.0)) > 1e150:
         raise InvalidInputError(f"{name} must be a finite point of reasonable size, got {arr.reshape(-1)[:3]!r}"
                                 " (|value| > 1e150)")
     return arr
+
+
+def _quick_float(value: Any) -> Array | None:
+    """``value`` itself when it is already a finite float64 array (the common case, checked in one pass), else
+    None (then :func:`animkit._shapes.as_float_array` converts it or names the bad entry)."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and math.isfinite(value.sum()):
+        return value
+    return None
 
 
 def make_handles(skeleton: Skeleton, handles: Any, *, name: str = "handles") -> Handles:
@@ -119,7 +135,7 @@ def make_handles(skeleton: Skeleton, handles: Any, *, name: str = "handles") -> 
             raise InvalidInputError(f"{label} weights must be finite and >= 0, got {w!r}, {wr!r}")
         r: Array
         if ori is None:
-            r = np.eye(3)
+            r = _EYE3
             has_rot.append(False)
         else:
             o = as_float_array(f"{label}.orientation", ori)
@@ -141,20 +157,28 @@ def make_handles(skeleton: Skeleton, handles: Any, *, name: str = "handles") -> 
         ws.append(w)
         rots.append(r)
         wrs.append(wr)
-    shapes = {t.shape[:-1] for t in targets} | {r.shape[:-2] for r in rots}
-    if len(shapes) == 1:
-        tg = np.stack(targets, axis=-2)
-        rt = np.stack(rots, axis=-3)
+    tshapes = {t.shape[:-1] for t in targets}
+    rshapes = {r.shape[:-2] for r in rots if r is not _EYE3}
+    any_rot = any(has_rot)
+    hr = np.array(has_rot, dtype=bool)
+    if len(tshapes | rshapes) == 1:
+        tb = next(iter(tshapes))
+        # one handle: a view (the common single-target call); several: one stack
+        tg = targets[0][..., None, :] if len(targets) == 1 else np.stack(targets, axis=-2)
     else:
         try:
-            tb = np.broadcast_shapes(*shapes)
+            tb = np.broadcast_shapes(*tshapes, *rshapes)
         except ValueError as err:
             raise InvalidInputError(f"{name}: target batch shapes do not broadcast: "
                                     f"{[t.shape for t in targets]}") from err
         tg = np.stack([np.broadcast_to(t, (*tb, 3)) for t in targets], axis=-2)
+    if any_rot:
         rt = np.stack([np.broadcast_to(r, (*tb, 3, 3)) for r in rots], axis=-3)
+    else:  # no orientation target: identities (never read), without building them per handle
+        rt = np.empty((*tb, len(rots), 3, 3))
+        rt[...] = _EYE3
     return Handles(
         bones=np.array(bones, dtype=np.int64), targets=np.ascontiguousarray(tg),
-        sw=np.sqrt(np.array(ws)), has_rot=np.array(has_rot, dtype=bool), rot_targets=np.ascontiguousarray(rt),
-        sw_rot=np.sqrt(np.array(wrs)) * np.array(has_rot, dtype=float),
+        sw=np.sqrt(np.array(ws)), has_rot=hr, rot_targets=np.ascontiguousarray(rt),
+        sw_rot=np.sqrt(np.array(wrs)) * hr,
     )

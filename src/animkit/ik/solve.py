@@ -11,6 +11,7 @@ from __future__ import annotations
 import enum
 import importlib
 import inspect
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,7 +23,7 @@ from .._shapes import as_float_array
 from ..errors import InvalidInputError
 from ..rig import Skeleton
 from ..rig.dofs import DofModel
-from ._model import Handles, make_handles, require_skeleton
+from ._model import Handles, _quick_float, make_handles, require_skeleton
 from .objective import Kinematics
 
 __all__ = ["METHODS", "IKResult", "IKStatus", "solve"]
@@ -169,38 +170,35 @@ def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: A
     ``translations`` (B, J, 3) are the held translations: a root's shifts its chain's origin; where one moves a
     joint inside a chain (or below the common ancestor of a handle pair), that bound is not used.  ``pairs``
     False tests each handle alone (what :func:`prepare` needs to skip hopeless restarts; :func:`finish` adds the
-    pair test for the problems that did not converge).
+    pair test for the problems that did not converge).  The bounds of the handles' bones are gathered once per
+    set of bones (:meth:`animkit.rig.dofs.DofModel.handle_bounds`).
     """
     model = skeleton.dofs
     b = targets.shape[0]
     on = h.sw > 0
-    if not on.any() or b == 0:
+    if b == 0 or not on.any():
         return np.zeros(b, dtype=bool)
-    origin, lo, hi = model.reach
-    bones = h.bones
-    o = origin[bones]                                                          # (H, 3)
+    origin, lo, hi, pair_bound, roots, chains = model.handle_bounds(tuple(h.bones.tolist()))
     moved = None
     if translations is None:
-        dist = np.linalg.norm(targets - o, axis=-1)                            # (B, H)
-        out = (on & ((dist > hi[bones] * (1 + 1e-9) + tol) | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
+        d = targets - origin
     else:
-        chains = model.ancestors[bones]                                        # (H, J)
         moved = np.any(translations != 0, axis=-1)                             # (B, J)
-        dist = np.linalg.norm(targets - (o + translations[:, model.roots_of[bones]]), axis=-1)
+        d = targets - (origin + translations[:, roots])
+    dist = np.sqrt(np.einsum("bhk,bhk->bh", d, d))                              # (B, H)
+    far = on & ((dist > hi + tol) | (dist < lo - tol))
+    if moved is not None:
         inner = chains & (np.asarray(skeleton.parents) >= 0)                   # chain joints but the root
-        bounded = ~(moved[:, None, :] & inner).any(-1)                         # (B, H)
-        out = (on & bounded & ((dist > hi[bones] * (1 + 1e-9) + tol)
-                               | (dist < lo[bones] * (1 - 1e-9) - tol))).any(-1)
-    nh = len(bones)
+        far &= ~(moved[:, None, :] & inner).any(-1)                            # (B, H) bounds still valid
+    out: NDArray[np.bool_] = far.any(-1)
+    nh = h.n
     if pairs and nh > 1:
-        bound = np.array([[model.tip_distance_bound(int(x), int(y)) for y in bones] for x in bones])
-        pair = on[:, None] & on[None, :] & np.isfinite(bound) & ~np.eye(nh, dtype=bool)
+        pair = on[:, None] & on[None, :] & np.isfinite(pair_bound) & ~np.eye(nh, dtype=bool)
         if pair.any():
             sep = np.linalg.norm(targets[:, :, None] - targets[:, None, :], axis=-1)   # (B, H, H)
-            apart = pair & (sep > np.where(pair, bound, 0.0) * (1 + 1e-9) + 2 * tol)
+            apart = pair & (sep > np.where(pair, pair_bound, 0.0) + 2 * tol)
             if moved is not None:  # joints under a pair's common ancestor: held moves void its bound
-                chains = model.ancestors[bones]
-                below = chains[:, None, :] ^ chains[None, :, :]               # (H, H, J)
+                below = chains[:, None, :] ^ chains[None, :, :]                # (H, H, J)
                 apart &= ~(moved[:, None, None, :] & below).any(-1)
             out |= apart.any((-1, -2))
     return out
@@ -213,19 +211,29 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
     model = sk.dofs
     h = make_handles(sk, handles)
     n = sk.n_bones
-    p = np.zeros((n, 3)) if pose is None else as_float_array("pose", pose, trailing=(n, 3), min_ndim=2)
+    nd = model.n_dofs
+    if pose is None:
+        p = np.zeros((n, 3))
+    else:
+        p = _quick_float(pose)  # an already valid float64 array passes in one finiteness pass
+        if p is None or p.shape[-2:] != (n, 3):
+            p = as_float_array("pose", pose, trailing=(n, 3), min_ndim=2)
     t = None if translations is None else as_float_array("translations", translations, trailing=(n, 3),
                                                          min_ndim=2)
     q = model.q_from_pose(p, t)
-    try:
-        batch = np.broadcast_shapes(q.shape[:-1], h.targets.shape[:-2])
-    except ValueError as err:
-        raise InvalidInputError(f"pose batch shape {p.shape[:-2]} and handle target batch shape "
-                                f"{h.targets.shape[:-2]} do not broadcast") from err
-    b = int(np.prod(batch)) if batch else 1
+    tshape = h.targets.shape[:-2]
+    if q.ndim == 1 and not tshape:
+        batch: tuple[int, ...] = ()
+    else:
+        try:
+            batch = np.broadcast_shapes(q.shape[:-1], tshape)
+        except ValueError as err:
+            raise InvalidInputError(f"pose batch shape {p.shape[:-2]} and handle target batch shape "
+                                    f"{tshape} do not broadcast") from err
+    b = math.prod(batch)
     lo, hi = model.clip_bounds
-    q0 = np.clip(np.broadcast_to(q, (*batch, model.n_dofs)).reshape(b, model.n_dofs), lo, hi)
-    if h.targets.shape[:-2] == batch:
+    q0 = np.clip(q.reshape(1, nd) if b == 1 else np.broadcast_to(q, (*batch, nd)).reshape(b, nd), lo, hi)
+    if tshape == batch:
         tg = np.ascontiguousarray(h.targets.reshape(b, h.n, 3))
         rt = np.ascontiguousarray(h.rot_targets.reshape(b, h.n, 3, 3))
     else:
@@ -242,7 +250,7 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
     hb = Handles(bones=h.bones, targets=tg, sw=h.sw, has_rot=h.has_rot, rot_targets=rt, sw_rot=h.sw_rot)
     tol_v = 1e-6 * model.size if tol is None else float(tol)
     rot_v = 1e-6 if rot_tol is None else float(rot_tol)
-    if not np.isfinite(tol_v) or tol_v <= 0 or not np.isfinite(rot_v) or rot_v <= 0:
+    if not math.isfinite(tol_v) or tol_v <= 0 or not math.isfinite(rot_v) or rot_v <= 0:
         raise InvalidInputError(f"tol and rot_tol must be finite and > 0, got {tol!r}, {rot_tol!r}")
     out = out_of_reach(sk, hb, tg, tb, tol_v, pairs=False)
     return Problem(Kinematics(sk, tb, backend), hb, q0, tuple(batch), tol_v, rot_v, out, lo, hi)
@@ -266,6 +274,20 @@ def _take_steps(options: dict[str, Any], default: int) -> int:
     if v < 0:
         raise InvalidInputError(f"steps must be >= 0, got {v}")
     return v
+
+
+_SOLVERS: dict[str, tuple[Any, frozenset[str]]] = {}
+
+
+def _solver(method: str) -> tuple[Any, frozenset[str]]:
+    """A method's ``run`` and the options it takes (looked up once per process: ``inspect.signature`` per call
+    cost a tenth of a single solve)."""
+    hit = _SOLVERS.get(method)
+    if hit is None:
+        run = importlib.import_module(f"animkit.ik.solvers.{method}").run
+        allowed = frozenset(inspect.signature(run).parameters) - {"prob", "steps", "record_history"}
+        hit = _SOLVERS[method] = (run, allowed)
+    return hit
 
 
 def solve(
@@ -329,8 +351,7 @@ def solve(
     _backend.requested(be)  # an unknown name fails before any work
     prob = prepare(skeleton, handles, pose, translations, tol, rot_tol, be)
     steps = _take_steps(opts, {"dls": 500, "gradient": 1000, "ccd": 500, "fabrik": 300}[m])
-    run = importlib.import_module(f"animkit.ik.solvers.{m}").run
-    allowed = set(inspect.signature(run).parameters) - {"prob", "steps", "record_history"}
+    run, allowed = _solver(m)
     unknown = set(opts) - allowed
     if unknown:
         raise InvalidInputError(f"unknown option(s) {sorted(unknown)} for method {m!r}; it takes steps, tol, "
@@ -352,7 +373,8 @@ def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist:
     lfb = prob.kin.fk(q, dofs=False).local_from_bone if frames is None else frames
     tips = np.einsum("...ij,...j->...i", lfb[..., :3, :3], model.extents) + lfb[..., :3, 3]
     h = prob.handles
-    d_pos = np.linalg.norm(tips[:, h.bones, :] - h.targets, axis=-1)
+    dv = tips[:, h.bones, :] - h.targets
+    d_pos = np.sqrt(np.einsum("bhk,bhk->bh", dv, dv))
     err = np.where(h.sw > 0, d_pos, 0.0).max(-1) if h.n else np.zeros(prob.n)
     st = np.asarray(status, dtype=np.int64)
     # within tolerance is CONVERGED whatever the solver's last move was (a solver may also declare it on its own
@@ -376,8 +398,10 @@ def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist:
     pose_out, tr_out = model.pose_from_q(q, None, prob.kin.translations)
     bs = prob.batch
     has_tr = had_translations or model.reads_translations
-    if not (np.isfinite(q).all() and np.isfinite(f).all()):  # pragma: no cover - guarded by construction
-        raise FloatingPointError("IK produced a non-finite result; please report this rig and target")
+    # a sum is NaN / inf when an entry is (one pass); the exact test only runs then
+    if not math.isfinite(float(q.sum()) + float(np.sum(f))) and not (np.isfinite(q).all() and np.isfinite(f).all()):
+        raise FloatingPointError(  # pragma: no cover - guarded by construction
+            "IK produced a non-finite result; please report this rig and target")
     J = model.n_joints
     return IKResult(
         pose=np.asarray(pose_out).reshape(*bs, J, 3),

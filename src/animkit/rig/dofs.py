@@ -27,6 +27,7 @@ translations.reshape(3J)])`` (:meth:`DofModel.q_from_pose`, :meth:`DofModel.pose
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -41,6 +42,7 @@ __all__ = ["ROTATION", "SLIDE", "TRANSLATION", "DofModel"]
 
 ROTATION, SLIDE, TRANSLATION = 0, 1, 2
 _AX = {"X": 0, "Y": 1, "Z": 2}
+_BOUNDS_CAP = 4096
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -111,6 +113,8 @@ class DofModel:
     extents: Array
     # per-instance caches of derived plans (compiled walks, kernel parameters), filled on first use
     _plans: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
+    # bounds per bone pair / handle set (IK's proof of "out of reach"), capped at _BOUNDS_CAP entries
+    _bounds: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -329,6 +333,36 @@ class DofModel:
             lo[i] = 0.0 if slide > 0 else max(0.0, 2.0 * max(segs) - total)
         return _ro(origin), _ro(lo), _ro(hi)
 
+    def memo(self, key: Any, make: Callable[[], Any]) -> Any:
+        """A value derived from this model, computed by ``make()`` on first use and kept with the model (the
+        constant arrays a compiled kernel takes, say).  ``key``: a tuple naming the owner first, e.g.
+        ``("ik.dls", "kernel args")``.  Nothing is keyed by ``id()``: the cache lives and dies with the model."""
+        hit = self._plans.get(key)
+        if hit is None:
+            hit = self._plans[key] = make()
+        return hit
+
+    def handle_bounds(self, bones: tuple[int, ...]
+                      ) -> tuple[Array, Array, Array, Array, IntArray, NDArray[np.bool_]]:
+        """The workspace bounds of a set of bones, gathered once per set (cached): what IK's per-call proof of
+        "out of reach" reads.
+
+        Returns ``(origin (H, 3), lo (H,), hi (H,), pair (H, H), roots (H,), chains (H, J))``: :attr:`reach` of
+        each bone's tip (``lo * (1 - 1e-9)`` and ``hi * (1 + 1e-9)``, the round-off slack the proof allows),
+        :meth:`tip_distance_bound` of every pair times ``1 + 1e-9`` (0 on the diagonal), the root of each bone's
+        chain and its chain as a (H, J) float mask (1 for the bone and its ancestors).  Read-only arrays.
+        """
+        key = ("handle bounds", bones)
+        hit = self._bounds.get(key)
+        if hit is None:
+            origin, lo, hi = self.reach
+            b = np.asarray(bones, dtype=np.int64)
+            pair = np.array([[self.tip_distance_bound(x, y) for y in bones] for x in bones], dtype=float)
+            hit = (_ro(origin[b]), _ro(lo[b] * (1 - 1e-9)), _ro(hi[b] * (1 + 1e-9)), _ro(pair * (1 + 1e-9)),
+                   _ro(self.roots_of[b]), _ro(self.ancestors[b]))
+            self._remember(key, hit)
+        return hit  # type: ignore[no-any-return]
+
     def tip_distance_bound(self, a: int, b: int) -> float:
         """An upper bound on the distance between the tips of bones ``a`` and ``b`` over every pose.
 
@@ -342,10 +376,16 @@ class DofModel:
         if a == b:
             return 0.0
         key = ("tip distance bound", min(a, b), max(a, b))
-        hit = self._plans.get(key)
+        hit = self._bounds.get(key)
         if hit is None:
-            hit = self._plans[key] = self._tip_distance_bound(a, b)
+            hit = self._tip_distance_bound(a, b)
+            self._remember(key, hit)
         return float(hit)
+
+    def _remember(self, key: Any, value: Any) -> None:
+        if len(self._bounds) >= _BOUNDS_CAP:  # many handle sets over a long session: start again, never unbounded
+            self._bounds.clear()
+        self._bounds[key] = value
 
     def _tip_distance_bound(self, a: int, b: int) -> float:
         up_a = self._path(a)

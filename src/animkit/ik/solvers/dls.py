@@ -84,16 +84,22 @@ def run(prob: Any, *, steps: int, record_history: bool = False, restarts: int = 
 
 
 def _kernel_args(prob: Any) -> tuple[Any, ...]:
-    """The rig and problem arrays of the compiled kernels (see :mod:`animkit.ik._dls_numba`)."""
+    """The rig and problem arrays of the compiled kernels (see :mod:`animkit.ik._dls_numba`); the rig's part is
+    built once per skeleton (cached on its DoF model)."""
     m = prob.dofs
     h = prob.handles
-    ip, fp, dp, js = _modules()[1].params(m)
+
+    def rig_args() -> tuple[Any, ...]:
+        ip, fp, dp, js = _modules()[1].params(m)
+        return (ip, fp, dp, js, np.ascontiguousarray(m.extents), np.ascontiguousarray(m.affects), m.active,
+                m.lower, m.upper, np.zeros((1, m.n_joints, 3)))
+
+    ip, fp, dp, js, ext, aff, act, lo, hi, no_t = m.memo(("ik.dls", "kernel args"), rig_args)
     t = prob.kin.translations
     has_t = t is not None or m.reads_translations
-    tb = np.ascontiguousarray(t, dtype=float) if t is not None else np.zeros((1, m.n_joints, 3))
-    return (h.targets, h.rot_targets, h.bones, h.sw, h.sw_rot, bool(h.has_rot.any()), ip, fp, dp, js,
-            np.ascontiguousarray(m.extents), np.ascontiguousarray(m.affects), m.active, m.lower, m.upper, tb,
-            t is not None, has_t)
+    tb = np.ascontiguousarray(t, dtype=float) if t is not None else no_t
+    return (h.targets, h.rot_targets, h.bones, h.sw, h.sw_rot, bool(h.has_rot.any()), ip, fp, dp, js, ext, aff,
+            act, lo, hi, tb, t is not None, has_t)
 
 
 def _run_numba(prob: Any, steps: int, record_history: bool, restarts: int, seed: int,

@@ -212,12 +212,9 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
     h = make_handles(sk, handles)
     n = sk.n_bones
     nd = model.n_dofs
-    if pose is None:
-        p = np.zeros((n, 3))
-    else:
-        p = _quick_float(pose)  # an already valid float64 array passes in one finiteness pass
-        if p is None or p.shape[-2:] != (n, 3):
-            p = as_float_array("pose", pose, trailing=(n, 3), min_ndim=2)
+    p: Array | None = np.zeros((n, 3)) if pose is None else _quick_float(pose)  # one finiteness pass
+    if p is None or p.shape[-2:] != (n, 3):
+        p = as_float_array("pose", np.zeros((n, 3)) if pose is None else pose, trailing=(n, 3), min_ndim=2)
     t = None if translations is None else as_float_array("translations", translations, trailing=(n, 3),
                                                          min_ndim=2)
     q = model.q_from_pose(p, t)

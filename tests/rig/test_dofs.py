@@ -107,6 +107,34 @@ def test_numba_twin_equals_the_numpy_walk(seed, n, dtype):
             assert_allclose(x, y, atol=tol * (1 + np.abs(x).max()))
 
 
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("n", [1, 5, 40])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_fk_by_levels_equals_the_walk(seed, n, dtype, monkeypatch):
+    """The joint-vectorized form (every joint's parent_from_bone, then one product per depth) and the generated
+    walk, on Python floats and on batch-last rows, give the same frames; its parent_from_bone is the walk's."""
+    import animkit.rig._fk_numpy as fkn
+
+    sk = random_skeleton(seed)
+    rng = np.random.default_rng(seed)
+    pose = rng.uniform(-3, 3, (n, sk.n_bones, 3)).astype(dtype)
+    tr = rng.normal(size=(n, sk.n_bones, 3)).astype(dtype)
+    tol = 1e-12 if dtype == np.float64 else 2e-5
+    for t in (None, tr):
+        by_levels = fkn.fk_by_levels(sk.dofs, pose, t, dtype)
+        local = fkn.local_transforms(sk.dofs, pose, t, dtype)
+        assert by_levels.dtype == local.dtype == dtype
+        for small in (0, 100):  # the walk on batch-last rows, then on Python floats
+            monkeypatch.setattr(fkn, "SMALL", small)
+            walk = fkn.walk(sk.dofs, pose, t, dtype)[0]
+            assert_allclose(by_levels, walk, atol=tol * (1 + np.abs(walk).max()))
+            assert_allclose(local, fkn.walk(sk.dofs, pose, t, dtype, chain=False)[0], atol=tol * 10)
+        assert_allclose(by_levels, reference_fk(sk, pose.astype(float), None if t is None else t.astype(float)),
+                        atol=tol * 10 * (1 + np.abs(walk).max()))
+    # forward_kinematics takes this form for a few poses without DoF outputs, and the walk above LEVELS_MAX
+    assert fkn.by_levels(n, sk.n_bones, dtype) and not fkn.by_levels(fkn.LEVELS_MAX[dtype] + 1, sk.n_bones, dtype)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_point_jacobian_matches_central_differences(seed):
     sk = random_skeleton(seed, n=7)

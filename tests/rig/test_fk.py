@@ -263,6 +263,7 @@ def test_chunk_boundaries(backend, rng, monkeypatch):
 
     monkeypatch.setattr(fkn, "CHUNK", 7)
     monkeypatch.setattr(fkn, "SMALL", 3)
+    monkeypatch.setattr(fkn, "LEVELS_MAX", {np.float64: 0, np.float32: 0})  # the batch-last walk, not by levels
     monkeypatch.setattr(fkm, "_NUMBA_CHUNK", 5)
     monkeypatch.setattr(fkm, "_NUMBA_SMALL", 3)
     sk = mixed_skeleton(rng)

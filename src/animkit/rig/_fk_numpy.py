@@ -31,7 +31,8 @@ from numpy.typing import NDArray
 from ..transforms.quaternion import matrix_from_quat
 from .dofs import ROTATION, SLIDE, TRANSLATION, DofModel
 
-__all__ = ["chain", "chain_levels", "quaternion_locals", "walk"]
+__all__ = ["by_levels", "chain", "chain_in_place", "chain_levels", "fk_by_levels", "frames", "local_transforms",
+           "parent_from_bone", "quaternion_locals", "walk"]
 
 Array = NDArray[Any]
 Entry = float | str  # a constant folded at generation time, or the name of a local variable
@@ -39,6 +40,9 @@ Walk = Callable[..., None]
 
 SMALL = 16  # up to this many poses the walk runs on Python floats, one pose at a time
 CHUNK = 16384  # poses per batch-last chunk (temporaries stay in cache)
+# up to this many poses FK without DoF outputs goes joint-vectorized (fk_by_levels): measured on the 31-joint CMU
+# skeleton, the crossover with the batch-last walk lies near 1500 poses in float64 and 500 in float32
+LEVELS_MAX: dict[Any, int] = {np.float64: 1024, np.float32: 384}
 
 
 # --------------------------------------------------------------------------------------------- generator
@@ -93,6 +97,17 @@ def _matmul(code: _Code, a: list[Entry], b: list[Entry]) -> list[Entry]:
     return [code.lin([(1.0, a[3 * i + m], b[3 * m + k]) for m in range(3)]) for i in range(3) for k in range(3)]
 
 
+def _rotate(code: _Code, r: list[Entry], k: int, cs: Entry, sn: Entry) -> list[Entry]:
+    """``r @ R_k(angle)`` (``cs``, ``sn`` its cosine and sine): the two columns other than ``k`` mix."""
+    i1, i2 = (k + 1) % 3, (k + 2) % 3
+    r = list(r)
+    for i in range(3):
+        a, b = r[3 * i + i1], r[3 * i + i2]
+        r[3 * i + i1] = code.lin([(1.0, a, cs), (1.0, b, sn)])
+        r[3 * i + i2] = code.lin([(1.0, b, cs), (-1.0, a, sn)])
+    return r
+
+
 def _const3x3(m: Array) -> list[Entry]:
     return [float(x) for x in np.asarray(m, dtype=float).reshape(9)]
 
@@ -137,13 +152,7 @@ def _generate(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool,
                     put(16 * nj + 6 * d + c, axis[c])
                     put(16 * nj + 6 * d + 3 + c, origin[c])
             if kind == ROTATION:
-                cs, sn = f"C[{d}]", f"S[{d}]"
-                i1, i2 = (k + 1) % 3, (k + 2) % 3
-                r = list(r)
-                for i in range(3):
-                    a, b = r[3 * i + i1], r[3 * i + i2]
-                    r[3 * i + i1] = code.lin([(1.0, a, cs), (1.0, b, sn)])
-                    r[3 * i + i2] = code.lin([(1.0, b, cs), (-1.0, a, sn)])
+                r = _rotate(code, r, k, f"C[{d}]", f"S[{d}]")
             elif kind == SLIDE:
                 x = f"P[{int(model.source[d])}]"
                 t = [code.lin([(1.0, t[i], 1.0), (1.0, axis[i], x)]) for i in range(3)]
@@ -300,6 +309,143 @@ def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool
             ax[a:b] = np.moveaxis(dbuf[:, 0, :, :w], -1, 0)
             pv[a:b] = np.moveaxis(dbuf[:, 1, :, :w], -1, 0)
     return frames, ax, pv
+
+
+# --------------------------------------------------------------------------------------------- joint part
+_ROTATIONS: dict[tuple[int, ...], Walk] = {}  # one generated product per sequence of rotation axes (<= 40 kinds)
+
+
+def _rotation_fn(axes: tuple[int, ...]) -> Walk:
+    """``rot(C, S, O)``: ``O[..., i, k]`` = entry (i, k) of ``R_a0(q0) R_a1(q1) ...`` for coordinate axes ``axes``,
+    ``C[s]``/``S[s]`` the cosine and sine of the s-th angle: the walk's rotations (:func:`_rotate`) from the
+    identity, generated as straight-line code with the constants folded (a joint's first rotation costs nothing)."""
+    fn = _ROTATIONS.get(axes)
+    if fn is None:
+        code = _Code()
+        r: list[Entry] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        for s, k in enumerate(axes):
+            r = _rotate(code, r, k, f"C[{s}]", f"S[{s}]")
+        for i in range(3):
+            for k in range(3):
+                e = r[3 * i + k]
+                code.lines.append(f"    O[..., {i}, {k}] = {e!r}" if isinstance(e, float) else f"    O[..., {i}, {k}] = {e}")
+        src = "def rot(C, S, O):\n" + "\n".join(_allocate(code.lines, free=True)) + "\n"
+        namespace: dict[str, Any] = {}
+        exec(compile(src, f"<animkit.rig joint rotation {axes}>", "exec"), namespace)
+        fn = _ROTATIONS[axes] = namespace["rot"]
+        fn.__doc__ = src
+    return fn
+
+
+def _local_plan(model: DofModel) -> dict[str, Any]:
+    """Joints grouped by their sequence of rotation axes (and whether their frames are the identity), each group's
+    angle columns, pre / post rotations and pistons: what :func:`local_transforms` needs, cached on the model."""
+    hit = model._plans.get("local plan")
+    if hit is not None:
+        return hit  # type: ignore[no-any-return]
+    nj = model.n_joints
+    keys: dict[tuple[tuple[int, ...], bool], list[int]] = {}
+    for j in range(nj):
+        ds = range(int(model.joint_start[j]), int(model.joint_start[j + 1]))
+        axes = tuple(int(model.axis[d]) for d in ds if model.kind[d] == ROTATION)
+        keys.setdefault((axes, bool(model.plain[j])), []).append(j)
+    rows: list[int] = []
+    groups = []
+    for (axes, plain), js in keys.items():
+        idx = np.asarray(js, dtype=np.intp)
+        g = len(js)
+        col = len(rows)
+        for s in range(len(axes)):  # column block s: the s-th rotation angle of every joint of the group
+            for j in js:
+                rot = [d for d in range(int(model.joint_start[j]), int(model.joint_start[j + 1]))
+                       if model.kind[d] == ROTATION]
+                rows.append(int(model.source[rot[s]]))
+        sel: Any = slice(js[0], js[-1] + 1) if js == list(range(js[0], js[-1] + 1)) else idx
+        groups.append(dict(sel=sel, g=g, col=col, n=len(axes), fn=_rotation_fn(axes), plain=plain,
+                           pre=None if plain else np.array(model.pre_rotation[idx]),
+                           post=None if plain else np.array(model.post_rotation[idx])))
+    slide = np.flatnonzero(model.kind == SLIDE)
+    pj = model.joint[slide]
+    plan = dict(groups=groups, rows=np.asarray(rows, dtype=np.intp), pistons=pj,
+                piston_rows=np.asarray(model.source[slide], dtype=np.intp),
+                piston_axes=np.array(model.pre_rotation[pj][:, :, 0]), offsets=np.array(model.offsets),
+                levels=chain_levels(np.asarray(model.parents, dtype=np.int64)))
+    model._plans["local plan"] = plan
+    return plan
+
+
+def local_transforms(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """Every joint's ``parent_from_bone`` (n, J, 4, 4) of poses ``pf`` (n, J, 3) and translations ``tf``: the joint
+    part of the walk, ``T(offset + translation + slide) pre R_dofs post``, vectorized over the joints of each group
+    (same rotation axes) and the poses; computed in ``dtype``."""
+    plan = _local_plan(model)
+    n, nj = pf.shape[:2]
+    out = np.empty((n, nj, 4, 4), dtype=dtype)
+    out[..., 3, :3] = 0.0
+    out[..., 3, 3] = 1.0
+    flat = pf.reshape(n, 3 * nj)
+    rows = plan["rows"]
+    if rows.size:
+        ang = flat[:, rows]
+        if ang.dtype != dtype:
+            ang = ang.astype(dtype)
+        c, s = np.cos(ang), np.sin(ang)
+    for gr in plan["groups"]:
+        g, a, sel = gr["g"], gr["col"], gr["sel"]
+        cs = [c[:, a + g * k: a + g * (k + 1)] for k in range(gr["n"])] if gr["n"] else []
+        sn = [s[:, a + g * k: a + g * (k + 1)] for k in range(gr["n"])] if gr["n"] else []
+        if gr["plain"] and isinstance(sel, slice):
+            gr["fn"](cs, sn, out[:, sel, :3, :3])  # straight into the result
+            continue
+        r = np.empty((n, g, 3, 3), dtype=dtype)
+        gr["fn"](cs, sn, r)
+        out[:, sel, :3, :3] = r if gr["plain"] else gr["pre"] @ r @ gr["post"]
+    t = out[..., :3, 3]
+    t[...] = plan["offsets"] if tf is None else plan["offsets"] + tf
+    pj = plan["pistons"]
+    if pj.size:  # a piston slides along its DoF frame's x axis, R_rest A joint_axis
+        t[:, pj] += flat[:, plan["piston_rows"], None] * plan["piston_axes"]
+    return out
+
+
+def chain_in_place(levels: list[tuple[NDArray[np.intp], NDArray[np.int64]]], m: Array) -> Array:
+    """Turn ``parent_from_bone`` (..., J, 4, 4) into ``local_from_bone`` in place, one batched product per depth
+    (``levels`` from :func:`chain_levels`)."""
+    for idx, pidx in levels:
+        m[..., idx, :, :] = m[..., pidx, :, :] @ m[..., idx, :, :]
+    return m
+
+
+def fk_by_levels(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """``local_from_bone`` (n, J, 4, 4) as the chain of the joints' ``parent_from_bone`` (the definition of FK;
+    equal to the walk): few numpy calls whatever the number of poses, the fast form for a handful of poses."""
+    return chain_in_place(_local_plan(model)["levels"], local_transforms(model, pf, tf, dtype))
+
+
+def by_levels(n: int, nj: int, dtype: Any) -> bool:
+    """Whether ``n`` poses of ``nj`` joints go joint-vectorized (:func:`fk_by_levels`, :func:`local_transforms`)
+    rather than through the batch-last walk: up to ``LEVELS_MAX`` poses (per dtype), where the walk's fixed cost of
+    one numpy call per entry still dominates (31 joints: 0.11 ms for 2 poses against 0.2 ms, 0.2 ms for 16
+    against 1 ms)."""
+    return 0 < n <= LEVELS_MAX[np.dtype(dtype).type] and nj > 0
+
+
+def frames(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """``local_from_bone`` (n, J, 4, 4) of poses ``pf`` (n, J, 3) (translations ``tf`` or None), by the faster of
+    :func:`fk_by_levels` and :func:`walk` for this size."""
+    n, nj = pf.shape[:2]
+    if by_levels(n, nj, dtype):
+        return fk_by_levels(model, pf, tf, dtype)
+    return walk(model, pf, tf, dtype)[0]
+
+
+def parent_from_bone(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """Every joint's ``parent_from_bone`` (n, J, 4, 4): :func:`local_transforms`, or the walk without chaining for
+    large batches (its batch-last chunks stay in cache)."""
+    n, nj = pf.shape[:2]
+    if by_levels(n, nj, dtype):
+        return local_transforms(model, pf, tf, dtype)
+    return walk(model, pf, tf, dtype, chain=False)[0]
 
 
 # --------------------------------------------------------------------------------------------- chaining

@@ -306,8 +306,10 @@ def forward_kinematics(
         out = _fk_numpy.chain(np.asarray(skeleton.parents), _quaternion_locals(skeleton, pf, tf, dtype))
     elif _backend.choose(FK_KERNEL, n * J, backend) == "numba" and J:
         out, ax, pv = _walk_compiled(model, pf, tf, dtype, dofs)
+    elif dofs:
+        out, ax, pv = _fk_numpy.walk(model, pf, tf, dtype, dofs=True)
     else:
-        out, ax, pv = _fk_numpy.walk(model, pf, tf, dtype, dofs=dofs)
+        out = _fk_numpy.frames(model, pf, tf, dtype)
     D = model.n_dofs
     return FKResult(skeleton, out.reshape(*batch, J, 4, 4), p, t, wfl,
                     None if ax is None else ax.reshape(*batch, D, 3), None if pv is None else pv.reshape(*batch, D, 3))
@@ -320,7 +322,7 @@ def parent_from_bone_transforms(skeleton: Skeleton, pose: ArrayLike, translation
     if pf.shape[-1] == 4:
         out = _quaternion_locals(skeleton, pf, tf, dtype)
     else:
-        out = _fk_numpy.walk(skeleton.dofs, pf, tf, dtype, chain=False)[0]
+        out = _fk_numpy.parent_from_bone(skeleton.dofs, pf, tf, dtype)
     return out.reshape(*batch, J, 4, 4)
 
 

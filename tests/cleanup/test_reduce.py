@@ -234,7 +234,7 @@ def test_reduced_clip_of_a_rig_with_rest_rotations_exports_to_gltf(tmp_path):
     assert rep.kinds["hermite"] == 2
     export_glb(tmp_path / "r.glb", sk, clips=[clip])
     doc = read_gltf(tmp_path / "r.glb")
-    got = doc.world_matrices(0, m.times)[:, doc.skins[0].joints]
+    got = doc.world_matrices(0, m.times)[:, doc.skins[0].joints[: sk.n_bones]]  # the bones (then the leaf tips)
     want = forward_kinematics(sk, motion_from_clip(clip, m, backend="numpy").rotations).local_from_bone
     assert_allclose(got, want, atol=1e-6)
 

@@ -23,7 +23,8 @@ def test_mocap_demo_writes_gif_glb_and_summary(tmp_path):
     assert res.files["glb"].name == "mocap.glb"
     doc = read_gltf(res.files["glb"])
     assert [a.name for a in doc.animations] == ["cmu_02_01"] and doc.meshes[0].primitives[0].positions.shape[0] > 1000
-    assert doc.animations[0].duration == pytest.approx(68 / 24, abs=1e-6)  # the whole clip, resampled to 24 fps
+    # the whole clip (2.858 s) resampled to 24 fps by frame_times: 69 frames, the end key the last at 69 / 24
+    assert doc.animations[0].duration == pytest.approx(69 / 24, abs=1e-6)
     text = res.files["summary"].read_text()
     assert "21 of 26 bones mapped" in text and "thigh_l" in text and "bone directions: median" in text
     if "gif" in res.files:

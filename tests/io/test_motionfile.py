@@ -77,8 +77,10 @@ def test_bvh_layout_is_kept_and_a_new_root_translation_falls_back(tmp_path):
     out2 = tmp_path / "moved.bvh"
     save_motion(out2, replace(src.motion, translations=tr), src)
     got = read_bvh(out2)
-    assert "Xposition" in got.channels[j]
-    assert_allclose(got.motion.translations[:, j], tr[:, j], atol=1e-6)
+    # the default layout is the one every BVH reader agrees on: the constant shift is in LeftArm's OFFSET
+    assert_allclose(got.skeleton.offsets[j], src.motion.skeleton.offsets[j] + [0.0, 0.1, 0.0], atol=1e-9)
+    moved = replace(src.motion, translations=tr)
+    assert_allclose(got.motion.fk(backend="numpy").positions, moved.fk(backend="numpy").positions, atol=1e-4)
 
 
 def test_bad_outputs(tmp_path):

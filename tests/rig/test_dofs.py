@@ -132,7 +132,8 @@ def test_fk_by_levels_equals_the_walk(seed, n, dtype, monkeypatch):
         assert_allclose(by_levels, reference_fk(sk, pose.astype(float), None if t is None else t.astype(float)),
                         atol=tol * 10 * (1 + np.abs(walk).max()))
     # forward_kinematics takes this form for a few poses without DoF outputs, and the walk above LEVELS_MAX
-    assert fkn.by_levels(n, sk.n_bones, dtype) and not fkn.by_levels(fkn.LEVELS_MAX[dtype] + 1, sk.n_bones, dtype)
+    assert fkn.by_levels(n, sk.n_bones, dtype) == (n > 1)
+    assert not fkn.by_levels(fkn.LEVELS_MAX[dtype] + 1, sk.n_bones, dtype)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -13,6 +13,7 @@ from animkit.rig import (
     bind_pose,
     chain_transforms,
     forward_kinematics,
+    local_from_bone_last,
     numba_available,
     parent_from_bone_transforms,
 )
@@ -276,6 +277,36 @@ def test_chunk_boundaries(backend, rng, monkeypatch):
     sparse[:, 0] = tr[:, 0]
     assert_allclose(forward_kinematics(sk, pose, sparse, backend=backend).local_from_bone,
                     reference_fk(sk, pose, sparse), atol=1e-10)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("n", [1, 3, 5, 53])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_local_from_bone_last_is_fk_batch_last(backend, n, dtype, rng, monkeypatch):
+    """local_from_bone_last holds forward_kinematics' values bit for bit, batch axes last, whichever form runs
+    (Python floats, by levels, one batch-last chunk or several), for Euler and quaternion poses."""
+    import animkit.rig._fk_numpy as fkn
+
+    monkeypatch.setattr(fkn, "SMALL", 2)
+    monkeypatch.setattr(fkn, "LEVELS_MAX", {np.float64: 4, np.float32: 4})
+    monkeypatch.setattr(fkn, "CHUNK", 16)
+    sk = mixed_skeleton(rng)
+    pose = rng.uniform(-np.pi, np.pi, (n, 9, 3)).astype(dtype)
+    tr = rng.normal(size=(n, 9, 3)).astype(dtype)
+    for t in (None, tr):
+        want = forward_kinematics(sk, pose, t, backend=backend).local_from_bone
+        got = local_from_bone_last(sk, pose, t, backend=backend)
+        assert got.shape == (9, 4, 4, n) and got.dtype == want.dtype
+        np.testing.assert_array_equal(np.moveaxis(got, -1, 0), want)
+        assert_allclose(np.moveaxis(got, -1, 0), reference_fk(sk, pose.astype(float), None if t is None
+                                                              else t.astype(float)),
+                        atol=1e-10 if dtype == np.float64 else 1e-4)
+    grid = pose[: min(n, 4)].reshape(-1, 1, 9, 3)  # batch axes (b, 1) last
+    np.testing.assert_array_equal(np.moveaxis(local_from_bone_last(sk, grid, backend=backend), (-2, -1), (0, 1)),
+                                  forward_kinematics(sk, grid, backend=backend).local_from_bone)
+    q = Rotation.from_rotvec(rng.normal(size=(n * 9, 3))).as_quat().reshape(n, 9, 4)
+    np.testing.assert_array_equal(np.moveaxis(local_from_bone_last(sk, q, backend=backend), -1, 0),
+                                  forward_kinematics(sk, q, backend=backend).local_from_bone)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

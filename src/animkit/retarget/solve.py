@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._shapes import as_float_array
 from ..errors import InvalidInputError
-from ..rig import Skeleton, bind_pose, forward_kinematics, joint_angles_from_local
+from ..rig import Skeleton, bind_pose, forward_kinematics, joint_angles_from_local, local_from_bone_last
 from ..rig.motion import Motion
 from .mapping import BoneMapping, bone_roles, map_bones
 from .report import RetargetReport, quality_report, segment_vectors
@@ -326,28 +326,29 @@ class RetargetPlan:
         for c0 in range(0, F, CHUNK):
             c1 = min(F, c0 + CHUNK)
             keep = self._keep
+            # source world transforms batch-last (Js, 4, 4, f): the layout of the rotation algebra below
             if motion is not None:  # forward kinematics of the bones that matter (fingers and toes do not)
                 tr = None if motion.translations is None else motion.translations[c0:c1, keep]
-                ws = np.asarray(forward_kinematics(self._pruned, motion.rotations[c0:c1, keep], tr,
-                                                   backend=be).local_from_bone, dtype=np.float64)
+                wl = np.asarray(local_from_bone_last(self._pruned, motion.rotations[c0:c1, keep], tr, backend=be),
+                                dtype=np.float64)
             else:
                 assert world is not None
-                ws = np.asarray(world[c0:c1, keep], dtype=np.float64)
-            a, cl, clf = self._solve_levels(ws, ref, limits, be)
+                wl = np.ascontiguousarray(np.moveaxis(world[c0:c1, keep], 0, -1), dtype=np.float64)
+            a, cl, clf = self._solve_levels(wl, ref, limits, be)
             rot[c0:c1] = a
             clamps += cl
             clamped_frames[c0:c1] = clf
             ref = a[-1]
             # root motion
-            p = self.scale * ws[:, self._pos(self.hips_source), :3, 3]
+            p = self.scale * wl[self._pos(self.hips_source), :3, 3].T
             if in_place:
                 hor = [i for i in range(3) if i != up]
                 p[:, hor] = rest_pos[self.hips, hor]
             r_pw, p_pw = self._hips_parent
             trans[c0:c1, self.hips] = (p - p_pw) @ r_pw - np.asarray(tgt.offsets[self.hips])
             if report:
-                src_segs.append(segment_vectors(ws, ext_s, sdirs))
-            del ws
+                src_segs.append(segment_vectors(np.ascontiguousarray(np.moveaxis(wl, -1, 0)), ext_s, sdirs))
+            del wl
         out = Motion(tgt, rot, trans, ft, nm)
         rep = None
         if report:
@@ -427,19 +428,19 @@ class RetargetPlan:
         """Position of a source bone in the pruned source skeleton."""
         return int(np.searchsorted(self._keep, source_bone))
 
-    def _solve_levels(self, ws: Array, ref: Array | None, limits: bool, backend: str
+    def _solve_levels(self, wl: Array, ref: Array | None, limits: bool, backend: str
                       ) -> tuple[Array, NDArray[np.int64], NDArray[np.bool_]]:
-        """Joint values (f, Jt, 3) of the target for source world transforms ``ws`` (f, Js, 4, 4), level by level
+        """Joint values (f, Jt, 3) of the target for source world transforms ``wl`` (Js, 4, 4, f), level by level
         (see the module docstring); also the clamp counts (Jt, 3) and the frames with clamps (f,).
 
         The rotation algebra runs on component-major arrays (3, 3, f): every 3x3 product is then 27 multiply-adds
         over contiguous frame vectors, four times faster than numpy's batched 3x3 ``matmul``.
         """
         tgt = self.target
-        f = ws.shape[0]
+        f = wl.shape[-1]
         Jt = tgt.n_bones
         angles = np.zeros((f, Jt, 3))
-        rs = np.ascontiguousarray(np.moveaxis(ws[:, :, :3, :3], 0, -1))  # (Js, 3, 3, f) source world rotations
+        rs = wl[:, :3, :3]  # (Js, 3, 3, f) source world rotations
         ach = np.empty((Jt, 3, 3, f))  # achieved world rotations (filled for joints with children)
         clamps = np.zeros((Jt, 3), dtype=np.int64)
         clamped_frames = np.zeros(f, dtype=bool)
@@ -485,8 +486,7 @@ class RetargetPlan:
                 every = rows.size > f // 4  # then every frame: slices are cheaper than gathers and scatters
                 pose = np.zeros((f if every else rows.size, lv.sub.n_bones, 3))
                 pose[:, cols] = a[:, cols] if every else a[rows][:, cols]
-                lr = forward_kinematics(lv.sub, pose, backend=backend).local_from_bone[..., :3, :3]
-                lr_s = np.ascontiguousarray(np.moveaxis(lr, 0, -1))  # (m, 3, 3, frames)
+                lr_s = local_from_bone_last(lv.sub, pose, backend=backend)[:, :3, :3]  # (m, 3, 3, frames)
                 for i in cols.tolist():
                     pr = parent_rot[lv.mapped[i]]
                     if every:
@@ -728,7 +728,7 @@ def plan_retarget(
         # the hip heights of the source's rest pose and of the target *in the source's rest directions* (the
         # target's rest turned by the alignment: spread legs stand lower), so that feet that touch the floor in
         # the source's rest pose touch it on the target too
-        rest_s = np.asarray(bind_pose(pruned).local_from_bind, dtype=float)[None]
+        rest_s = np.asarray(bind_pose(pruned).local_from_bind, dtype=float)[..., None]  # (Js, 4, 4, 1)
         angles = plan._solve_levels(rest_s, None, True, "numpy")[0]
         lfb = forward_kinematics(tgt, angles[0], backend="numpy").local_from_bone
         pts = np.concatenate([lfb[:, :3, 3], np.einsum("jik,jk->ji", lfb[:, :3, :3],

@@ -17,6 +17,7 @@ from .fk import (
     bind_pose,
     chain_transforms,
     forward_kinematics,
+    local_from_bone_last,
     parent_from_bone_transforms,
     point_jacobian,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "joint_angles_from_local",
     "joint_rotations",
     "lecture_axes",
+    "local_from_bone_last",
     "meters_per_unit",
     "numba_available",
     "parent_from_bone_transforms",

@@ -31,8 +31,8 @@ from numpy.typing import NDArray
 from ..transforms.quaternion import matrix_from_quat
 from .dofs import ROTATION, SLIDE, TRANSLATION, DofModel
 
-__all__ = ["by_levels", "chain", "chain_in_place", "chain_levels", "fk_by_levels", "frames", "local_transforms",
-           "parent_from_bone", "quaternion_locals", "walk"]
+__all__ = ["by_levels", "chain", "chain_in_place", "chain_levels", "fk_by_levels", "frames", "frames_last",
+           "local_transforms", "parent_from_bone", "quaternion_locals", "walk"]
 
 Array = NDArray[Any]
 Entry = float | str  # a constant folded at generation time, or the name of a local variable
@@ -248,11 +248,13 @@ def _moving(tf: Array | None) -> tuple[int, ...]:
 
 
 def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool = False,
-         chain: bool = True) -> tuple[Array, Array | None, Array | None]:
+         chain: bool = True, last: bool = False) -> tuple[Array, Array | None, Array | None]:
     """Frames (n, J, 4, 4) and, with ``dofs``, DoF axes and pivots (n, D, 3) of poses ``pf`` (n, J, 3).
 
     ``tf`` (n, J, 3) or None are the translations.  Computed in ``dtype`` (float32 or float64); small batches
     compute in float64 and round once.  With ``chain`` False the frames are every joint's ``parent_from_bone``.
+    With ``last`` (not with ``dofs``) the frames come batch-last, (J, 4, 4, n): the walk's own layout above
+    ``SMALL`` poses, without the transposing copy (a view of the walk's buffer when one chunk holds every pose).
     """
     n, nj = pf.shape[:2]
     nd = model.n_dofs
@@ -283,12 +285,12 @@ def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool
         arr = np.array(res, dtype=dtype)
         frames = arr[:, :16 * nj].reshape(n, nj, 4, 4)
         if not dofs:
-            return frames, None, None
+            return (np.moveaxis(frames, 0, -1) if last else frames), None, None
         dp = arr[:, 16 * nj:].reshape(n, nd, 2, 3)
         return frames, dp[:, :, 0], dp[:, :, 1]
     # batch-last chunks: every output entry is a row of a buffer padded off a power-of-two stride (cache aliasing
     # made the transposing copy 5x slower without the pad); one transposing copy per chunk writes the results
-    frames = np.empty((n, nj, 4, 4), dtype=dtype)
+    frames = np.empty((nj, 4, 4, n) if last else (n, nj, 4, 4), dtype=dtype)
     ax = np.empty((n, nd, 3), dtype=dtype) if dofs else None
     pv = np.empty((n, nd, 3), dtype=dtype) if dofs else None
     m = min(n, CHUNK)
@@ -304,6 +306,11 @@ def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool
             else ()
         ang = pt[cidx]
         fn(pt, tt, np.cos(ang), np.sin(ang), buf[:, :w] if w < m + 24 else buf)
+        if last and w == n:
+            return fbuf[..., :w], None, None
+        if last:
+            frames[..., a:b] = fbuf[..., :w]
+            continue
         frames[a:b] = np.moveaxis(fbuf[..., :w], -1, 0)
         if ax is not None and pv is not None:
             ax[a:b] = np.moveaxis(dbuf[:, 0, :, :w], -1, 0)
@@ -424,10 +431,10 @@ def fk_by_levels(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Ar
 
 def by_levels(n: int, nj: int, dtype: Any) -> bool:
     """Whether ``n`` poses of ``nj`` joints go joint-vectorized (:func:`fk_by_levels`, :func:`local_transforms`)
-    rather than through the batch-last walk: up to ``LEVELS_MAX`` poses (per dtype), where the walk's fixed cost of
-    one numpy call per entry still dominates (31 joints: 0.11 ms for 2 poses against 0.2 ms, 0.2 ms for 16
-    against 1 ms)."""
-    return 0 < n <= LEVELS_MAX[np.dtype(dtype).type] and nj > 0
+    rather than through the batch-last walk: from 2 to ``LEVELS_MAX`` poses (per dtype), where the walk's fixed
+    cost of one numpy call per entry still dominates (31 joints: 0.11 ms for 2 poses against 0.2 ms, 0.2 ms for 16
+    against 1 ms); one pose runs the walk on Python floats (as fast, no numpy call per joint)."""
+    return 1 < n <= LEVELS_MAX[np.dtype(dtype).type] and nj > 0
 
 
 def frames(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
@@ -437,6 +444,15 @@ def frames(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
     if by_levels(n, nj, dtype):
         return fk_by_levels(model, pf, tf, dtype)
     return walk(model, pf, tf, dtype)[0]
+
+
+def frames_last(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """:func:`frames` batch-last, (J, 4, 4, n): the same values (the same form for this size), without the
+    walk's transposing copy."""
+    n, nj = pf.shape[:2]
+    if by_levels(n, nj, dtype):
+        return np.moveaxis(fk_by_levels(model, pf, tf, dtype), 0, -1)
+    return walk(model, pf, tf, dtype, last=True)[0]
 
 
 def parent_from_bone(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:

@@ -47,6 +47,7 @@ __all__ = [
     "bind_pose",
     "chain_transforms",
     "forward_kinematics",
+    "local_from_bone_last",
     "parent_from_bone_transforms",
     "point_jacobian",
 ]
@@ -313,6 +314,41 @@ def forward_kinematics(
     D = model.n_dofs
     return FKResult(skeleton, out.reshape(*batch, J, 4, 4), p, t, wfl,
                     None if ax is None else ax.reshape(*batch, D, 3), None if pv is None else pv.reshape(*batch, D, 3))
+
+
+def local_from_bone_last(skeleton: Skeleton, pose: ArrayLike, translations: ArrayLike | None = None, *,
+                         backend: str | None = None) -> Array:
+    """:attr:`FKResult.local_from_bone` of :func:`forward_kinematics` with the batch axes last: (J, 4, 4, ...).
+
+    The same values (the same kernel and form), in the layout the numpy walk computes for more than a handful of
+    poses, without its transposing copy: for callers whose own algebra runs on contiguous frame vectors
+    (component-major, e.g. retargeting).  The result may be a non-contiguous view (rows padded).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    pose : array_like (..., J, 3) or (..., J, 4)
+        As :func:`forward_kinematics`.
+    translations : array_like (..., J, 3), optional
+    backend : {"auto", "numpy", "numba"} or None
+
+    Returns
+    -------
+    ndarray, shape (J, 4, 4, ...)
+    """
+    _, _, batch, dtype, pf, tf = _prepare(skeleton, pose, translations)
+    J = skeleton.n_bones
+    model = skeleton.dofs
+    n = pf.shape[0]
+    if pf.shape[-1] == 4:
+        _backend.requested(backend)
+        out = np.moveaxis(_fk_numpy.chain(np.asarray(skeleton.parents), _quaternion_locals(skeleton, pf, tf, dtype)),
+                          0, -1)
+    elif _backend.choose(FK_KERNEL, n * J, backend) == "numba" and J:
+        out = np.moveaxis(_walk_compiled(model, pf, tf, dtype, False)[0], 0, -1)
+    else:
+        out = _fk_numpy.frames_last(model, pf, tf, dtype)
+    return out.reshape(J, 4, 4, *batch)
 
 
 def parent_from_bone_transforms(skeleton: Skeleton, pose: ArrayLike, translations: ArrayLike | None = None) -> Array:

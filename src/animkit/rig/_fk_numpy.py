@@ -32,7 +32,7 @@ from ..transforms.quaternion import matrix_from_quat
 from .dofs import ROTATION, SLIDE, TRANSLATION, DofModel
 
 __all__ = ["by_levels", "chain", "chain_in_place", "chain_levels", "fk_by_levels", "frames", "frames_last",
-           "local_transforms", "parent_from_bone", "quaternion_locals", "walk"]
+           "local_transforms", "model_levels", "parent_from_bone", "quaternion_locals", "walk"]
 
 Array = NDArray[Any]
 Entry = float | str  # a constant folded at generation time, or the name of a local variable
@@ -376,7 +376,7 @@ def _local_plan(model: DofModel) -> dict[str, Any]:
     plan = dict(groups=groups, rows=np.asarray(rows, dtype=np.intp), pistons=pj,
                 piston_rows=np.asarray(model.source[slide], dtype=np.intp),
                 piston_axes=np.array(model.pre_rotation[pj][:, :, 0]), offsets=np.array(model.offsets),
-                levels=chain_levels(np.asarray(model.parents, dtype=np.int64)))
+                levels=model_levels(model))
     model._plans["local plan"] = plan
     return plan
 
@@ -478,6 +478,14 @@ def chain_levels(par: NDArray[np.int64]) -> list[tuple[NDArray[np.intp], NDArray
     return out
 
 
+def model_levels(model: DofModel) -> list[tuple[NDArray[np.intp], NDArray[np.int64]]]:
+    """:func:`chain_levels` of the model's hierarchy, cached on the model."""
+    hit = model._plans.get("levels")
+    if hit is None:
+        hit = model._plans["levels"] = chain_levels(np.asarray(model.parents, dtype=np.int64))
+    return hit  # type: ignore[no-any-return]
+
+
 def chain(par: NDArray[np.int64], m: Array) -> Array:
     """``local_from_bone`` (..., J, 4, 4) from ``parent_from_bone`` ``m``: one batched product per depth."""
     out = np.array(m, copy=True)
@@ -495,7 +503,11 @@ def quaternion_locals(rest_axes: Array, axes: Array, offsets: Array, qf: Array, 
     """
     n, nj = qf.shape[:2]
     out = np.zeros((n, nj, 4, 4), dtype=dtype)
-    out[..., :3, :3] = rest_axes @ matrix_from_quat(qf.astype(float)) @ np.swapaxes(axes, -1, -2)
+    r = matrix_from_quat(qf.astype(float))
+    eye = np.broadcast_to(np.eye(3), np.shape(axes))
+    if not (np.array_equal(rest_axes, eye) and np.array_equal(axes, eye)):  # BVH rigs: the quaternion's matrix
+        r = rest_axes @ r @ np.swapaxes(axes, -1, -2)
+    out[..., :3, :3] = r
     out[..., :3, 3] = offsets if tf is None else offsets + tf
     out[..., 3, 3] = 1
     return out

@@ -83,9 +83,18 @@ def joint_rotations(skeleton: Skeleton, pose: ArrayLike, *, joints: Sequence[int
     """
     sel = _selection(skeleton, joints)
     p = as_float_array("pose", pose, trailing=(skeleton.n_bones, 3))
-    local = parent_from_bone_transforms(skeleton, p)[..., sel, :3, :3]
-    ra = matrix_from_quat(np.asarray(skeleton.rest_rotations)[sel]) @ np.asarray(skeleton.axes)[sel]
-    return np.asarray(np.swapaxes(ra, -1, -2) @ local @ np.asarray(skeleton.axes)[sel])
+    pfb = parent_from_bone_transforms(skeleton, p)
+    local = pfb[..., :3, :3] if joints is None else pfb[..., sel, :3, :3]
+    axes = np.asarray(skeleton.axes)[sel]
+    ra = matrix_from_quat(np.asarray(skeleton.rest_rotations)[sel]) @ axes
+    if _is_identity(ra) and _is_identity(axes):  # BVH rigs: R_joint is the local rotation itself
+        return np.ascontiguousarray(local)
+    return np.asarray(np.swapaxes(ra, -1, -2) @ local @ axes)
+
+
+def _is_identity(m: Array) -> bool:
+    """Every matrix of ``m`` (..., 3, 3) is exactly the identity (a product with it changes nothing)."""
+    return bool(np.array_equal(m, np.broadcast_to(np.eye(3), m.shape)))
 
 
 def _selection(skeleton: Skeleton, joints: Sequence[int | str] | None) -> NDArray[np.int64]:
@@ -103,9 +112,26 @@ def _wrap(x: Array) -> Array:
 
 
 def _dist2(u: Array, v: Array) -> Array:
-    """Squared distance of angle triples (..., 3), each difference wrapped into [-pi, pi)."""
-    d = _wrap(u - v)
-    return np.sum(d * d, axis=-1)
+    """Squared distance of angle triples (..., 3), each difference wrapped into [-pi, pi] (only compared)."""
+    d = np.subtract(u, v)
+    w = d * (1.0 / _TWO_PI)
+    np.rint(w, out=w)
+    w *= -_TWO_PI
+    d += w
+    d *= d
+    return np.asarray(d.sum(axis=-1))
+
+
+def _unwrap(p: Array) -> Array:
+    """``np.unwrap(p, axis=0)`` (the same arithmetic), run only on the columns with a step of pi or more (the
+    others it leaves as they are)."""
+    flat = p.reshape(p.shape[0], -1)
+    out = np.array(flat, copy=True)
+    if p.shape[0] > 1:
+        jumps = np.flatnonzero((np.abs(np.diff(flat, axis=0)) >= np.pi).any(axis=0))
+        if jumps.size:
+            out[:, jumps] = np.unwrap(flat[:, jumps], axis=0)
+    return out.reshape(p.shape)
 
 
 class _Order:
@@ -199,8 +225,8 @@ def _continuous_triples(s: Array, od: _Order, active: NDArray[np.bool_], ref: Ar
     chosen = np.where(odd[..., None], alt, p)
     # 2 pi: every angle nearest the one before it (np.unwrap), the first one nearest the reference
     if ref is not None:
-        return np.asarray(np.unwrap(np.concatenate([ref[None], chosen], axis=0), axis=0)[1:])
-    return np.asarray(np.unwrap(chosen, axis=0))
+        return _unwrap(np.concatenate([ref[None], chosen], axis=0))[1:]
+    return _unwrap(chosen)
 
 
 def _continuous_angles(theta: Array, ref: Array | None, chain: bool) -> Array:
@@ -208,8 +234,8 @@ def _continuous_angles(theta: Array, ref: Array | None, chain: bool) -> Array:
     if not chain:
         return theta if ref is None else theta + _TWO_PI * np.round((ref - theta) / _TWO_PI)
     if ref is not None:
-        return np.asarray(np.unwrap(np.concatenate([ref[None], theta], axis=0), axis=0)[1:])
-    return np.asarray(np.unwrap(theta, axis=0))
+        return _unwrap(np.concatenate([ref[None], theta], axis=0))[1:]
+    return _unwrap(theta)
 
 
 def joint_angles_from_local(
@@ -271,11 +297,11 @@ def joint_angles_from_local(
     trans = m[..., :3, 3] if m.shape[-1] == 4 else None
     axes = np.asarray(skeleton.axes)[sel]
     rest = matrix_from_quat(np.asarray(skeleton.rest_rotations)[sel])
-    if frame == "parent":
+    if frame == "parent" and not (_is_identity(rest) and _is_identity(axes)):
         # R_joint = A^T R_rest^T R_local A
         pre = np.swapaxes(rest @ axes, -1, -2)
         r_joint: Array = np.asarray(pre @ rot @ axes, dtype=float)
-    else:
+    else:  # frame "joint", or "parent" with identity rest rotations and axes (BVH): R_joint = R_local
         r_joint = np.asarray(rot, dtype=float)
 
     # frames along axis 0 (a single pose is one frame), every other batch axis with the joints into columns
@@ -308,14 +334,19 @@ def joint_angles_from_local(
         od = _Order(order)
         cmask = np.isin(np.arange(cols) % n, ks) if n else np.zeros(0, dtype=bool)
         c_idx = np.flatnonzero(cmask)
-        raw = joint_euler_from_matrix(rj[:, c_idx], order)  # pose layout
+        every = c_idx.size == cols  # one order for every column (BVH): slices, not gathers
+        cs: slice | NDArray[np.int64] = slice(None) if every else c_idx
+        raw = joint_euler_from_matrix(rj[:, cs], order)  # pose layout
         s = raw[..., od.index]  # sequence layout
         active = mask[c_idx % n][:, od.index]
-        rs = None if rf is None else rf[c_idx][..., od.index]
+        rs = None if rf is None else rf[cs][..., od.index]
         if chain:
             res = _continuous_triples(s, od, active, rs, True)
         else:
             res = _continuous_triples(s[0], od, active, rs, False)[None]
+        if every:
+            out[..., od.index] = res
+            continue
         pose = np.empty_like(res)
         pose[..., od.index] = res
         out[:, c_idx] = pose

@@ -304,7 +304,7 @@ def forward_kinematics(
         if dofs:
             raise InvalidInputError("dofs=True needs Euler poses (..., J, 3), not quaternions")
         _backend.requested(backend)  # validated even though quaternion poses always run numpy
-        out = _fk_numpy.chain(np.asarray(skeleton.parents), _quaternion_locals(skeleton, pf, tf, dtype))
+        out = _fk_numpy.chain_in_place(_fk_numpy.model_levels(model), _quaternion_locals(skeleton, pf, tf, dtype))
     elif _backend.choose(FK_KERNEL, n * J, backend) == "numba" and J:
         out, ax, pv = _walk_compiled(model, pf, tf, dtype, dofs)
     elif dofs:
@@ -342,8 +342,8 @@ def local_from_bone_last(skeleton: Skeleton, pose: ArrayLike, translations: Arra
     n = pf.shape[0]
     if pf.shape[-1] == 4:
         _backend.requested(backend)
-        out = np.moveaxis(_fk_numpy.chain(np.asarray(skeleton.parents), _quaternion_locals(skeleton, pf, tf, dtype)),
-                          0, -1)
+        locals_ = _quaternion_locals(skeleton, pf, tf, dtype)
+        out = np.moveaxis(_fk_numpy.chain_in_place(_fk_numpy.model_levels(model), locals_), 0, -1)
     elif _backend.choose(FK_KERNEL, n * J, backend) == "numba" and J:
         out = np.moveaxis(_walk_compiled(model, pf, tf, dtype, False)[0], 0, -1)
     else:

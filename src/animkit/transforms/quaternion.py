@@ -146,27 +146,41 @@ def quat_from_matrix(m: ArrayLike) -> Array:
     small deviations are absorbed by the final normalization.
     """
     m = np.asarray(m, dtype=float)
-    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    batch = m.shape[:-2]
+    f = m.reshape(-1, 9)
+    m00, m11, m22 = f[:, 0], f[:, 4], f[:, 8]
     tr = m00 + m11 + m22
     cand = np.stack([tr, m00, m11, m22], axis=-1)
     best = np.argmax(cand, axis=-1)
-    q = np.empty((*m.shape[:-2], 4))
-    # branch w
-    s = np.sqrt(np.maximum(1.0 + tr, _TINY)) * 2
-    qw = np.stack([(m[..., 2, 1] - m[..., 1, 2]) / s, (m[..., 0, 2] - m[..., 2, 0]) / s,
-                   (m[..., 1, 0] - m[..., 0, 1]) / s, 0.25 * s], axis=-1)
-    s = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, _TINY)) * 2
-    qx = np.stack([0.25 * s, (m[..., 0, 1] + m[..., 1, 0]) / s, (m[..., 0, 2] + m[..., 2, 0]) / s,
-                   (m[..., 2, 1] - m[..., 1, 2]) / s], axis=-1)
-    s = np.sqrt(np.maximum(1.0 + m11 - m00 - m22, _TINY)) * 2
-    qy = np.stack([(m[..., 0, 1] + m[..., 1, 0]) / s, 0.25 * s, (m[..., 1, 2] + m[..., 2, 1]) / s,
-                   (m[..., 0, 2] - m[..., 2, 0]) / s], axis=-1)
-    s = np.sqrt(np.maximum(1.0 + m22 - m00 - m11, _TINY)) * 2
-    qz = np.stack([(m[..., 0, 2] + m[..., 2, 0]) / s, (m[..., 1, 2] + m[..., 2, 1]) / s, 0.25 * s,
-                   (m[..., 1, 0] - m[..., 0, 1]) / s], axis=-1)
-    b = best[..., None]
-    q = np.where(b == 0, qw, np.where(b == 1, qx, np.where(b == 2, qy, qz)))
-    return quat_canonical(quat_normalize(q))
+    q = np.empty((f.shape[0], 4))
+    # each entry computes only its own branch (the same arithmetic as computing all four and selecting)
+    for b in range(4):
+        sel = best == b
+        if sel.all():
+            g, t = f, tr
+        else:
+            rows = np.flatnonzero(sel)
+            if not rows.size:
+                continue
+            g, t = f[rows], tr[rows]
+        a00, a01, a02, a10, a11, a12, a20, a21, a22 = g.T
+        if b == 0:
+            s = np.sqrt(np.maximum(1.0 + t, _TINY)) * 2
+            r = np.stack([(a21 - a12) / s, (a02 - a20) / s, (a10 - a01) / s, 0.25 * s], axis=-1)
+        elif b == 1:
+            s = np.sqrt(np.maximum(1.0 + a00 - a11 - a22, _TINY)) * 2
+            r = np.stack([0.25 * s, (a01 + a10) / s, (a02 + a20) / s, (a21 - a12) / s], axis=-1)
+        elif b == 2:
+            s = np.sqrt(np.maximum(1.0 + a11 - a00 - a22, _TINY)) * 2
+            r = np.stack([(a01 + a10) / s, 0.25 * s, (a12 + a21) / s, (a02 - a20) / s], axis=-1)
+        else:
+            s = np.sqrt(np.maximum(1.0 + a22 - a00 - a11, _TINY)) * 2
+            r = np.stack([(a02 + a20) / s, (a12 + a21) / s, 0.25 * s, (a10 - a01) / s], axis=-1)
+        if sel.all():
+            q = r
+            break
+        q[rows] = r
+    return quat_canonical(quat_normalize(q.reshape(*batch, 4)))
 
 
 def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> Array:

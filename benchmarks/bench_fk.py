@@ -15,7 +15,13 @@ import numpy as np
 
 from _common import Row, best_time
 from animkit.io.bvh import read_bvh
-from animkit.rig import chain_transforms, forward_kinematics, numba_available, parent_from_bone_transforms
+from animkit.rig import (
+    chain_transforms,
+    forward_kinematics,
+    joint_angles_from_local,
+    numba_available,
+    parent_from_bone_transforms,
+)
 
 HERE = Path(__file__).resolve().parent
 CANDIDATES = [HERE.parent / "tests" / "data" / "bvh", HERE.parents[1] / "shared" / "data" / "bvh"]
@@ -138,6 +144,72 @@ def run(quick: bool = False) -> list[Row]:
         rows.append(Row(f"one FK call, {J} joints, backend={be}", tc * 1e6, "us",
                         pin_note.replace("per-call loop", "one call"), None if pin_call is None else pin_call * 1e6,
                         False, "<= 40 us"))
+
+    # a handful of poses in one call (2-16: joint-vectorized by levels) against a per-pose loop of one-pose calls,
+    # and against the batch-last walk (the form these sizes took after the kinematics consolidation)
+    from animkit.rig import _fk_numpy
+
+    for k in (2, 4, 8, 16):
+        pk, tk = pose64[:k].copy(), tr64[:k].copy()
+        tb = best_time(lambda pk=pk, tk=tk: forward_kinematics(sk, pk, tk, backend="numpy"), repeat=5, number=50)
+        tl = best_time(lambda pk=pk, tk=tk, k=k: [forward_kinematics(sk, pk[i], tk[i], backend="numpy")
+                                                  for i in range(k)], repeat=5, number=max(5, 50 // k))
+        rows.append(Row(f"FK numpy, {k} poses x {J} joints, one call", tb * 1e6, "us",
+                        "per-pose loop of one-pose calls", tl * 1e6, False, "-"))
+        if k in (4, 16):
+            tw = best_time(lambda pk=pk, tk=tk: _fk_numpy.walk(sk.dofs, pk, tk, np.float64), repeat=5, number=50)
+            rows.append(Row(f"FK numpy, {k} poses, kernel only (by levels)",
+                            best_time(lambda pk=pk, tk=tk: _fk_numpy.fk_by_levels(sk.dofs, pk, tk, np.float64),
+                                      repeat=5, number=50) * 1e6, "us",
+                            "batch-last walk, same poses", tw * 1e6, False, "-"))
+
+    # rotation outputs on the largest clip: quaternion poses, Motion.quaternions, joint angles from local rotations
+    try:
+        big_data = read_bvh(_clip("cmu_01_03.bvh"))
+    except FileNotFoundError:
+        big_data = read_bvh(_clip("cmu_05_06_reexport.bvh"))
+    bm, bsk = big_data.motion, big_data.skeleton
+    nf = bm.n_frames
+    bq = bm.quaternions()
+    t_q = best_time(lambda: forward_kinematics(bsk, bq, bm.translations, backend="numpy"), repeat=rep)
+    t_e = best_time(lambda: forward_kinematics(bsk, bm.rotations, bm.translations, backend="numpy"), repeat=rep)
+    rows.append(Row(f"FK numpy, quaternion poses, {bm.name} ({nf} frames x {bsk.n_bones} joints)", t_q * 1e3, "ms",
+                    "Euler poses, same frames", t_e * 1e3, False, "-"))
+    from scipy.spatial.transform import Rotation
+
+    from animkit.rig.skeleton import euler_angle_index
+
+    groups: dict[str, list[int]] = {}
+    for j, o in enumerate(bsk.euler_orders):
+        groups.setdefault(o, []).append(j)
+
+    def scipy_quats() -> np.ndarray:
+        out = np.empty((nf, bsk.n_bones, 4))
+        for o, js in groups.items():
+            seq = bm.rotations[:, js][..., list(euler_angle_index(o))]
+            out[:, js] = Rotation.from_euler(o, seq.reshape(-1, 3)).as_quat().reshape(nf, len(js), 4)
+        return out
+
+    ref_q = scipy_quats()
+    if not np.allclose(np.abs(np.sum(ref_q * bq, axis=-1)), 1.0, atol=1e-9):  # pragma: no cover
+        raise RuntimeError("Motion.quaternions disagrees with scipy")
+    t_mq = best_time(bm.quaternions, repeat=rep)
+    t_sq = best_time(scipy_quats, repeat=rep)
+    rows.append(Row(f"Motion.quaternions, {bm.name}", t_mq * 1e3, "ms", "scipy from_euler.as_quat per order",
+                    t_sq * 1e3, False, "-"))
+    pfb_big = parent_from_bone_transforms(bsk, bm.rotations, bm.translations)
+    rot_big = np.ascontiguousarray(pfb_big[..., :3, :3])
+
+    def scipy_angles() -> np.ndarray:
+        out = np.empty((nf, bsk.n_bones, 3))
+        for j, o in enumerate(bsk.euler_orders):
+            out[:, j] = Rotation.from_matrix(rot_big[:, j]).as_euler(o)
+        return out
+
+    t_ja = best_time(lambda: joint_angles_from_local(bsk, pfb_big), repeat=rep)
+    t_sa = best_time(scipy_angles, repeat=rep)
+    rows.append(Row(f"joint_angles_from_local, {bm.name} (continuity rule included)", t_ja * 1e3, "ms",
+                    "scipy as_euler per joint (no continuity)", t_sa * 1e3, False, "-"))
 
     # BVH parse speed, largest clip
     try:

@@ -95,9 +95,11 @@ def run(quick: bool = False) -> list[Row]:
     loop_frames = 100 if quick else 400
     short = motion.take(np.arange(loop_frames))
     t_loop = best_time(lambda: _per_frame_loop(plan, short), repeat=1) / loop_frames
+    c_loop = _cpu_time(lambda: _per_frame_loop(plan, short), repeat=1) / loop_frames
     rows.append(Row(f"retarget {n} frames onto the humanoid, numpy (wall)", n / t_np, "frames/s",
                     "per-frame Python loop + scipy as_euler", 1.0 / t_loop, higher_is_better=True, target=target))
-    rows.append(Row("same, per CPU-second", n / c_np, "frames/s", None, None, higher_is_better=True, target=target))
+    rows.append(Row("same, per CPU-second", n / c_np, "frames/s", "the per-frame loop, per CPU-second",
+                    1.0 / c_loop, higher_is_better=True, target=target))
     c_fk = _cpu_time(lambda: forward_kinematics(walk.skeleton, motion.rotations, motion.translations,
                                                 backend="numpy").local_from_bone)
     rows.append(Row(f"one numpy FK pass of the source ({walk.skeleton.n_bones} joints), per CPU-second", n / c_fk,

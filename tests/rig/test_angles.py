@@ -228,3 +228,28 @@ def test_motion_resample_of_hinges_and_pistons() -> None:
     assert_allclose(r[:, 0, 0], [1.25, 2.5, 3.25], atol=1e-12)
     assert_allclose(r[:, 1, 0], [0.1, 0.2, 0.05], atol=1e-12)
     assert np.all(r[:, :, 1:] == 0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_unwrap_on_jumping_columns_equals_numpy(seed: int) -> None:
+    """The continuity rule's unwrap runs numpy's only on columns with a step of pi or more: the same values."""
+    from animkit.rig.angles import _unwrap
+
+    rng = np.random.default_rng(seed)
+    x = np.cumsum(rng.normal(scale=0.3, size=(200, 7, 3)), axis=0)
+    x[:, 2] = (x[:, 2] + np.pi) % (2 * np.pi) - np.pi  # wrapped columns jump by 2 pi
+    x[50:, 4, 1] += 2 * np.pi
+    x[:, 5] = 0.0  # constant columns
+    got = _unwrap(x)
+    assert_allclose(got, np.unwrap(x, axis=0), rtol=0, atol=0)
+    assert _unwrap(x[:1]).shape == (1, 7, 3)
+
+
+def test_joint_rotations_of_a_bvh_rig_are_the_local_rotations() -> None:
+    """With identity rest rotations and axes (BVH) R_joint is parent_from_bone's rotation, equal to scipy's."""
+    sk = Skeleton.from_arrays(["a", "b"], [-1, 0], [[0, 0, 0], [0, 1, 0]], euler_orders=["ZXY", "YXZ"])
+    pose = np.random.default_rng(1).uniform(-3, 3, (40, 2, 3))
+    got = joint_rotations(sk, pose)
+    for j, o in enumerate(sk.euler_orders):
+        want = Rotation.from_euler(o, pose[:, j][:, list(euler_angle_index(o))]).as_matrix()
+        assert_allclose(got[:, j], want, atol=1e-12)

@@ -153,7 +153,7 @@ def test_bvh_to_glb_armature_name_and_leaf_bones_in_blender(tmp_path: Path) -> N
 
 def test_demo_glb_light_camera_colour_in_blender(tmp_path: Path) -> None:
     from animkit.demo import run_demo
-    from animkit.demo.pipeline import KNOB_COLOR, LIGHT, ZOOM
+    from animkit.demo.scenario import KNOB_COLOR, LIGHT, ZOOM
 
     r = run_demo(tmp_path / "demo", frames=12, size=(64, 48), progress=False)
     times = r.times[::2]

@@ -174,7 +174,7 @@ def test_bvh_written_by_animkit_reads_the_same_in_threejs(three: Page, tmp_path:
 def test_demo_glb_keyed_light_camera_colour_in_threejs(three: Page, tmp_path: Path) -> None:
     """The demo's keyed light intensity, camera zoom (yfov) and knob colour play in three.js as animkit keyed them."""
     from animkit.demo import run_demo
-    from animkit.demo.pipeline import KNOB_COLOR, LIGHT, ZOOM
+    from animkit.demo.scenario import KNOB_COLOR, LIGHT, ZOOM
 
     r = run_demo(tmp_path / "demo", frames=12, size=(64, 48), progress=False)
     glb = r.files["glb"]

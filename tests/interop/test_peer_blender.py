@@ -38,6 +38,8 @@ def _bpy_python() -> str | None:
 
 
 BPY = _bpy_python()
+if BPY is None and os.environ.get("ANIMKIT_REQUIRE_BPY") == "1":  # CI installed it: these tests must run
+    raise RuntimeError("ANIMKIT_REQUIRE_BPY=1 but no Python with bpy (set ANIMKIT_BPY_PYTHON)")
 pytestmark = pytest.mark.skipif(BPY is None, reason="no Python with bpy (pip install bpy; set ANIMKIT_BPY_PYTHON)")
 
 

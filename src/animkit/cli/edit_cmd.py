@@ -45,18 +45,23 @@ def _check_host(host: str | None) -> str:
 @click.option("--allow-host", "allow_hosts", multiple=True, metavar="NAME",
               help="Also answer requests for this host name (repeatable; localhost and IP addresses need none).")
 @click.option("--no-env-map", is_flag=True, help="Turn off viser's environment lighting (faster software WebGL).")
-@click.option("--fps", type=float, default=30.0, show_default=True, help="Frames per second of the timeline.")
-@click.option("--frames", type=click.IntRange(1, 100000), default=60, show_default=True,
-              help="Last frame of the timeline.")
+@click.option("--fps", type=float, default=None,
+              help="Frames per second of the timeline (default: the file's own rate; 30 for the humanoid).")
+@click.option("--frames", type=click.IntRange(1, 100000), default=None,
+              help="Last frame of the timeline (default: the file's last key; 60 for the humanoid).")
+@click.option("--animation", default=None, help="glTF animation to open (index or name; default the first).")
 def edit(file: Path | None, port: int | None, host: str | None, save_path: Path | None, root: Path | None,
-         allow_hosts: tuple[str, ...], no_env_map: bool, fps: float, frames: int) -> None:
+         allow_hosts: tuple[str, ...], no_env_map: bool, fps: float | None, frames: int | None,
+         animation: str | None) -> None:
     """Open the animation editor (keys, FK/IK posing, splines, weight paint) in the browser."""
     from ..editor import EditorState
     from ..editor.server import EditorServer
 
     h = _check_host(host)
-    opts = {"fps": fps, "end": frames}
-    state = EditorState.from_file(file, **opts) if file is not None else EditorState.from_default(**opts)
+    if file is not None:
+        state = EditorState.from_file(file, fps=fps, end=frames, animation=animation)
+    else:
+        state = EditorState.from_default(fps=30.0 if fps is None else fps, end=60 if frames is None else frames)
     srv = EditorServer(state, host=h, port=port, environment_map=not no_env_map, save_path=save_path, root=root,
                        allowed_hosts=allow_hosts)
     click.echo(f"animkit editor: {srv.url}  (Ctrl-C to stop; saves go to {srv.root})")

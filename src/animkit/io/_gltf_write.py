@@ -199,11 +199,12 @@ def _times32(t: NDArray[Any], where: str) -> NDArray[np.float32]:
 
 
 def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
-                 extensions: dict[str, Any] | None = None) -> bytes:
+                 extensions: dict[str, Any] | None = None, extras: dict[str, Any] | None = None) -> bytes:
     """Serialize ``doc`` (after :func:`prepare_for_export`) to GLB bytes.
 
     ``extensions``: root-level extension objects by name (e.g. ``VRMC_springBone``), written under
-    ``extensions`` and declared in ``extensionsUsed``.
+    ``extensions`` and declared in ``extensionsUsed``.  ``extras``: the root object's ``extras`` (application
+    data, JSON-serializable; readers keep it in ``GltfDocument.json["extras"]``).
     """
     doc = prepare_for_export(doc)
     b = _Builder()
@@ -306,6 +307,8 @@ def to_glb_bytes(doc: GltfDocument, *, generator: str | None = None,
     if extensions:
         out["extensionsUsed"] = sorted(extensions)
         out["extensions"] = dict(extensions)
+    if extras:
+        out["extras"] = dict(extras)
     if b.accessors:
         out["accessors"] = b.accessors
         out["bufferViews"] = b.views

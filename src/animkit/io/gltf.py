@@ -414,18 +414,19 @@ def bake_to_npz(
 
 
 def save_glb(path: str | os.PathLike[str], document: GltfDocument, *, generator: str | None = None,
-             extensions: dict[str, Any] | None = None) -> None:
+             extensions: dict[str, Any] | None = None, extras: dict[str, Any] | None = None) -> None:
     """Write ``document`` to ``path`` as ``.glb`` (atomic: temp file, fsync, rename).
 
     The output passes the Khronos glTF-Validator with no errors or warnings: skinned mesh nodes are moved to the
     scene root without transform (their vertices do not move: the spec ignores that transform), skin weights are
     written with float32 sums of exactly 1 and unused slots at joint 0 / weight 0, every POSITION and animation
     input accessor has min/max, views are 4-byte aligned.  Materials, textures and cameras are not written.
-    ``extensions``: root-level extension objects by name (declared in ``extensionsUsed``).
+    ``extensions``: root-level extension objects by name (declared in ``extensionsUsed``).  ``extras``: the root
+    object's ``extras`` (JSON-serializable application data; read back as ``GltfDocument.json["extras"]``).
     """
     from ._gltf_write import write_glb
 
-    write_glb(path, document, generator=generator, extensions=extensions)
+    write_glb(path, document, generator=generator, extensions=extensions, extras=extras)
 
 
 def add_animation(
@@ -456,6 +457,7 @@ def export_glb(
     cubic: str = "exact",
     fps: float = 30.0,
     spring_bones: Any = None,
+    extras: dict[str, Any] | None = None,
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -479,6 +481,8 @@ def export_glb(
     spring_bones : animkit.dynamics.SpringBones, optional
         Spring chains and colliders on ``skeleton``, written as the ``VRMC_springBone`` 1.0 extension (see
         :mod:`animkit.io._gltf_vrm`).
+    extras : dict, optional
+        The root object's ``extras`` (JSON-serializable application data, e.g. the editor's session record).
     """
     from ._gltf_rig import document_from_rig
 
@@ -488,7 +492,7 @@ def export_glb(
         clips = [clips]
     doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps)
     doc, ext = _spring_extension(doc, skeleton, spring_bones)
-    save_glb(path, doc, extensions=ext)
+    save_glb(path, doc, extensions=ext, extras=extras)
     return doc
 
 

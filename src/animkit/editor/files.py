@@ -432,8 +432,8 @@ class Files(Painting):
             tr = self.doc.keys[b]
             t = tr.frames / fps
             kind = self.kind(b)
-            if tr.n_keys < MIN_KEYS.get(kind, 1):
-                kind = "linear"  # a single key of a kind that needs more holds, as every kind does
+            if tr.n_keys < max(2, MIN_KEYS.get(kind, 1)):
+                kind = "linear"  # one key holds whatever the kind (and needs no tangents or controls)
             scalar = sk.joint_kinds[b] in ("hinge", "piston")
             for part, cols in (("pose", slice(0, 3)), ("translation", slice(3, 6))):
                 if part == "translation" and not self._has_translation(b, tr):

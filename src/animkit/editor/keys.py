@@ -62,6 +62,10 @@ class Keys(Posing):
         """
         self.frame = int(np.clip(round(float(frame)), self.doc.start, self.doc.end))
         self.commit()
+        self._resample()
+
+    def _resample(self) -> None:
+        """Give the keyed values at the current frame (after the keys changed; no end of gesture)."""
         pose, trans, keyed = self._evaluate(self.frame)
         self.doc.pose[keyed] = pose[keyed]
         self.doc.translations[keyed] = trans[keyed]
@@ -305,7 +309,7 @@ class Keys(Posing):
             tout[i, k] = s
         self._edit(("tangent", b, int(frame), k, side))
         self.doc.keys[b] = tr.with_tangents(tin, tout)
-        self.set_frame(self.frame)
+        self._resample()
 
     def _tangent_track(self, b: int) -> Track:
         tr = self.doc.keys.get(b)
@@ -339,7 +343,7 @@ class Keys(Posing):
         e[i] = easing
         self._edit()
         self.doc.keys[b] = tr.with_easing(e)
-        self.set_frame(self.frame)
+        self._resample()
 
     def key_easing(self, frame: int, bone: int | str | None = None) -> str:
         b = self.selected if bone is None else self.bone_index(bone)
@@ -474,7 +478,7 @@ class Keys(Posing):
             tr = tracks.get(key)
             if tr is not None and d != 0:
                 tracks[key] = tr.moved({f: f + d for f in frames if tr.index(f) is not None})
-        self.set_frame(self.frame)
+        self._resample()
 
     def set_key_value(self, frame: int, component: int, value: float, bone: int | str | None = None, *,
                       new_frame: int | None = None) -> None:
@@ -482,9 +486,11 @@ class Keys(Posing):
         limits for pose components) and optionally move the whole key to ``new_frame``.  A drag of the same
         key is one undo step."""
         b = self.selected if bone is None else self.bone_index(bone)
-        tr = self.doc.keys.get(b)
-        i = None if tr is None else tr.index(frame)
         k = int(component)
+        gesture = ("key-drag", b, int(frame), k)
+        # a drag re-applies to the key as it was when the drag began
+        tr = (self._undo[-1].keys.get(b) if gesture == self._gesture and self._undo else self.doc.keys.get(b))
+        i = None if tr is None else tr.index(frame)
         v = float(value)
         if tr is None or i is None or k not in range(6) or not np.isfinite(v):
             raise InvalidInputError(f"no key of {self.skeleton.names[b]!r} at frame {frame}, or a bad component "
@@ -493,7 +499,7 @@ class Keys(Posing):
             if not self.skeleton.dof_mask[b, k]:
                 raise InvalidInputError(f"component {k} of {self.skeleton.names[b]!r} is not a degree of freedom")
             v = float(np.clip(v, self.skeleton.lower[b, k], self.skeleton.upper[b, k]))
-        self._gesture_base(("key-drag", b, int(frame), k))
+        self._gesture_base(gesture)
         tr = self.doc.keys[b]
         row = tr.values[i].copy()
         row[k] = v
@@ -503,7 +509,7 @@ class Keys(Posing):
                 raise InvalidInputError(f"a key cannot move before frame 0, got {new_frame!r}")
             tr = tr.moved({int(frame): int(new_frame)})
         self.doc.keys[b] = tr
-        self.set_frame(self.frame)
+        self._resample()
 
     def delete_keys(self, items: Any) -> int:
         """Delete keys: ``items`` is a list of ``(row, frame)``, a row being a bone (name or index),
@@ -523,7 +529,7 @@ class Keys(Posing):
                 self._put(tracks, key, tr.without(frame))
         for b in {key for tracks, key, _ in todo if tracks is self.doc.keys}:
             self._check_kind(b)
-        self.set_frame(self.frame)
+        self._resample()
         return len(todo)
 
     def copy_keys(self, items: Any) -> list[tuple[str, int, list[float]]]:
@@ -556,7 +562,7 @@ class Keys(Posing):
                 self._key_bone(key, nf, vals)
             else:
                 tracks[key] = Track.of([nf], [vals]) if tr is None else tr.with_key(nf, vals)
-        self.set_frame(self.frame)
+        self._resample()
 
     # ------------------------------------------------------------------ poses
     def copy_pose(self, bones: Any = "all") -> dict[str, list[float]]:

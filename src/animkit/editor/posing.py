@@ -261,46 +261,53 @@ class Posing(Document):
 
     def _solve_ik(self, steps: int = 50) -> Any:
         """Solve every handle from the current pose: DLS on the handles' chains (:func:`animkit.ik.solve`, no
-        random restarts, so the result is a function of the start pose and the targets), then each pole turns
-        its chain about the line from the chain's top joint to the tip (the tip stays) so that the middle joint
-        bends towards the pole, and a few warm DLS steps re-settle what the limits clamped."""
+        random restarts, so the result is a function of the start pose and the targets).
+
+        A handle with a pole target also pulls, with a small weight, the tip of its chain's top bone (the
+        middle joint: the elbow of a shoulder-elbow-wrist chain) towards the point of the pole's side of the
+        swivel circle (the bend plane through the pole), a few rounds; a last pass without the poles puts the
+        tips back on their targets exactly, inside the joint limits.
+        """
         from ..ik import solve
 
         rig = self._ik_skeleton()
-        targets = {b: h.target for b, h in self.doc.handles.items()}
+        targets: dict[int, Any] = {b: h.target for b, h in self.doc.handles.items()}
+        poles = [(b, h) for b, h in self.doc.handles.items() if h.pole is not None and len(self.ik_chain(b)) >= 2]
+        for _ in range(3 if poles else 0):
+            pulls = dict(targets)
+            for b, h in poles:
+                top = self.ik_chain(b)[-1]
+                want = self._pole_point(b, h)
+                if want is not None and top not in pulls:
+                    pulls[top] = {"target": want, "weight": 0.3}
+            res = solve(rig, pulls, pose=self.doc.pose, translations=self.doc.translations, steps=steps,
+                        restarts=0, seed=0, backend=self.ik_backend)
+            self.doc.pose = self.skeleton.clamp_pose(np.asarray(res.pose))
         res = solve(rig, targets, pose=self.doc.pose, translations=self.doc.translations, steps=steps,
                     restarts=0, seed=0, backend=self.ik_backend)
         self.doc.pose = self.skeleton.clamp_pose(np.asarray(res.pose))
-        poles = [(b, h) for b, h in self.doc.handles.items() if h.pole is not None and len(self.ik_chain(b)) >= 2]
-        if poles:
-            for b, h in poles:
-                self._apply_pole(b, h)
-            res = solve(rig, targets, pose=self.doc.pose, translations=self.doc.translations,
-                        steps=max(steps // 5, 5), restarts=0, seed=0, backend=self.ik_backend)
-            self.doc.pose = self.skeleton.clamp_pose(np.asarray(res.pose))
         self.last_ik = res
         return res
 
-    def _apply_pole(self, b: int, h: Any) -> None:
-        """Turn the chain of handle ``b`` about (top joint -> tip) so its middle joint lies towards ``h.pole``."""
+    def _pole_point(self, b: int, h: Any) -> Array | None:
+        """Where handle ``b``'s middle joint would be with its chain turned towards ``h.pole``: on the circle of
+        the current middle joint about the line from the chain's top joint to the target, on the pole's side."""
         chain = self.ik_chain(b)
-        top, below = chain[-1], chain[-2]
+        top = chain[-1]
         fk = self.fk()
-        world = np.asarray(fk.world_from_bone)
         p_top = np.asarray(fk.positions)[top]
-        tip = np.asarray(fk.tips)[b]
-        mid = np.asarray(fk.positions)[below]
-        axis = tip - p_top
+        mid = np.asarray(fk.tips)[top]
+        axis = np.asarray(h.target) - p_top
         n = float(np.linalg.norm(axis))
         if n < 1e-12:
-            return
+            return None
         axis = axis / n
-        u = (mid - p_top) - axis * float((mid - p_top) @ axis)
-        w = (np.asarray(h.pole) - p_top) - axis * float((np.asarray(h.pole) - p_top) @ axis)
-        if np.linalg.norm(u) < 1e-9 * n or np.linalg.norm(w) < 1e-9 * n:
-            return  # a straight chain, or a pole on the axis: no bend plane to choose
-        angle = float(np.arctan2(axis @ np.cross(u, w), u @ w))
-        from ..transforms import matrix_from_quat, quat_from_axis_angle
-
-        turn = np.asarray(matrix_from_quat(quat_from_axis_angle(axis, angle)))
-        self.doc.pose[top] = self._row_for_world_rotation(top, turn @ world[top, :3, :3], world)
+        u = mid - p_top
+        along = float(u @ axis)
+        u_perp = u - axis * along
+        w = np.asarray(h.pole) - p_top
+        w_perp = w - axis * float(w @ axis)
+        r = float(np.linalg.norm(u_perp))
+        if float(np.linalg.norm(w_perp)) < 1e-9 * n:
+            return None  # a pole on the line: no side to choose
+        return np.asarray(p_top + axis * along + w_perp / float(np.linalg.norm(w_perp)) * max(r, 1e-3 * n))

@@ -170,13 +170,17 @@ class RequestPolicy:
                                     f"WebSocket from origin {shown!r:.80}: only the editor's own page may connect")
         return None
 
-    def wrap(self, inner: Any) -> Any:
-        """A ``process_request`` that runs :meth:`check`, then ``inner`` (viser's), hardening what it answers."""
+    def wrap(self, inner: Any, extra: Any = None) -> Any:
+        """A ``process_request`` that runs :meth:`check`, then ``extra`` (the editor's own pages, may answer None),
+        then ``inner`` (viser's), hardening what they answer."""
 
         def process_request(connection: Any, request: Any) -> Any:
             refused = self.check(connection, request)
             if refused is not None:
                 return refused
+            out = extra(connection, request) if extra is not None else None
+            if out is not None:
+                return harden(out)
             out = inner(connection, request) if inner is not None else None
             if inspect.isawaitable(out):
                 async def later() -> Any:
@@ -201,8 +205,9 @@ _PATCH_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
-def install_request_guard(policy: RequestPolicy) -> Iterator[list[Any]]:
-    """While active, viser's call of ``websockets.asyncio.server.serve`` gets ``policy`` in front of its handler.
+def install_request_guard(policy: RequestPolicy, extra: Any = None) -> Iterator[list[Any]]:
+    """While active, viser's call of ``websockets.asyncio.server.serve`` gets ``policy`` in front of its handler
+    (and ``extra``, a ``process_request``-like function answering the editor's own pages, between the two).
 
     Yields the list of ``process_request`` functions installed (empty if viser never called ``serve``: the caller
     must then refuse to go on).  Only calls whose ``process_request`` is viser's HTTP handler are changed; the
@@ -216,7 +221,7 @@ def install_request_guard(policy: RequestPolicy) -> Iterator[list[Any]]:
 
         def serve(handler: Any, *args: Any, process_request: Any = None, **kwargs: Any) -> Any:
             if getattr(process_request, "__qualname__", "").endswith("viser_http_server"):
-                process_request = policy.wrap(process_request)
+                process_request = policy.wrap(process_request, extra)
                 installed.append(process_request)
             return original(handler, *args, process_request=process_request, **kwargs)
 

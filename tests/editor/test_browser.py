@@ -94,6 +94,34 @@ def project(editor: EditorServer, page: Any, points: Any) -> np.ndarray:
     return np.stack([box["x"] + u * box["width"], box["y"] + v * box["height"]], axis=1)
 
 
+def open_folder(page: Any, title: str) -> None:
+    """Expand a GUI folder of viser's (the editor's less used folders start collapsed) by clicking its title."""
+    first = {"Weight paint": "Paint mode", "Scene properties": "Light", "IK": "Add handle on bone tip",
+             "Pose": "Paste mirrored"}[title]
+    if page.get_by_text(first, exact=True).first.is_visible():
+        return
+    page.get_by_text(title, exact=True).first.click()
+    wait_for(lambda: page.get_by_text(first, exact=True).first.is_visible(), what=f"the {title} folder")
+    time.sleep(0.3)  # the folder's opening animation
+
+
+def _slider_index(page: Any, label: str) -> int:
+    """Index among the page's ``[role=slider]`` elements of the slider labelled ``label``."""
+    i = page.evaluate("""label => {
+        const sliders = [...document.querySelectorAll('[role=slider]')];
+        return sliders.findIndex(s => {
+            let el = s;
+            for (let k = 0; k < 8 && el; k++, el = el.parentElement) {
+                const lab = el.querySelector && el.querySelector('label');
+                if (lab) return lab.textContent.trim() === label;
+            }
+            return false;
+        });
+    }""", label)
+    assert i >= 0, f"no slider labelled {label!r}"
+    return int(i)
+
+
 def canvas_pixels(page: Any) -> np.ndarray:
     from PIL import Image
 
@@ -153,7 +181,7 @@ def test_timeline_slider_changes_pose_between_keys(editor: EditorServer, page: A
         st.set_key()
         st.set_frame(0)
         editor.refresh(gui=True)
-    slider = page.locator("[role=slider]").nth(3)  # Rot x, y, z, then Frame
+    slider = page.locator("[role=slider]").nth(_slider_index(page, "Frame"))
     wait_for(lambda: slider.get_attribute("aria-valuenow") == "0", what="the frame slider at 0")
     track = slider.locator("xpath=..").bounding_box()
     # click a quarter along the track (frames 0..60): the timeline moves to about frame 15
@@ -167,7 +195,8 @@ def test_timeline_slider_changes_pose_between_keys(editor: EditorServer, page: A
         assert -1.4 < st.pose[b, 0] < -0.2
         # the mesh sent to the browser follows the pose
         v = st.skinned_vertices()
-        assert editor.mesh is not None and np.allclose(editor.mesh.vertices, v, atol=1e-5)
+        sent = editor.view.sent_vertices()  # client skinning: the bind mesh, weights and bone transforms sent
+        assert sent is not None and np.allclose(sent, v, atol=1e-5)
 
 
 def _start_painting(editor: EditorServer, page: Any, radius: float) -> tuple[np.ndarray, int]:
@@ -179,6 +208,7 @@ def _start_painting(editor: EditorServer, page: Any, radius: float) -> tuple[np.
         editor.radius_sl.value = radius
         editor.strength_sl.value = 0.9
         editor.refresh(gui=True)
+    open_folder(page, "Weight paint")
     page.get_by_text("Paint mode").first.click()
     wait_for(lambda: editor.paint_mode, what="paint mode on")
     v = st.skinned_vertices()
@@ -286,8 +316,9 @@ def test_drag_ik_handle_with_the_mouse(editor: EditorServer, page: Any) -> None:
         st.commit()
         b = st.select("hand_l")
         st.add_handle()
+        editor.set_gizmo("translate")  # G: the one active gizmo moves the selected bone's IK target
         editor.refresh(gui=True)
-    wait_for(lambda: b in editor._handles, what="the handle gizmo")
+    wait_for(lambda: editor.view.move_target == ("ik", b), what="the handle gizmo")
     time.sleep(1.0)  # the gizmo reaches the page
     target0 = st.handles[b]
     pose0 = st.pose
@@ -321,7 +352,16 @@ def test_drag_ik_handle_with_the_mouse(editor: EditorServer, page: Any) -> None:
     np.testing.assert_allclose(target1[1:], target0[1:], atol=1e-6)  # the x arrow moves along x only
     assert not np.allclose(st.pose, pose0)  # the rig followed
     loss_before = 0.5 * float(np.sum((tips0[b] - target1) ** 2))  # old pose against the new target
-    assert st.handle_loss() < 0.01 * loss_before
+    # the chain (3 bones by default: hand, forearm, upper arm) can fall short of a far drag: within reach, the
+    # solve closes the gap; beyond it, the hand stops at the arm's reach (never moving the spine to get there)
+    chain = st.ik_chain()
+    assert chain == [b, st.bone_index("forearm_l"), st.bone_index("upper_arm_l")]
+    shoulder = st.joints_and_tips()[0][chain[-1]]
+    reach = sum(float(np.linalg.norm(st.joints_and_tips()[1][c] - st.joints_and_tips()[0][c])) for c in chain)
+    short = max(0.0, float(np.linalg.norm(target1 - shoulder)) - reach)
+    assert st.handle_loss() < max(0.01 * loss_before, 2.0 * 0.5 * short ** 2 + 1e-6)
+    others = np.setdiff1d(np.arange(st.n_bones), chain)
+    np.testing.assert_allclose(st.pose[others], pose0[others], atol=1e-12)  # nothing outside the chain moved
     # the whole drag is one undo step
     with editor.lock:
         st.undo()
@@ -335,15 +375,17 @@ def test_light_slider_sets_a_keyable_property(editor: EditorServer, page: Any) -
     with editor.lock:
         st.set_frame(0)
         editor.refresh(gui=True)
-    values = page.eval_on_selector_all("[role=slider]", "els => els.map(e => e.getAttribute('aria-valuemax'))")
-    light = page.locator("[role=slider]").nth(values.index("5"))  # the Light slider (0..5)
+    open_folder(page, "Scene properties")
+    light = page.locator("[role=slider]").nth(_slider_index(page, "Light"))  # 0..5
     light.scroll_into_view_if_needed()
     track = light.locator("xpath=..").bounding_box()
     page.mouse.click(track["x"] + 0.8 * track["width"], track["y"] + track["height"] / 2)
     wait_for(lambda: st.property("lights/key/intensity")[0] > 3.0, what="the light intensity")
     assert editor.light.intensity == pytest.approx(float(st.property("lights/key/intensity")[0]))
-    page.get_by_role("button", name="Key props").click()
+    zoom_keys = st.property_key_frames("cameras/main/zoom")
+    page.get_by_role("button", name="Light", exact=True).first.click()  # "Key: Light" keys that property only
     wait_for(lambda: st.property_key_frames("lights/key/intensity") == [0], what="the property key")
+    assert st.property_key_frames("cameras/main/zoom") == zoom_keys
 
 
 def test_click_on_the_mesh_selects_a_bone(editor: EditorServer, page: Any) -> None:

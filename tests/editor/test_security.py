@@ -538,7 +538,7 @@ def test_editor_refuses_to_serve_when_the_guard_cannot_be_installed(tmp_path: Pa
     from animkit.editor.security import GuardError
 
     @contextlib.contextmanager
-    def never_called(_policy: Any) -> Iterator[list[Any]]:
+    def never_called(_policy: Any, _extra: Any = None) -> Iterator[list[Any]]:
         yield []  # as if viser no longer served through websockets' serve()
 
     monkeypatch.setattr(server_mod, "install_request_guard", never_called)

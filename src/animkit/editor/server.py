@@ -1,21 +1,19 @@
 """The editor's browser front end: a viser server showing and editing one :class:`~animkit.editor.EditorState`.
 
-Imports viser lazily (the ``edit`` extra: ``pip install "animkit[edit]"``).  The page shows the skinned mesh (skinned
-in numpy and sent as one vertex array per update), the bones (line segments, the selected one highlighted), the
-joints (points), the motion path of the selected bone's tip, IK handles (a translate gizmo each) and, in paint mode,
-the selected bone's weights as a heat-map point cloud on the mesh.  The side panel holds the timeline (frame slider
-with key marks, play / pause, fps, range), the key buttons (Set key / Set all / Clear / Clear all), per-DoF
-sliders inside the joint limits, the spline kind, IK, weight paint (bone = the selected one, mode, radius,
-strength, recompute capsule weights), undo / redo and save.
-
-Clicking the mesh selects the bone with the largest weight under the cursor (paint mode: paints a dab there
-and moves the brush cursor to it; dragging the brush cursor paints a stroke, one undo step per drag).
+Imports viser lazily (the ``edit`` extra: ``pip install "animkit[edit]"``).  The 3D view is
+:class:`~animkit.editor.viewport.Viewport` (the mesh skinned on the client, bones drawn through it, one active
+gizmo, onion skins, the animated camera); the page script of :mod:`animkit.editor.page` adds keyboard shortcuts,
+the unsaved-changes warning, a graph editor and a dope sheet.  The side panel holds the bone (DoF and position
+sliders, spline kind, easing), the timeline (frame slider with key marks, play / pause, loop, fps, range, keys),
+the pose (copy / paste / mirror), the scene properties (keyed one at a time), the camera, IK (handles with chain
+length and pole, bake), weight paint, and the file (undo / redo, save, preview).
 
 Security (``docs/editor.md``, "Security model"): binds ``127.0.0.1`` unless a host is given; answers only requests
 whose ``Host`` names this machine and WebSocket upgrades from the editor's own page (:mod:`animkit.editor.security`,
-put in front of viser's handler); writes only inside the save root (the opened file's folder, or ``root``), after
-resolving symlinks; one browser tab edits at a time, the others follow read-only; viser's share tunnel is off
-(button hidden, requests ignored).  Every failed action shows a notification in the browser.
+put in front of viser's handler and of the page add-on); writes only inside the save root (the opened file's
+folder, or ``root``), after resolving symlinks; one browser tab edits at a time, the others follow read-only (page
+commands included: they travel as the tab's own GUI updates); viser's share tunnel is off.  Every failed action
+shows a notification in the browser.
 """
 
 from __future__ import annotations
@@ -35,19 +33,21 @@ from numpy.typing import NDArray
 
 from .. import backend as _backend
 from ..errors import AnimkitError, InvalidInputError, MissingDependencyError
+from .page import BRIDGE_LABEL, Bridge, PageAddon, state_html
 from .security import GuardError, RequestPolicy, confine_path, install_request_guard
 from .state import PAINT_MODES, PROPERTIES, EditorState
+from .viewport import Viewport, ray_bone_pick, ray_mesh_hit
 
-__all__ = ["EditorServer", "free_port", "ray_mesh_hit"]
+__all__ = ["EditorServer", "free_port", "ray_bone_pick", "ray_mesh_hit"]
 
 Array = NDArray[np.float64]
 
-_BONE_RGB = np.array([200, 200, 210], dtype=np.uint8)
-_SELECTED_RGB = np.array([255, 140, 0], dtype=np.uint8)
-_JOINT_RGB = np.array([30, 30, 40], dtype=np.uint8)
-
-
 log = logging.getLogger("animkit.editor")
+
+_COMPONENTS = ("Rot x", "Rot y", "Rot z", "Pos x", "Pos y", "Pos z")
+_COLORS = ("#d62728", "#2ca02c", "#1f77b4", "#d62728", "#2ca02c", "#1f77b4")
+_PROP_LABELS = {"lights/key/intensity": "Light", "cameras/main/zoom": "Zoom", "materials/skin/color": "Colour"}
+_MAX_SAMPLES = 1500  # points of a curve sent to the graph editor
 
 
 def free_port(host: str = "127.0.0.1") -> int:
@@ -79,29 +79,6 @@ def _os_message(err: OSError) -> str:
     return f"{what}: {err.filename}" if err.filename else what
 
 
-def ray_mesh_hit(origin: Any, direction: Any, vertices: Array, triangles: NDArray[np.int64]) -> Array | None:
-    """First intersection (3,) of a ray with a triangle mesh (Moller-Trumbore, all triangles at once), or None."""
-    o = np.asarray(origin, dtype=float)
-    d = np.asarray(direction, dtype=float)
-    d = d / max(float(np.linalg.norm(d)), 1e-300)
-    a, b, c = (vertices[triangles[:, k]] for k in range(3))
-    e1, e2 = b - a, c - a
-    p = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    ok = np.abs(det) > 1e-12
-    inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
-    s = o - a
-    u = np.einsum("ij,ij->i", s, p) * inv
-    q = np.cross(s, e1)
-    v = (q @ d) * inv
-    t = np.einsum("ij,ij->i", e2, q) * inv
-    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-    if not hit.any():
-        return None
-    k = int(np.argmin(np.where(hit, t, np.inf)))
-    return np.asarray(o + t[k] * d)
-
-
 def _viser() -> Any:
     try:
         import viser
@@ -112,6 +89,17 @@ def _viser() -> Any:
 
 def _limit(x: float, fallback: float) -> float:
     return float(x) if np.isfinite(x) else fallback
+
+
+def _runs(frames: list[int]) -> list[list[int]]:
+    """Sorted frames as runs of consecutive frames ``[[first, last], ...]`` (a BVH's 2,752 keys are one run)."""
+    out: list[list[int]] = []
+    for f in frames:
+        if out and f == out[-1][1] + 1:
+            out[-1][1] = f
+        else:
+            out.append([f, f])
+    return out
 
 
 class EditorServer:
@@ -140,10 +128,14 @@ class EditorServer:
         on start.
     allowed_hosts : iterable of str
         Host names to answer to besides ``localhost``, loopback addresses and the bound address.
+    xray : bool
+        Draw the mesh see-through so that the bones show through it (the *X-ray* checkbox).
 
     Attributes
     ----------
     server : viser.ViserServer
+    view : Viewport
+        The scene nodes (``view.mesh``, ``view.bones``, the gizmos, ``view.sent_vertices()``).
     url : str
         ``http://host:port`` with the port actually bound.
     root : Path
@@ -154,6 +146,8 @@ class EditorServer:
         viser client id of the tab that may edit (the first to connect); the others are read-only.
     lock : threading.RLock
         Held while the state is edited and the scene updated (GUI callbacks run on viser's threads).
+    loop : bool
+        Playback wraps around the range (the *Loop* checkbox); else it stops at the end.
 
     Raises
     ------
@@ -164,7 +158,7 @@ class EditorServer:
     def __init__(self, state: EditorState, *, host: str = "127.0.0.1", port: int | None = None,
                  environment_map: bool = True, save_path: str | Path | None = None, warm_numba: bool = True,
                  verbose: bool = False, root: str | Path | None = None,
-                 allowed_hosts: tuple[str, ...] | list[str] = ()) -> None:
+                 allowed_hosts: tuple[str, ...] | list[str] = (), xray: bool = True) -> None:
         from .._fileio import clean_stale_temps
 
         viser = _viser()
@@ -188,15 +182,16 @@ class EditorServer:
             self.save_path = self.confine(save_path, "save path")
         else:
             self.save_path = self.root / (f"{src.stem}.edit.glb" if src is not None else "animkit_edit.glb")
-        self.paint_mode = False
         self.updates = 0
+        self.loop = True
         self.messages: list[str] = []
         self.notifications: list[tuple[int | None, str, str]] = []  # (client id, title, text) sent, for tests
         self.editor_client: int | None = None
+        self.clipboard: dict[str, Any] = {}
         self._notice_at: dict[int, float] = {}
         self._closing = threading.Event()
         self._syncing = False
-        self._handles: dict[int, Any] = {}
+        self._doc_rev: Any = None
         self.stale_removed = clean_stale_temps(self.root)  # temporary files of killed saves
         explicit = port is not None
         want = int(port) if port is not None else free_port(host)
@@ -206,7 +201,8 @@ class EditorServer:
                 raise InvalidInputError(f"port {want} on {host} is not available ({busy.strerror or busy}); give "
                                         "another --port, or none for a free one")
         self.policy = RequestPolicy(host, allowed_hosts)
-        with install_request_guard(self.policy) as guards:
+        self.addon = PageAddon()
+        with install_request_guard(self.policy, self.addon.handle) as guards:
             self.server = viser.ViserServer(host=host, port=want, verbose=verbose)
         if not guards:
             with contextlib.suppress(Exception):
@@ -223,19 +219,43 @@ class EditorServer:
         self.server.on_client_disconnect(self._on_disconnect)
         self.server.gui.configure_theme(show_share_button=False, control_width="medium")
         self.server.scene.set_up_direction("+y")
-        self.server.initial_camera.position = (0.0, 1.3, 3.2)
-        self.server.initial_camera.look_at = (0.0, 0.9, 0.0)
+        # software WebGL pays for every shadow pass: the editor's view has none
+        self.server.scene.configure_default_lights(True, cast_shadow=False)
         if not environment_map:
             self.server.scene.configure_environment_map(hdri=None)
         if warm_numba and _backend.requested() == "auto" and _backend.numba_available():
             state.ik_backend = "numpy"
             threading.Thread(target=self._warm_numba, daemon=True, name="animkit-ik-warmup").start()
+        self.bridge = Bridge(self._commands(), self._command_failed)
         with self.lock:
-            self._build_scene()
+            self.view = Viewport(self.server, state, xray=xray)
+            self._scene_callbacks()
             self._build_gui()
+            self.frame_view(initial=True)
             self.refresh(gui=True)
         self._player = threading.Thread(target=self._play_loop, daemon=True, name="animkit-editor-play")
         self._player.start()
+
+    # compatibility with code written against the first editor
+    @property
+    def mesh(self) -> Any:
+        return self.view.mesh
+
+    @property
+    def brush(self) -> Any:
+        return self.view.brush
+
+    @property
+    def light(self) -> Any:
+        return self.view.light
+
+    @property
+    def paint_mode(self) -> bool:
+        return self.view.paint_mode
+
+    @paint_mode.setter
+    def paint_mode(self, on: bool) -> None:
+        self.view.paint_mode = bool(on)
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -321,14 +341,702 @@ class EditorServer:
         self.state.ik_backend = "auto"
 
     def _play_loop(self) -> None:
+        """Step the timeline at the document's rate while playing (frames are dropped, not delayed, when an
+        update takes longer than a frame)."""
+        next_at = time.monotonic()
         while not self._closing.is_set():
             st = self.state
-            if st.playing:
-                with self.lock:
-                    st.step(1)
+            if not st.playing:
+                next_at = time.monotonic()
+                time.sleep(0.02)
+                continue
+            now = time.monotonic()
+            period = 1.0 / max(st.fps, 1.0)
+            if now < next_at:
+                time.sleep(min(next_at - now, 0.05))
+                continue
+            steps = 1 + int((now - next_at) / period)
+            next_at += steps * period
+            with self.lock:
+                if st.playing:
+                    st.step(steps, loop=self.loop)
                     self.refresh(gui=False)
                     self._sync_timeline()
-            time.sleep(1.0 / max(st.fps, 1.0) if st.playing else 0.05)
+
+    # ------------------------------------------------------------------ notices of the state
+    def _flush_notices(self, event: Any = None) -> None:
+        """What an edit changed besides what was asked (``state.notices``) goes to the tab as a notification."""
+        while self.state.notices:
+            text = self.state.notices.pop(0)
+            self.messages.append(text)
+            client = getattr(event, "client", None)
+            if client is None and self.editor_client is not None:
+                client = self.server.get_clients().get(self.editor_client)
+            if client is not None:
+                self._send(client, "animkit", text, auto_close=8.0, color="yellow")
+            else:
+                self.notifications.append((None, "animkit", text))
+
+    # ------------------------------------------------------------------ scene callbacks
+    def _scene_callbacks(self) -> None:
+        v = self.view
+
+        @v.fk_gizmo.on_update
+        def _(event: Any) -> None:
+            if self._syncing or v.syncing:
+                return
+            from ..transforms.quaternion import matrix_from_quat
+
+            w, x, y, z = (float(c) for c in v.fk_gizmo.wxyz)
+            with self.lock:
+                if not self._may_edit(event):
+                    return
+                v.dragging = "rotate"
+                if self._attempt(event, self.state.set_bone_rotation, matrix_from_quat(np.array([x, y, z, w]))):
+                    self.refresh(gui=False)
+                    self._sync_sliders()
+                    self._sync_status()
+
+        @v.move_gizmo.on_update
+        def _(event: Any) -> None:
+            if self._syncing or v.syncing:
+                return
+            with self.lock:
+                if not self._may_edit(event):
+                    return
+                target = v.move_target
+                if target is None:
+                    return
+                v.dragging = "translate"
+                p = np.asarray(v.move_gizmo.position, dtype=float)
+                kind, b = target
+                fn = ((lambda: self.state.move_handle(p, bone=b)) if kind == "ik"
+                      else (lambda: self._move_root(b, p)))
+                if self._attempt(event, fn):
+                    self.refresh(gui=False)
+                    self._sync_sliders()
+                    self._sync_status()
+
+        for gz in (v.fk_gizmo, v.move_gizmo):
+            gz.on_drag_end(self._drag_end)
+
+        # paint mode: a brush cursor; dragging it paints continuously along the surface (one undo step per drag),
+        # since viser's scene pointer events report clicks, not drags.  A click on the mesh moves it there.
+        @v.brush.on_update
+        def _(event: Any) -> None:
+            if self._syncing or v.syncing or not v.paint_mode:
+                return
+            with self.lock:
+                if not self._may_edit(event):
+                    return
+                if getattr(event, "phase", None) == "end":  # the drag is over: its dabs become one undo step
+                    self.state.commit()
+                    return
+                if not self._attempt(event, lambda: self.state.paint(
+                        np.asarray(v.brush.position, dtype=float), mode=self.paint_mode_dd.value,
+                        radius=float(self.radius_sl.value) * v.size / 2, strength=float(self.strength_sl.value))):
+                    return
+                v.reskin()
+                self.refresh(gui=False)
+                self._sync_status()
+
+        v.brush.on_drag_end(self._drag_end)
+        self.server.scene.on_click()(self._on_scene_click)
+
+    def _drag_end(self, event: Any) -> None:
+        with self.lock:
+            self.view.dragging = None
+            self.state.commit()
+            if self._may_edit(event):
+                self.refresh(gui=True)
+
+    def _move_root(self, b: int, world_position: Array) -> None:
+        """The translate gizmo on a free joint / root: the translation row that puts its joint there."""
+        st = self.state
+        sk = st.skeleton
+        p = int(sk.parents[b])
+        world = np.asarray(st.fk().world_from_bone)
+        parent = world[p] if p >= 0 else np.eye(4)
+        local = np.linalg.solve(parent, np.append(world_position, 1.0))[:3]
+        st.set_translation(local - np.asarray(sk.offsets[b]), bone=b)
+
+    # ------------------------------------------------------------------ GUI
+    def _build_gui(self) -> None:
+        from ..splines import EASINGS
+
+        st, gui = self.state, self.server.gui
+        names = list(st.skeleton.names)
+        s = self.view.size
+        gui.add_html('<b data-animkit-title="1">animkit editor</b> &ndash; click a bone to select it. '
+                     '<small>I key, Alt+I clear, Space play, &larr;/&rarr; frame, &uarr;/&darr; next / previous '
+                     'key, R rotate, G move, Esc no gizmo, Home frame the figure, Ctrl+Z / Ctrl+Shift+Z.</small>')
+        self.bridge_txt = gui.add_text(BRIDGE_LABEL, "")
+        self.anim_html = gui.add_html(state_html("anim", {}))
+        self.doc_html = gui.add_html(state_html("doc", None))
+        with gui.add_folder("Bone"):
+            self.bone_dd = gui.add_dropdown("Bone", tuple(names), initial_value=names[st.selected])
+            self.dof_sliders = [gui.add_slider(f"Rot {a}", -3.1416, 3.1416, 0.001, 0.0) for a in "xyz"]
+            span = max(2.0 * s, 1.0)
+            self.pos_sliders = [gui.add_slider(f"Pos {a}", -span, span, span / 1000, 0.0) for a in "xyz"]
+            self.gizmo_btns = gui.add_button_group("Gizmo", ("None", "Rotate (R)", "Move (G)"))
+            self.kind_dd = gui.add_dropdown("Spline", self._kind_options(), initial_value=st.kind())
+            self.easing_dd = gui.add_dropdown("Easing", tuple(EASINGS), initial_value="sine-in-out",
+                                              hint="the easing of the segment from the key at (or before) this "
+                                                   "frame (an eased bone)")
+            self.xray_cb = gui.add_checkbox("X-ray", self.view.xray, hint="see the bones through the mesh")
+            self.onion_sl = gui.add_slider("Onion skin", 0, 5, 1, 0,
+                                           hint="ghosts of the bone and its neighbours, frames before and after")
+        with gui.add_folder("Timeline"):
+            self.frame_slider = gui.add_slider("Frame", st.start, st.end, 1, st.frame)
+            self.keys_md = gui.add_markdown("")
+            self.play_btn = gui.add_button("Play / Pause")
+            self.loop_cb = gui.add_checkbox("Loop", True)
+            self.fps_num = gui.add_number("FPS", st.fps, min=1.0, max=1000.0, step=1.0)
+            self.start_num = gui.add_number("Start", st.start, min=0, step=1)
+            self.end_num = gui.add_number("End", st.end, min=1, step=1)
+            self.key_btns = gui.add_button_group("Keys", ("Set key", "Set all", "Clear", "Clear all"))
+            self.view_btn = gui.add_button("Frame the figure (Home)")
+        with gui.add_folder("Pose", expand_by_default=False):
+            self.pose_btns = gui.add_button_group("Pose", ("Copy", "Paste", "Paste mirrored"))
+        with gui.add_folder("Scene properties", expand_by_default=False):
+            self.light_sl = gui.add_slider("Light", 0.0, 5.0, 0.05, float(st.property("lights/key/intensity")[0]))
+            self.zoom_sl = gui.add_slider("Zoom", 0.25, 4.0, 0.05, float(st.property("cameras/main/zoom")[0]),
+                                          hint="the animated camera's zoom (its frustum in the view; the preview "
+                                               "renders through it)")
+            rgb = tuple(round(255 * float(c)) for c in st.property("materials/skin/color"))
+            self.color_rgb = gui.add_rgb("Skin colour", rgb)  # type: ignore[arg-type]
+            self.prop_key_btns = gui.add_button_group("Key", ("Light", "Zoom", "Colour", "All"))
+            self.prop_clear_btns = gui.add_button_group("Clear", ("Light", "Zoom", "Colour", "All"))
+            self.props_md = gui.add_markdown("")
+            self.camera_btns = gui.add_button_group("View", ("Through camera", "Editing view"))
+        with gui.add_folder("IK", expand_by_default=False):
+            self.ik_add = gui.add_button("Add handle on bone tip")
+            self.ik_remove = gui.add_button("Remove handle")
+            self.chain_num = gui.add_number("Chain", 3, min=1, max=max(1, st.n_bones), step=1,
+                                            hint="bones the handle moves: this one and its ancestors")
+            self.pole_cb = gui.add_checkbox("Pole target", False, hint="bend the chain towards a point")
+            self.pole_vec = gui.add_vector3("Pole", (0.0, 0.0, 0.0), step=0.01 * s)
+            self.bake_btn = gui.add_button("Bake IK (range)")
+            self.ik_md = gui.add_markdown("")
+        with gui.add_folder("Weight paint", expand_by_default=False):
+            self.paint_cb = gui.add_checkbox("Paint mode", False)
+            self.paint_mode_dd = gui.add_dropdown("Brush", PAINT_MODES[:3], initial_value="add")
+            self.radius_sl = gui.add_slider("Radius", 0.01, 0.5, 0.005, 0.06)
+            self.strength_sl = gui.add_slider("Strength", 0.0, 1.0, 0.01, 0.5)
+            self.recompute_btn = gui.add_button("Recompute capsule weights")
+        with gui.add_folder("Edit"):
+            self.undo_btns = gui.add_button_group("History", ("Undo", "Redo"))
+            self.save_path_txt = gui.add_text("Save as", self._shown_path(self.save_path))
+            self.save_btn = gui.add_button("Save .glb + clip")
+            self.preview_btn = gui.add_button("Render preview (.gif)")
+            self.status_md = gui.add_markdown("")
+
+        g = self._guard
+        self.bridge_txt.on_update(self._on_bridge)
+        self.bone_dd.on_update(g(lambda e: self.select(self.bone_dd.value)))
+        for k, sl in enumerate(self.dof_sliders):
+            sl.on_update(g(lambda e, k=k, sl=sl: self._set_dof(k, sl.value)))
+        for k, sl in enumerate(self.pos_sliders):
+            sl.on_update(g(lambda e, k=k, sl=sl: self._set_pos(k, sl.value)))
+        self.gizmo_btns.on_click(g(lambda e: self.set_gizmo(
+            {"None": "none", "Rotate (R)": "rotate", "Move (G)": "translate"}[self.gizmo_btns.value], e)))
+        self.kind_dd.on_update(g(lambda e: self._set_kind(self.kind_dd.value)))
+        self.easing_dd.on_update(g(lambda e: self._set_easing(self.easing_dd.value)))
+        self.xray_cb.on_update(g(lambda e: self.view.set_xray(self.xray_cb.value)))
+        self.onion_sl.on_update(g(lambda e: self._set_onion(self.onion_sl.value)))
+        self.frame_slider.on_update(g(lambda e: self.set_frame(self.frame_slider.value)))
+        self.play_btn.on_click(g(lambda e: self.toggle_play()))
+        self.loop_cb.on_update(g(lambda e: setattr(self, "loop", bool(self.loop_cb.value))))
+        self.fps_num.on_update(g(lambda e: self._edit(lambda: st.set_fps(self.fps_num.value))))
+        self.start_num.on_update(g(lambda e: self._edit(lambda: st.set_range(self.start_num.value, st.end))))
+        self.end_num.on_update(g(lambda e: self._edit(lambda: st.set_range(st.start, self.end_num.value))))
+        self.key_btns.on_click(g(lambda e: self.key_action(self.key_btns.value)))
+        self.view_btn.on_click(g(lambda e: self.frame_view()))
+        self.pose_btns.on_click(g(lambda e: self.pose_action(self.pose_btns.value)))
+        self.light_sl.on_update(g(lambda e: self._set_prop("lights/key/intensity", self.light_sl.value)))
+        self.zoom_sl.on_update(g(lambda e: self._set_prop("cameras/main/zoom", self.zoom_sl.value)))
+        self.color_rgb.on_update(g(lambda e: self._set_prop("materials/skin/color",
+                                                            np.asarray(self.color_rgb.value) / 255.0)))
+        self.prop_key_btns.on_click(g(lambda e: self._edit(lambda: self._key_props(self.prop_key_btns.value, True))))
+        self.prop_clear_btns.on_click(g(lambda e: self._edit(
+            lambda: self._key_props(self.prop_clear_btns.value, False))))
+        self.camera_btns.on_click(g(lambda e: self.look_through_camera(e) if self.camera_btns.value ==
+                                    "Through camera" else self.frame_view()))
+        self.ik_add.on_click(g(lambda e: self._add_handle()))
+        self.ik_remove.on_click(g(lambda e: self._edit(st.remove_handle)))
+        self.chain_num.on_update(g(lambda e: self._handle_options(chain=int(self.chain_num.value))))
+        self.pole_cb.on_update(g(lambda e: self._toggle_pole(bool(self.pole_cb.value))))
+        self.pole_vec.on_update(g(lambda e: self._handle_options(pole=np.asarray(self.pole_vec.value, float))
+                                  if self.pole_cb.value else None))
+        self.bake_btn.on_click(g(lambda e: self._edit(st.bake_ik)))
+        self.paint_cb.on_update(g(lambda e: self.set_paint_mode(self.paint_cb.value)))
+        self.recompute_btn.on_click(g(lambda e: self._edit(self._recompute_weights)))
+        self.undo_btns.on_click(g(lambda e: self._edit(st.undo if self.undo_btns.value == "Undo" else st.redo)))
+        self.save_btn.on_click(g(lambda e: self.save(self.save_path_txt.value)))
+        self.preview_btn.on_click(g(lambda e: self.render_preview()))
+
+    def _recompute_weights(self) -> None:
+        self.state.recompute_weights()
+        self.view.reskin()
+
+    def _kind_options(self) -> tuple[str, ...]:
+        """The spline menu: every kind, the ones the bone's keys cannot make marked (and refused when chosen)."""
+        from ..splines import KINDS
+
+        st = self.state
+        out = []
+        for k in KINDS:
+            why = st.kind_problem(k)
+            out.append(k if why is None else f"{k} (needs 4 keys)" if "4 keys" in why else f"{k} (refused)")
+        return tuple(out)
+
+    def _set_kind(self, label: str) -> None:
+        kind = label.split(" (")[0]
+        if kind == self.state.kind():
+            return
+        try:
+            self._edit(lambda: self.state.set_kind(kind))
+        finally:
+            with self._sync():
+                self.kind_dd.value = self.state.kind()
+
+    def _set_easing(self, easing: str) -> None:
+        st = self.state
+        frames = [f for f in st.key_frames() if f <= st.frame]
+        if st.kind() != "eased" or not frames:
+            raise InvalidInputError("choose the eased spline and key the bone first; the easing applies to the "
+                                    "segment from the key at or before the current frame")
+        self._edit(lambda: st.set_key_easing(frames[-1], easing))
+
+    def _set_onion(self, n: Any) -> None:
+        self.view.onion = int(n)
+        self.refresh(gui=False)
+
+    def _add_handle(self) -> None:
+        st = self.state
+        self._edit(lambda: st.add_handle(chain=int(self.chain_num.value)))
+        self.view.mode = "translate"
+        self.refresh(gui=True)
+
+    def _handle_options(self, **options: Any) -> None:
+        st = self.state
+        if st.selected not in st.doc.handles:
+            return
+        st.set_handle_options(**options)
+        self.refresh(gui=False)
+        self._sync_status()
+
+    def _toggle_pole(self, on: bool) -> None:
+        st = self.state
+        if st.selected not in st.doc.handles:
+            raise InvalidInputError("select a bone with an IK handle first")
+        if not on:
+            self._edit(lambda: st.set_handle_options(pole=None))
+            return
+        chain = st.ik_chain()
+        joints, tips = st.joints_and_tips()
+        if len(chain) < 2:
+            raise InvalidInputError("a pole needs a chain of 2 bones or more")
+        mid = tips[chain[-1]]
+        top = joints[chain[-1]]
+        pole = mid + (mid - 0.5 * (top + tips[st.selected])) * 2.0
+        self._edit(lambda: st.set_handle_options(pole=pole))
+
+    def _edit(self, fn: Any) -> None:
+        self.state.commit()
+        fn()
+        self.state.commit()
+        self.refresh(gui=True)
+
+    def _key_props(self, which: str, key: bool) -> None:
+        paths = [p for p in PROPERTIES if which == "All" or _PROP_LABELS[p] == which]
+        for p in paths:
+            if key:
+                self.state.key_property(p)
+            else:
+                self.state.clear_property(p)
+
+    def _set_prop(self, path: str, value: Any) -> None:
+        self.state.set_property(path, value)
+        self._apply_props()
+        self._sync_status()
+
+    def _apply_props(self) -> None:
+        """Light intensity, mesh colour and the animated camera's frustum from the state (the editing view keeps
+        its own camera)."""
+        st = self.state
+        self.view.light.intensity = float(st.property("lights/key/intensity")[0])
+        if self.view.mesh is not None:
+            self.view.mesh.color = tuple(round(255 * float(c))
+                                         for c in np.clip(st.property("materials/skin/color"), 0, 1))
+        self.view.camera()
+
+    def _set_dof(self, k: int, value: float) -> None:
+        self.state.set_dof(k, value)
+        self.refresh(gui=False)
+        self._sync_status()
+
+    def _set_pos(self, k: int, value: float) -> None:
+        self.state.set_translation(value, component=k)
+        self.refresh(gui=False)
+        self._sync_status()
+
+    def _sync_timeline(self) -> None:
+        with self._sync():
+            self.frame_slider.value = self.state.frame
+            self._sync_props_widgets()
+            self._sync_sliders()
+        self._publish()
+
+    def _keys_text(self, frames: list[int]) -> str:
+        if not frames:
+            return "none"
+        if len(frames) <= 16:
+            return ", ".join(f"**{f}**" for f in frames)
+        runs = _runs(frames)
+        if len(runs) <= 4:
+            return f"{len(frames)} keys: " + ", ".join(f"**{a}-{b}**" if a != b else f"**{a}**" for a, b in runs)
+        return f"{len(frames)} keys, frames **{frames[0]}** to **{frames[-1]}**"
+
+    def _sync_status(self) -> None:
+        st = self.state
+        self.keys_md.content = (f"Frame **{st.frame}** / [{st.start}, {st.end}] at {st.fps:g} fps  \n"
+                                f"Keys of `{st.skeleton.names[st.selected]}`: " + self._keys_text(st.key_frames()))
+        h = st.doc.handles
+        if h:
+            hs = [f"{st.skeleton.names[b]} (chain {x.chain}{', pole' if x.pole is not None else ''})"
+                  for b, x in h.items()]
+            self.ik_md.content = "Handles: " + ", ".join(hs) + f"  \nLoss: {st.handle_loss():.3g}"
+        else:
+            self.ik_md.content = "No handles"
+        self.props_md.content = "Property keys: " + (", ".join(
+            f"{_PROP_LABELS[p]} {self._keys_text(st.property_key_frames(p))}" for p in PROPERTIES
+            if st.property_key_frames(p)) or "none")
+        self.status_md.content = (("**Unsaved changes**" if st.dirty else "Saved")
+                                  + f" - undo: {len(st._undo)}, redo: {len(st._redo)}"
+                                  + (f"  \n{self.messages[-1]}" if self.messages else ""))
+        self._publish()
+
+    def _sync_props_widgets(self) -> None:
+        st = self.state
+        self.light_sl.value = float(st.property("lights/key/intensity")[0])
+        self.zoom_sl.value = float(st.property("cameras/main/zoom")[0])
+        self.color_rgb.value = tuple(round(255 * float(c))  # type: ignore[assignment]
+                                     for c in np.clip(st.property("materials/skin/color"), 0, 1))
+
+    def _sync_sliders(self) -> None:
+        st = self.state
+        b = st.selected
+        with self._sync():
+            for k, sl in enumerate(self.dof_sliders):
+                sl.value = float(np.clip(st.doc.pose[b, k], sl.min, sl.max))
+            for k, sl in enumerate(self.pos_sliders):
+                sl.value = float(np.clip(st.doc.translations[b, k], sl.min, sl.max))
+
+    def _sync_gui(self) -> None:
+        st = self.state
+        b = st.selected
+        lo, hi, active = st.dof_limits()
+        pose = st.pose
+        movable = self.view.translate_target() is not None and st.skeleton.joint_kinds[b] in ("free", "ball") \
+            and (st.skeleton.joint_kinds[b] == "free" or int(st.skeleton.parents[b]) < 0)
+        with self._sync():
+            self.bone_dd.value = st.skeleton.names[b]
+            for k, sl in enumerate(self.dof_sliders):
+                sl.min = _limit(lo[k], -np.pi)
+                sl.max = _limit(hi[k], np.pi)
+                sl.disabled = not bool(active[k])
+                sl.value = float(np.clip(pose[b, k], sl.min, sl.max))
+            span = max(2.0 * self.view.size, 1.0)
+            for k, sl in enumerate(self.pos_sliders):
+                c = float(st.doc.translations[b, k])
+                sl.min, sl.max = min(-span, c - span), max(span, c + span)
+                sl.disabled = not movable
+                sl.value = c
+            self.kind_dd.options = self._kind_options()
+            self.kind_dd.value = next(o for o in self.kind_dd.options if o.split(" (")[0] == st.kind())
+            self.frame_slider.min = st.start
+            self.frame_slider.max = st.end
+            self.frame_slider.value = st.frame
+            kf = st.key_frames()
+            with contextlib.suppress(Exception):  # viser has no public setter for slider marks
+                from viser._gui_api import _build_slider_marks
+
+                self.frame_slider._marks = _build_slider_marks(tuple(kf) if 0 < len(kf) <= 120 else None)
+            self.fps_num.value = st.fps
+            self.start_num.value = st.start
+            self.end_num.value = st.end
+            self.paint_cb.value = self.view.paint_mode
+            self.xray_cb.value = self.view.xray
+            self._sync_props_widgets()
+            h = st.doc.handles.get(b)
+            if h is not None:
+                self.chain_num.value = h.chain
+                self.pole_cb.value = h.pole is not None
+                if h.pole is not None:
+                    self.pole_vec.value = tuple(float(c) for c in h.pole)
+        self.view.motion_path()
+        self._sync_status()
+        self._publish(doc=True)
+
+    # ------------------------------------------------------------------ what the page script sees
+    def _publish(self, *, doc: bool = False) -> None:
+        """The state the page script reads: frame, playback, dirty flag, acknowledged commands (always); the
+        selected bone's curves and the dope sheet rows (``doc=True``, when they may have changed)."""
+        st = self.state
+        anim = {"frame": st.frame, "playing": bool(st.playing), "dirty": bool(st.dirty), "loop": self.loop,
+                "mode": "paint" if self.view.paint_mode else self.view.mode, "acks": dict(self.bridge.acks),
+                "updates": self.updates}
+        self.anim_html.content = state_html("anim", anim)
+        if doc:
+            rev = (st._revision, st.selected, st.start, st.end, st.fps, len(st.doc.keys))
+            if rev != self._doc_rev:
+                self._doc_rev = rev
+                self.doc_html.content = state_html("doc", self.graph_data())
+
+    def graph_data(self) -> dict[str, Any]:
+        """What the graph editor and the dope sheet draw (see ``static/editor.js``): the selected bone's
+        components (its curve at every frame of the range, at most 1,500 points, and its keys with tangents,
+        value units per frame) and every row of keys (bones, properties, IK targets) as runs of frames."""
+        st = self.state
+        b = st.selected
+        sk = st.skeleton
+        tr = st.track()
+        step = max(1, int(np.ceil((st.end - st.start + 1) / _MAX_SAMPLES)))
+        frames = np.arange(st.start, st.end + 1, step, dtype=float)
+        _, curve = st.curve(b, frames)
+        tangents = st.kind() in ("hermite", "bezier") and tr is not None and tr.in_tangents is not None
+        comps = [k for k in range(3) if sk.dof_mask[b, k]]
+        if st._has_translation(b, tr) if tr is not None else (sk.joint_kinds[b] == "free" or sk.parents[b] < 0):
+            comps += [3, 4, 5]
+        out_comps = []
+        for c in comps:
+            keys = []
+            if tr is not None:
+                tin = tr.in_tangents[:, c] if tangents and tr.in_tangents is not None else np.zeros(tr.n_keys)
+                tout = tr.out_tangents[:, c] if tangents and tr.out_tangents is not None else np.zeros(tr.n_keys)
+                keys = [[int(f), float(v), float(a), float(o)]
+                        for f, v, a, o in zip(tr.frames, tr.values[:, c], tin, tout)]
+            out_comps.append({"name": _COMPONENTS[c], "c": c, "color": _COLORS[c], "keys": keys,
+                              "samples": np.round(curve[:, c], 6).tolist()})
+        rows: list[dict[str, Any]] = []
+        for j in range(st.n_bones):
+            kf = st.key_frames(j)
+            if kf or j == b:
+                rows.append({"id": sk.names[j], "label": sk.names[j], "kind": "bone", "runs": _runs(kf)})
+        for p in PROPERTIES:
+            kf = st.property_key_frames(p)
+            if kf:
+                rows.append({"id": f"prop:{p}", "label": _PROP_LABELS[p], "kind": "prop", "runs": _runs(kf)})
+        for j in sorted(st.doc.handle_keys):
+            rows.append({"id": f"handle:{sk.names[j]}", "label": f"IK {sk.names[j]}", "kind": "handle",
+                         "runs": _runs(st.handle_key_frames(j))})
+        return {"bone": sk.names[b], "kind": st.kind(), "fps": st.fps, "start": st.start, "end": st.end,
+                "step": step, "tangents": bool(tangents), "bezier": st.kind() == "bezier",
+                "has_keys": tr is not None, "comps": out_comps, "rows": rows}
+
+    # ------------------------------------------------------------------ the page script's commands
+    def _on_bridge(self, event: Any) -> None:
+        """A bridge value from a tab: its commands run when that tab edits, else they are acknowledged and
+        refused (one notice)."""
+        if self._syncing or getattr(event, "client", None) is None:
+            return
+        text = str(event.target.value) if hasattr(event, "target") else str(self.bridge_txt.value)
+        with self.lock:
+            if self._may_edit(event):
+                self.bridge.run(event.client, text)
+            else:
+                saved = self.bridge.handlers
+                self.bridge.handlers = {}
+                try:
+                    self.bridge.run(event.client, text)  # acknowledge, run nothing
+                finally:
+                    self.bridge.handlers = saved
+            self._flush_notices(event)
+            self._publish()
+
+    def _command_failed(self, client: Any, err: Exception) -> None:
+        class _Event:
+            pass
+
+        ev = _Event()
+        ev.client = client  # type: ignore[attr-defined]
+        self._attempt(ev, self._raise, err)
+
+    @staticmethod
+    def _raise(err: Exception) -> None:
+        raise err
+
+    def _commands(self) -> dict[str, Any]:
+        st = self.state
+
+        def key(_c: Any, a: dict[str, Any]) -> None:
+            self.key_action("Set key")
+
+        def clear_key(_c: Any, a: dict[str, Any]) -> None:
+            self.key_action("Clear")
+
+        def frame(_c: Any, a: dict[str, Any]) -> None:
+            self.set_frame(int(a["frame"]))
+
+        def step(_c: Any, a: dict[str, Any]) -> None:
+            n = a.get("n", 1)
+            self.set_frame(st.start if n == "start" else st.end if n == "end" else st.frame + int(n))
+
+        def jump(_c: Any, a: dict[str, Any]) -> None:
+            kf = st.key_frames()
+            if a.get("to") == "next":
+                nxt = [f for f in kf if f > st.frame]
+            else:
+                nxt = [f for f in kf if f < st.frame][::-1]
+            if nxt:
+                self.set_frame(nxt[0])
+
+        def key_drag(_c: Any, a: dict[str, Any]) -> None:
+            st.set_key_value(int(a["frame"]), int(a["comp"]), float(a["value"]), bone=str(a["bone"]),
+                             new_frame=int(a["new_frame"]) if a.get("new_frame") is not None else None)
+            self.refresh(gui=False)
+            self._publish(doc=True)
+
+        def tangent(_c: Any, a: dict[str, Any]) -> None:
+            st.set_key_tangent(int(a["frame"]), int(a["comp"]), float(a["slope"]), bone=str(a["bone"]),
+                               side=str(a.get("side", "both")))
+            self.refresh(gui=False)
+            self._publish(doc=True)
+
+        def commit(_c: Any, a: dict[str, Any]) -> None:
+            st.commit()
+            self.refresh(gui=True)
+
+        def move_keys(_c: Any, a: dict[str, Any]) -> None:
+            st.move_keys([(str(r), int(f)) for r, f in a["items"]], int(a["offset"]))
+            self.refresh(gui=False)
+            self._publish(doc=True)
+
+        def delete_keys(_c: Any, a: dict[str, Any]) -> None:
+            self._edit(lambda: st.delete_keys([(str(r), int(f)) for r, f in a["items"]]))
+
+        def copy_keys(_c: Any, a: dict[str, Any]) -> None:
+            self.clipboard = {"keys": st.copy_keys([(str(r), int(f)) for r, f in a["items"]])}
+
+        def paste(_c: Any, a: dict[str, Any]) -> None:
+            if "keys" in self.clipboard:
+                self._edit(lambda: st.paste_keys(self.clipboard["keys"]))
+            else:
+                self.pose_action("Paste")
+
+        def paste_pose(_c: Any, a: dict[str, Any]) -> None:
+            self.pose_action("Paste mirrored" if a.get("mirror") else "Paste")
+
+        return {
+            "key": key, "clear_key": clear_key,
+            "undo": lambda c, a: self._edit(st.undo), "redo": lambda c, a: self._edit(st.redo),
+            "play": lambda c, a: self.toggle_play(), "frame": frame, "step": step, "jump": jump,
+            "gizmo": lambda c, a: self.set_gizmo(str(a.get("mode", "none"))),
+            "frame_view": lambda c, a: self.frame_view(),
+            "select_bone": lambda c, a: self.select(str(a["bone"])),
+            "key_drag": key_drag, "tangent": tangent, "commit": commit, "move_keys": move_keys,
+            "delete_keys": delete_keys, "copy_keys": copy_keys, "paste": paste,
+            "copy_pose": lambda c, a: self.pose_action("Copy"), "paste_pose": paste_pose,
+        }
+
+    # ------------------------------------------------------------------ actions (also used by tests)
+    def refresh(self, *, gui: bool = True) -> None:
+        """Push the current pose (bone transforms or vertices, bones, joints, handles, gizmo, onion skins, paint
+        colours, properties) and optionally every panel."""
+        self.view.update()
+        self._apply_props()
+        if gui:
+            self._sync_gui()
+        else:
+            self._publish()
+        self._flush_notices()
+        self.updates += 1
+
+    def select(self, bone: int | str) -> None:
+        self.state.select(bone)
+        self.refresh(gui=True)
+
+    def set_frame(self, frame: int) -> None:
+        self.state.set_frame(frame)
+        self.refresh(gui=False)
+        self._sync_status()
+        self._sync_timeline()
+
+    def toggle_play(self) -> None:
+        st = self.state
+        if not st.playing and not self.loop and st.frame >= st.end:
+            st.set_frame(st.start)  # play again from the start
+        st.playing = not st.playing
+        self._publish()
+
+    def key_action(self, name: str) -> None:
+        st = self.state
+        action = {"Set key": st.set_key, "Set all": st.set_all, "Clear": st.clear,
+                  "Clear all": st.clear_all}[name]
+        self._edit(action)
+
+    def pose_action(self, name: str) -> None:
+        """The Pose buttons: copy the pose, paste it, paste it mirrored (Ctrl+C / Ctrl+V / Ctrl+Shift+V)."""
+        st = self.state
+        if name == "Copy":
+            self.clipboard = {"pose": st.copy_pose()}
+            self.messages.append("pose copied")
+            self._sync_status()
+            return
+        pose = self.clipboard.get("pose")
+        if pose is None:
+            raise InvalidInputError("no pose copied yet: press Copy (Ctrl+C) first")
+        self._edit(lambda: st.paste_pose(pose, mirror=name == "Paste mirrored"))
+
+    def set_gizmo(self, mode: str, event: Any = None) -> None:
+        """One active gizmo: ``"rotate"`` (R), ``"translate"`` (G: the selected bone's IK target, or its
+        translation when it is a free joint or a root), ``"none"`` (Esc)."""
+        if mode not in ("none", "rotate", "translate"):
+            raise InvalidInputError(f"gizmo must be none, rotate or translate, got {mode!r}")
+        if mode == "translate":
+            self.view.mode = mode
+            if self.view.translate_target() is None:
+                self.view.mode = "none"
+                raise InvalidInputError(f"{self.state.skeleton.names[self.state.selected]!r} does not translate: "
+                                        "G moves a free joint or a root, or a bone's IK target (add a handle)")
+        if self.view.paint_mode and mode != "none":
+            self.set_paint_mode(False)
+        self.view.mode = mode
+        self.refresh(gui=False)
+
+    def frame_view(self, *, initial: bool = False) -> None:
+        """Frame the figure in every tab's view, keeping each view's direction (and for tabs opened later)."""
+        cam0 = self.server.initial_camera
+        pos, look = self.view.framing(fov=float(np.radians(50.0)))
+        cam0.position = tuple(float(c) for c in pos)
+        cam0.look_at = tuple(float(c) for c in look)
+        if initial:
+            return
+        for client in self.server.get_clients().values():
+            with contextlib.suppress(Exception):
+                cam = client.camera
+                aspect = cam.image_width / max(cam.image_height, 1) if cam.image_height else 1.6
+                d = np.asarray(cam.position, dtype=float) - np.asarray(cam.look_at, dtype=float)
+                pos, look = self.view.framing(fov=float(cam.fov), aspect=aspect, direction=d)
+                cam.look_at = tuple(float(c) for c in look)
+                cam.position = tuple(float(c) for c in pos)
+
+    def look_through_camera(self, event: Any = None) -> None:
+        """Put the tab's view where the animated camera is (its field of view included)."""
+        client = getattr(event, "client", None)
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        for c in clients:
+            cam = c.camera
+            aspect = cam.image_width / max(cam.image_height, 1) if cam.image_height else 4 / 3
+            a = self.state.camera_at(aspect=aspect)
+            cam.fov = float(a.fov_y)
+            cam.look_at = tuple(float(x) for x in a.target)
+            cam.position = tuple(float(x) for x in a.eye)
+
+    def set_paint_mode(self, on: bool) -> None:
+        self.view.paint_mode = bool(on) and self.state.weights is not None
+        self.refresh(gui=True)
 
     @contextlib.contextmanager
     def _sync(self) -> Iterator[None]:
@@ -384,378 +1092,6 @@ class EditorServer:
         with contextlib.suppress(Exception):
             self._sync_status()
 
-    # ------------------------------------------------------------------ scene
-    def _build_scene(self) -> None:
-        st, sc = self.state, self.server.scene
-        self.mesh = None
-        if st.model.positions is not None and st.model.triangles is not None:
-            v = st.skinned_vertices()
-            assert v is not None
-            self.mesh = sc.add_mesh_simple("/character/mesh", v.astype(np.float32),
-                                           st.model.triangles.astype(np.uint32), color=(190, 170, 150),
-                                           flat_shading=False, side="double")
-        joints, tips = st.joints_and_tips()
-        self.bones = sc.add_line_segments("/character/bones", np.stack([joints, tips], axis=1).astype(np.float32),
-                                          self._bone_colors(), thickness=0.012)
-        self.joints = sc.add_point_cloud("/character/joints", joints.astype(np.float32), _JOINT_RGB,
-                                         point_size=0.03, point_shape="circle")
-        self.path = sc.add_line_segments("/character/path", np.zeros((1, 2, 3), np.float32),
-                                         np.array([40, 160, 60], np.uint8), thickness=0.006)
-        self.heat = None
-        if st.model.positions is not None:
-            self.heat = sc.add_point_cloud("/character/weights", st.model.positions.astype(np.float32),
-                                           np.zeros((st.model.positions.shape[0], 3), np.uint8),
-                                           point_size=0.012, point_shape="circle", visible=False)
-        self.fk_gizmo = sc.add_transform_controls("/fk/gizmo", scale=0.2, disable_axes=True, disable_sliders=True,
-                                                  visible=False)
-        self._in_fk_gizmo = False
-
-        @self.fk_gizmo.on_update
-        def _(event: Any) -> None:
-            if self._syncing:
-                return
-            from ..transforms.quaternion import matrix_from_quat
-
-            w, x, y, z = (float(c) for c in self.fk_gizmo.wxyz)
-            with self.lock:
-                if not self._may_edit(event):
-                    return
-                self._in_fk_gizmo = True
-                try:
-                    if self._attempt(event, self.state.set_bone_rotation, matrix_from_quat(np.array([x, y, z, w]))):
-                        self.refresh(gui=False)
-                        self._sync_sliders()
-                        self._sync_status()
-                finally:
-                    self._in_fk_gizmo = False
-
-        # paint mode: a brush cursor; dragging it paints continuously along the surface (one undo step per drag),
-        # since viser's scene pointer events report clicks, not drags.  A click on the mesh moves it there.
-        self.brush = sc.add_transform_controls("/paint/brush", scale=0.15, disable_rotations=True, visible=False)
-
-        @self.brush.on_update
-        def _(event: Any) -> None:
-            if self._syncing or not self.paint_mode:
-                return
-            with self.lock:
-                if not self._may_edit(event):
-                    return
-                if getattr(event, "phase", None) == "end":  # the drag is over: its dabs become one undo step
-                    self.state.commit()
-                    return
-                if not self._attempt(event, lambda: self.state.paint(
-                        np.asarray(self.brush.position, dtype=float), mode=self.paint_mode_dd.value,
-                        radius=float(self.radius_sl.value), strength=float(self.strength_sl.value))):
-                    return
-                self.refresh(gui=False)
-                self._sync_status()
-
-        sc.add_grid("/grid", width=4.0, height=4.0, plane="xz")
-        self.light = sc.add_light_directional("/lights/key", intensity=float(st.property("lights/key/intensity")[0]),
-                                              position=(1.5, 3.0, 3.0))
-        self.server.scene.on_click()(self._on_scene_click)
-
-    def _bone_colors(self) -> NDArray[np.uint8]:
-        c = np.broadcast_to(_BONE_RGB, (self.state.n_bones, 2, 3)).copy()
-        c[self.state.selected] = _SELECTED_RGB
-        return c
-
-    def _add_handle_gizmo(self, bone: int, target: Array) -> None:
-        gz = self.server.scene.add_transform_controls(f"/ik/{self.state.skeleton.names[bone]}", scale=0.18,
-                                                      disable_rotations=True, position=tuple(target))
-
-        @gz.on_update
-        def _(event: Any) -> None:
-            if self._syncing:
-                return
-            with self.lock:
-                if not self._may_edit(event):
-                    return
-                if not self._attempt(event, lambda: self.state.move_handle(np.asarray(gz.position, dtype=float),
-                                                                           bone=bone)):
-                    return
-                # a drag sends many updates: push the pose only, the panels are refreshed cheaply
-                self.refresh(gui=False)
-                self._sync_status()
-
-        self._handles[bone] = gz
-
-    def _sync_handles(self) -> None:
-        want = self.state.handles
-        for b in list(self._handles):
-            if b not in want:
-                self._handles.pop(b).remove()
-        with self._sync():
-            for b, t in want.items():
-                if b not in self._handles:
-                    self._add_handle_gizmo(b, t)
-                elif not np.allclose(self._handles[b].position, t):
-                    self._handles[b].position = tuple(t)
-
-    def refresh(self, *, gui: bool = True) -> None:
-        """Push the current pose (mesh vertices, bones, joints, handles, paint colours) and optionally the GUI."""
-        st = self.state
-        if self.mesh is not None:
-            v = st.skinned_vertices()
-            assert v is not None
-            self.mesh.vertices = v.astype(np.float32)
-        joints, tips = st.joints_and_tips()
-        self.bones.points = np.stack([joints, tips], axis=1).astype(np.float32)
-        self.bones.colors = self._bone_colors()
-        self.joints.points = joints.astype(np.float32)
-        with self._sync():
-            self.brush.visible = self.paint_mode
-        if self.heat is not None:
-            self.heat.visible = self.paint_mode
-            if self.paint_mode:
-                v = st.skinned_vertices()
-                assert v is not None
-                self.heat.points = v.astype(np.float32)
-                self.heat.colors = (st.weight_colors() * 255).astype(np.uint8)
-        self._sync_handles()
-        self._sync_fk_gizmo()
-        self._apply_props()
-        if gui:
-            self._sync_gui()
-        self.updates += 1
-
-    def _sync_fk_gizmo(self) -> None:
-        """The rotate gizmo sits on the selected joint with the bone's world orientation (not while it is dragged)."""
-        on = bool(getattr(self, "fk_cb", None) is not None and self.fk_cb.value)
-        with self._sync():
-            self.fk_gizmo.visible = on
-            if on and not self._in_fk_gizmo:
-                from ..transforms.quaternion import quat_from_matrix
-
-                st = self.state
-                joints, _ = st.joints_and_tips()
-                q = np.asarray(quat_from_matrix(st.bone_world_rotation()))
-                self.fk_gizmo.position = tuple(float(c) for c in joints[st.selected])
-                self.fk_gizmo.wxyz = (float(q[3]), float(q[0]), float(q[1]), float(q[2]))
-
-    def _sync_sliders(self) -> None:
-        st = self.state
-        with self._sync():
-            for k, sl in enumerate(self.dof_sliders):
-                sl.value = float(np.clip(st.pose[st.selected, k], sl.min, sl.max))
-
-    def _motion_path(self) -> None:
-        st = self.state
-        frames = np.arange(st.start, st.end + 1, dtype=float)
-        if not st.key_frames():
-            self.path.visible = False
-            return
-        pose, trans = st.pose_at(frames)
-        tips = np.asarray(st.fk(pose, trans).tips)[:, st.selected]
-        self.path.points = np.stack([tips[:-1], tips[1:]], axis=1).astype(np.float32)
-        self.path.visible = True
-
-    # ------------------------------------------------------------------ GUI
-    def _build_gui(self) -> None:
-        from ..splines import KINDS
-
-        st, gui = self.state, self.server.gui
-        names = list(st.skeleton.names)
-        gui.add_markdown("**animkit editor** - click the mesh to select a bone")
-        with gui.add_folder("Bone"):
-            self.bone_dd = gui.add_dropdown("Bone", tuple(names), initial_value=names[st.selected])
-            self.dof_sliders = [gui.add_slider(f"Rot {a}", -3.1416, 3.1416, 0.001, 0.0) for a in "xyz"]
-            self.fk_cb = gui.add_checkbox("Rotate gizmo", False)
-            self.kind_dd = gui.add_dropdown("Spline", tuple(KINDS), initial_value=st.kind())
-            self.curve = None
-            with contextlib.suppress(Exception):  # the plot panel is a nicety: never block the editor on it
-                from viser import uplot
-
-                x, ys = self._curve_data()
-                self.curve = gui.add_uplot(
-                    (x, *ys), (uplot.Series(label="frame"),
-                               *(uplot.Series(label=a, stroke=c, width=2)
-                                 for a, c in zip("xyz", ("#d62728", "#2ca02c", "#1f77b4"))),
-                               uplot.Series(label="keys", stroke="#000000", width=0,
-                                            points=uplot.Series_Points(show=True, size=7))),
-                    title="channel (rad)", aspect=2.0)
-        with gui.add_folder("Timeline"):
-            self.frame_slider = gui.add_slider("Frame", st.start, st.end, 1, st.frame)
-            self.keys_md = gui.add_markdown("")
-            self.play_btn = gui.add_button("Play / Pause")
-            self.fps_num = gui.add_number("FPS", st.fps, min=1.0, max=240.0, step=1.0)
-            self.start_num = gui.add_number("Start", st.start, min=0, step=1)
-            self.end_num = gui.add_number("End", st.end, min=1, step=1)
-            self.key_btns = gui.add_button_group("Keys", ("Set key", "Set all", "Clear", "Clear all"))
-        with gui.add_folder("Scene properties"):
-            self.light_sl = gui.add_slider("Light", 0.0, 5.0, 0.05, float(st.property("lights/key/intensity")[0]))
-            self.zoom_sl = gui.add_slider("Zoom", 0.25, 4.0, 0.05, float(st.property("cameras/main/zoom")[0]))
-            rgb = tuple(round(255 * float(c)) for c in st.property("materials/skin/color"))
-            self.color_rgb = gui.add_rgb("Skin colour", rgb)  # type: ignore[arg-type]
-            self.prop_btns = gui.add_button_group("Props", ("Key props", "Clear props"))
-            self.props_md = gui.add_markdown("")
-        with gui.add_folder("IK"):
-            self.ik_add = gui.add_button("Add handle on bone tip")
-            self.ik_remove = gui.add_button("Remove handle")
-            self.ik_md = gui.add_markdown("")
-        with gui.add_folder("Weight paint"):
-            self.paint_cb = gui.add_checkbox("Paint mode", False)
-            self.paint_mode_dd = gui.add_dropdown("Brush", PAINT_MODES[:3], initial_value="add")
-            self.radius_sl = gui.add_slider("Radius", 0.01, 0.5, 0.005, 0.06)
-            self.strength_sl = gui.add_slider("Strength", 0.0, 1.0, 0.01, 0.5)
-            self.recompute_btn = gui.add_button("Recompute capsule weights")
-        with gui.add_folder("Edit"):
-            self.undo_btns = gui.add_button_group("History", ("Undo", "Redo"))
-            self.save_path_txt = gui.add_text("Save as", self._shown_path(self.save_path))
-            self.save_btn = gui.add_button("Save .glb + clip")
-            self.preview_btn = gui.add_button("Render preview (.gif)")
-            self.status_md = gui.add_markdown("")
-
-        g = self._guard
-        self.bone_dd.on_update(g(lambda e: self.select(self.bone_dd.value)))
-        for k, sl in enumerate(self.dof_sliders):
-            sl.on_update(g(lambda e, k=k, sl=sl: self._set_dof(k, sl.value)))
-        self.fk_cb.on_update(g(lambda e: self.refresh(gui=False)))
-        self.kind_dd.on_update(g(lambda e: self._edit(lambda: st.set_kind(self.kind_dd.value))))
-        self.frame_slider.on_update(g(lambda e: self.set_frame(self.frame_slider.value)))
-        self.play_btn.on_click(g(lambda e: self.toggle_play()))
-        self.fps_num.on_update(g(lambda e: self._edit(lambda: st.set_fps(self.fps_num.value))))
-        self.start_num.on_update(g(lambda e: self._edit(lambda: st.set_range(self.start_num.value, st.end))))
-        self.end_num.on_update(g(lambda e: self._edit(lambda: st.set_range(st.start, self.end_num.value))))
-        self.key_btns.on_click(g(lambda e: self.key_action(self.key_btns.value)))
-        self.light_sl.on_update(g(lambda e: self._set_prop("lights/key/intensity", self.light_sl.value)))
-        self.zoom_sl.on_update(g(lambda e: self._set_prop("cameras/main/zoom", self.zoom_sl.value)))
-        self.color_rgb.on_update(g(lambda e: self._set_prop("materials/skin/color",
-                                                            np.asarray(self.color_rgb.value) / 255.0)))
-        self.prop_btns.on_click(g(lambda e: self._edit(lambda: self._key_props(self.prop_btns.value == "Key props"))))
-        self.ik_add.on_click(g(lambda e: self._edit(st.add_handle)))
-        self.ik_remove.on_click(g(lambda e: self._edit(st.remove_handle)))
-        self.paint_cb.on_update(g(lambda e: self.set_paint_mode(self.paint_cb.value)))
-        self.recompute_btn.on_click(g(lambda e: self._edit(st.recompute_weights)))
-        self.undo_btns.on_click(g(lambda e: self._edit(st.undo if self.undo_btns.value == "Undo" else st.redo)))
-        self.save_btn.on_click(g(lambda e: self.save(self.save_path_txt.value)))
-        self.preview_btn.on_click(g(lambda e: self.render_preview()))
-
-    def _edit(self, fn: Any) -> None:
-        self.state.commit()
-        fn()
-        self.state.commit()
-        self.refresh(gui=True)
-
-    def _key_props(self, key: bool) -> None:
-        for p in PROPERTIES:
-            if key:
-                self.state.key_property(p)
-            else:
-                self.state.clear_property(p)
-
-    def _set_prop(self, path: str, value: Any) -> None:
-        self.state.set_property(path, value)
-        self._apply_props()
-        self._sync_status()
-
-    def _apply_props(self) -> None:
-        """Light intensity, camera zoom (field of view / zoom) and the mesh colour from the state."""
-        st = self.state
-        self.light.intensity = float(st.property("lights/key/intensity")[0])
-        if self.mesh is not None:
-            self.mesh.color = tuple(round(255 * float(c)) for c in np.clip(st.property("materials/skin/color"), 0, 1))
-        zoom = float(st.property("cameras/main/zoom")[0])
-        fov = 2.0 * np.arctan(np.tan(np.radians(75.0) / 2.0) / max(zoom, 1e-3))
-        for client in self.server.get_clients().values():
-            with contextlib.suppress(Exception):
-                client.camera.fov = float(fov)
-
-    def _curve_data(self) -> tuple[Array, list[Array]]:
-        st = self.state
-        x = np.arange(st.start, st.end + 1, dtype=float)
-        pose, _ = st.pose_at(x)
-        ys = [pose[:, st.selected, k] for k in range(3)]
-        keys = np.full(x.shape, np.nan)
-        kf = [f for f in st.key_frames() if st.start <= f <= st.end]
-        if kf:
-            keys[np.asarray(kf) - st.start] = pose[np.asarray(kf) - st.start, st.selected, 0]
-        return x, [*ys, keys]
-
-    def _set_dof(self, k: int, value: float) -> None:
-        self.state.set_dof(k, value)
-        self.refresh(gui=False)
-        self._sync_status()
-
-    def _sync_timeline(self) -> None:
-        with self._sync():
-            self.frame_slider.value = self.state.frame
-
-    def _sync_status(self) -> None:
-        st = self.state
-        keys = st.key_frames()
-        self.keys_md.content = (f"Frame **{st.frame}** / [{st.start}, {st.end}] at {st.fps:g} fps  \n"
-                                f"Keys of `{st.skeleton.names[st.selected]}`: "
-                                + (", ".join(f"**{f}**" for f in keys) if keys else "none"))
-        h = st.handles
-        self.ik_md.content = ("Handles: " + ", ".join(st.skeleton.names[b] for b in h)
-                              + f"  \nLoss: {st.handle_loss():.3g}") if h else "No handles"
-        self.props_md.content = "Property keys: " + (", ".join(
-            f"`{p.split('/')[0]}` {st.property_key_frames(p)}" for p in PROPERTIES if st.property_key_frames(p))
-            or "none")
-        self.status_md.content = (("**Unsaved changes**" if st.dirty else "Saved")
-                                  + f" - undo: {len(st._undo)}, redo: {len(st._redo)}"
-                                  + (f"  \n{self.messages[-1]}" if self.messages else ""))
-
-    def _sync_gui(self) -> None:
-        st = self.state
-        b = st.selected
-        lo, hi, active = st.dof_limits()
-        pose = st.pose
-        with self._sync():
-            self.bone_dd.value = st.skeleton.names[b]
-            for k, sl in enumerate(self.dof_sliders):
-                sl.min = _limit(lo[k], -np.pi)
-                sl.max = _limit(hi[k], np.pi)
-                sl.disabled = not bool(active[k])
-                sl.value = float(np.clip(pose[b, k], sl.min, sl.max))
-            self.kind_dd.value = st.kind()
-            self.frame_slider.min = st.start
-            self.frame_slider.max = st.end
-            self.frame_slider.value = st.frame
-            with contextlib.suppress(Exception):  # viser has no public setter for slider marks
-                from viser._gui_api import _build_slider_marks
-
-                self.frame_slider._marks = _build_slider_marks(tuple(st.key_frames()) or None)
-            self.fps_num.value = st.fps
-            self.start_num.value = st.start
-            self.end_num.value = st.end
-            self.paint_cb.value = self.paint_mode
-            self.light_sl.value = float(st.property("lights/key/intensity")[0])
-            self.zoom_sl.value = float(st.property("cameras/main/zoom")[0])
-            self.color_rgb.value = tuple(round(255 * float(c))  # type: ignore[assignment]
-                                         for c in np.clip(st.property("materials/skin/color"), 0, 1))
-        if self.curve is not None:
-            x, ys = self._curve_data()
-            with contextlib.suppress(Exception):
-                self.curve.data = (x, *ys)
-        self._motion_path()
-        self._sync_status()
-
-    # ------------------------------------------------------------------ actions (also used by tests)
-    def select(self, bone: int | str) -> None:
-        self.state.select(bone)
-        self.refresh(gui=True)
-
-    def set_frame(self, frame: int) -> None:
-        self.state.set_frame(frame)
-        self.refresh(gui=False)
-        self._sync_status()
-        self._sync_sliders()
-
-    def toggle_play(self) -> None:
-        self.state.playing = not self.state.playing
-
-    def key_action(self, name: str) -> None:
-        st = self.state
-        action = {"Set key": st.set_key, "Set all": st.set_all, "Clear": st.clear,
-                  "Clear all": st.clear_all}[name]
-        self._edit(action)
-
-    def set_paint_mode(self, on: bool) -> None:
-        self.paint_mode = bool(on) and self.state.weights is not None
-        self.refresh(gui=True)
-
     def _shown_path(self, p: Path) -> str:
         """A path as the "Save as" field shows it: relative to the save root."""
         try:
@@ -806,34 +1142,42 @@ class EditorServer:
         return out
 
     def _on_scene_click(self, event: Any) -> None:
-        # one scene-level callback for every click: the ray is intersected with the skinned mesh here
+        # one scene-level callback for every click: the ray is intersected with the bones, then the mesh, here
         with self.lock:
             if not self._may_edit(event):
                 return
         self._click(event.ray_origin, event.ray_direction, event)
 
     def _click(self, origin: Any, direction: Any, event: Any = None) -> None:
+        """A click: paint mode paints a dab on the mesh; else the bone under the ray is selected (the nearest
+        bone segment, then the bone weighing most on the mesh point hit)."""
         st = self.state
+        if origin is None or direction is None:
+            return
         with self.lock:
-            v = st.skinned_vertices()
-            if v is None or st.model.triangles is None:
-                return
-            hit = ray_mesh_hit(origin, direction, v, st.model.triangles)
-            if hit is None:
-                return
             try:
-                if self.paint_mode:
+                v = st.skinned_vertices() if st.model.triangles is not None else None
+                hit = None if v is None or st.model.triangles is None else ray_mesh_hit(origin, direction, v,
+                                                                                          st.model.triangles)
+                if self.view.paint_mode:
+                    if hit is None:
+                        return
                     st.paint(hit, mode=self.paint_mode_dd.value, radius=float(self.radius_sl.value),
                              strength=float(self.strength_sl.value))
                     st.commit()
                     with self._sync():  # the brush cursor jumps to the dab, ready to be dragged on from there
-                        self.brush.position = tuple(float(c) for c in hit)
+                        self.view.brush.position = tuple(float(c) for c in hit)
+                    self.view.reskin()
                     self.refresh(gui=False)
                     self._sync_status()
-                else:
+                    return
+                bone = self.view.pick_bone(origin, direction)
+                if bone is None and hit is not None and v is not None:
                     vi = int(np.argmin(((v - hit) ** 2).sum(axis=1)))
                     w = st.weights
                     row = int(np.argmax(np.asarray(w.weights)[vi]))
-                    self.select(int(np.asarray(w.indices)[vi, row]))
+                    bone = int(np.asarray(w.indices)[vi, row])
+                if bone is not None:
+                    self.select(bone)
             except AnimkitError as err:
                 self._notify(event, str(err))

@@ -64,7 +64,7 @@ def resolve_output(path: str | os.PathLike[str]) -> tuple[Path, os.stat_result |
 def _create_temp(target: Path, existing: os.stat_result | None) -> tuple[int, Path]:
     """Create and open (O_EXCL, no symlink following) a temporary file beside ``target`` with the right mode."""
     perm = 0o666 if existing is None else stat.S_IMODE(existing.st_mode) & 0o777
-    flags = (os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
+    flags = (os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
              | getattr(os, "O_BINARY", 0))
     stem = target.name[:_NAME_MAX]
     for _ in range(100):
@@ -104,8 +104,9 @@ def _fsync_folder(folder: Path) -> None:
 
 
 def _check_mode(mode: str) -> None:
-    if "w" not in mode or any(c in mode for c in "ra+x"):
-        raise InvalidInputError(f"atomic_write needs a write mode ('w', 'wb', 'wt'), got {mode!r}")
+    # "w+b" too: h5py reads back what it writes (the temporary file is ours alone either way)
+    if "w" not in mode or any(c in mode for c in "rax"):
+        raise InvalidInputError(f"atomic_write needs a write mode ('w', 'wb', 'wt', 'w+b'), got {mode!r}")
 
 
 @contextlib.contextmanager

@@ -144,8 +144,16 @@ def test_ik_bvh_out_matches_json_tips_on_rolled_hinged_rig(tmp_path):
     res = json.loads((tmp_path / "r.json").read_text())
     d = read_bvh(tmp_path / "r.bvh")
     tr = None if d.motion.translations is None else d.motion.translations[0]
-    tips = forward_kinematics(d.skeleton, d.motion.rotations[0], tr).tips
-    assert_allclose(tips, [res["tips"][n] for n in d.skeleton.names], atol=1e-5)
+    fk = forward_kinematics(d.skeleton, d.motion.rotations[0], tr)
+    # one frame: every joint's translation is constant, so it is in its OFFSET (no position channels off the
+    # root, the form every BVH reader agrees on); a bone ends where its first child starts (the piston's slide
+    # included), the leaves at their End Sites
+    kids = d.skeleton.children
+    tip_of = {n: fk.positions[kids[j][0]] if kids[j] else fk.tips[j] for j, n in enumerate(d.skeleton.names)}
+    assert_allclose(tip_of["hand"], res["tips"]["hand"], atol=1e-5)
+    assert_allclose(tip_of["slide"], res["tips"]["slide"], atol=1e-5)
+    assert_allclose(fk.positions[d.skeleton.index("hand")], res["tips"]["slide"], atol=1e-5)
+    assert all(len(c) == 3 for c in d.channels[1:])  # rotations only off the root
 
 
 def test_ik_result_is_a_start_pose_with_free_root_translations(tmp_path, capsys):
@@ -185,7 +193,7 @@ def test_ik_bad_start_translations(tmp_path, capsys, translations, match):
 def test_ik_glb_out_places_joints_at_parent_tips(tmp_path):
     """--out .glb: the exported node world positions (sampled at t=0) sit at the JSON result's parent tips."""
     pytest.importorskip("animkit.io.gltf")
-    from animkit.io.gltf import bake_to_npz
+    from animkit.io.bake import bake_file
 
     rig = {"base": [0, 0, 0], "bones": [
         {"name": "upper", "parent": None, "extent": [0, 1, 0.2], "joint": "ball", "roll": 25},
@@ -197,7 +205,7 @@ def test_ik_glb_out_places_joints_at_parent_tips(tmp_path):
     assert _run(p, *args, "--out", tmp_path / "r.json").exit_code == 0
     assert _run(p, *args, "--out", tmp_path / "r.glb").exit_code == 0
     res = json.loads((tmp_path / "r.json").read_text())
-    z = bake_to_npz(tmp_path / "r.glb", tmp_path / "g.npz", times=np.array([0.0]))
+    z = bake_file(tmp_path / "r.glb", tmp_path / "g.npz", matrices=True, times=(0.0,))
     names = [str(n) for n in z["node_names"]]
     pos = {n: z["node_world"][0, i, :3, 3] for i, n in enumerate(names)}
     assert_allclose(pos["fore"], res["tips"]["upper"], atol=1e-5)

@@ -263,6 +263,7 @@ class Files(Painting):
                    **options: Any) -> Self:
         import dataclasses
 
+        from ..animation import frame_times
         from ..io import load
         from ..io.gltf import deformed_vertices
         from ..skinning import SkinWeights
@@ -320,7 +321,7 @@ class Files(Painting):
                     st.notices.append(f"{p.name}: key times are on no common frame grid; rounded to 30 fps frames")
             st.doc.fps = st._check_fps(rate)
             st._import_clip(clip, adopt_rate=False)
-            st.doc.start, st.doc.end = 0, max(1, int(np.rint(clip.duration * st.doc.fps)))
+            st.doc.start, st.doc.end = 0, max(1, len(frame_times(float(clip.duration), st.doc.fps)) - 1)
         return st
 
     # ------------------------------------------------------------------ the session record
@@ -485,7 +486,7 @@ class Files(Painting):
         channel's kind becomes the bone's (quaternion kinds: ``slerp`` -> ``linear``, ``squad`` ->
         ``catmull-rom``; a cubic-spline channel gives ``hermite`` with the curve's one-sided slopes as
         tangents)."""
-        from ..animation import bind
+        from ..animation import bind, frame_times
         from ..splines import KINDS
 
         sk = self.skeleton
@@ -498,8 +499,15 @@ class Files(Painting):
                 self.doc.fps = rate
         fps = self.doc.fps
 
+        # the one sampling rule (frame_times): the clip's end key is its last frame at this rate, not rounded
+        # onto the frame before (a 0.7083 s clip at 30 fps ends on frame 22)
+        duration = float(clip.duration)
+        end_frame = len(frame_times(duration, fps)) - 1
+
         def frames_of(times: Any) -> NDArray[np.int64]:
-            return np.rint(np.asarray(times, dtype=float) * fps).astype(np.int64)
+            t = np.asarray(times, dtype=float)
+            f = np.rint(t * fps).astype(np.int64)
+            return np.where(np.abs(t - duration) <= 1e-9 * max(1.0, duration), end_frame, f).astype(np.int64)
 
         prop_keys: dict[str, Track] = {}
         handle_keys: dict[int, Track] = {}

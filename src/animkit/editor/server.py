@@ -191,7 +191,7 @@ class EditorServer:
         self._notice_at: dict[int, float] = {}
         self._closing = threading.Event()
         self._syncing = False
-        self._doc_rev: Any = None
+        self._doc_rev: str | None = None  # the doc state last published
         self.stale_removed = clean_stale_temps(self.root)  # temporary files of killed saves
         explicit = port is not None
         want = int(port) if port is not None else free_port(host)
@@ -789,10 +789,11 @@ class EditorServer:
                 "updates": self.updates}
         self.anim_html.content = state_html("anim", anim)
         if doc:
-            rev = (st._revision, st.selected, st.start, st.end, st.fps, len(st.doc.keys))
-            if rev != self._doc_rev:
-                self._doc_rev = rev
-                self.doc_html.content = state_html("doc", self.graph_data())
+            # sent when its content changed: a drag inside one undo step (same revision) still moves the keys
+            html = state_html("doc", self.graph_data())
+            if html != self._doc_rev:
+                self._doc_rev = html
+                self.doc_html.content = html
 
     def graph_data(self) -> dict[str, Any]:
         """What the graph editor and the dope sheet draw (see ``static/editor.js``): the selected bone's

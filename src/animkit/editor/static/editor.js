@@ -436,7 +436,9 @@
         if (k) {
           for (const hp of handlePoints(c, k, w, h)) {
             if (Math.hypot(xOf(hp.f, w, L) - x, yOf(hp.v, h) - y) < 7) {
-              drag = {kind: "tangent", c: c.c, frame: k[0], value: k[1], side: hp.side, broken: e.shiftKey};
+              drag = {kind: "tangent", c: c.c, frame: k[0], value: k[1], side: hp.side, broken: e.shiftKey,
+                savedFit: fitY};
+              fitY = yRange();  // the value axis holds still while dragging (updates would refit it)
               return;
             }
           }
@@ -452,7 +454,9 @@
       }
       if (best) {
         ak.graphKey = {c: best.c, frame: best.frame};
-        drag = {kind: "key", c: best.c, frame: best.frame, x0: x, y0: y, v0: best.value, moved: false};
+        drag = {kind: "key", c: best.c, frame: best.frame, x0: x, y0: y, v0: best.value, moved: false,
+          savedFit: fitY};
+        fitY = yRange();
       } else ak.graphKey = null;
       draw();
       return;
@@ -540,6 +544,7 @@
       box = null;
     }
     if (drag.kind !== "box") send("commit", {});
+    if (drag.kind === "key" || drag.kind === "tangent") fitY = drag.savedFit;
     drag = null;
     draw();
   }
@@ -554,6 +559,40 @@
     fitY = [c + (a - c) * s, c + (b - c) * s];
     draw();
   }
+
+  // ------------------------------------------------------------------ geometry for scripts and tests
+  // page coordinates of what the panel draws, and graph coordinates of a page point (the scale as drawn now)
+  ak.where = {
+    key(c, frame) {
+      const comp = ak.doc.comps.find((cc) => cc.c === c);
+      const k = comp && comp.keys.find((kk) => kk[0] === frame);
+      if (!k) return null;
+      const {w, h} = size(), r = canvas.getBoundingClientRect();
+      return [r.left + xOf(k[0], w, L), r.top + yOf(k[1], h)];
+    },
+    handle(c, frame, side) {
+      const comp = ak.doc.comps.find((cc) => cc.c === c);
+      const k = comp && comp.keys.find((kk) => kk[0] === frame);
+      if (!k) return null;
+      const {w, h} = size(), r = canvas.getBoundingClientRect();
+      const hp = handlePoints(comp, k, w, h).find((p) => p.side === side);
+      return [r.left + xOf(hp.f, w, L), r.top + yOf(hp.v, h)];
+    },
+    dope(id, frame) {
+      const i = (ak.doc.rows || []).findIndex((row) => row.id === id);
+      if (i < 0) return null;
+      const {w} = size(), r = canvas.getBoundingClientRect();
+      return [r.left + xOf(frame, w, LABELS), r.top + T + 2 + (i - dopeScroll) * 14 + 7];
+    },
+    graph(px, py) {  // [frame, value] under a page point of the graph
+      const {w, h} = size(), r = canvas.getBoundingClientRect();
+      return [fOf(px - r.left, w, L), vOf(py - r.top, h)];
+    },
+    ruler(frame) {  // a point of the ruler (click or drag it to scrub)
+      const {w, h} = size(), r = canvas.getBoundingClientRect();
+      return [r.left + xOf(frame, w, ak.view === "graph" ? L : LABELS), r.top + h - B / 2];
+    },
+  };
 
   // ------------------------------------------------------------------ start
   function start() {

@@ -6,6 +6,11 @@
 * Server push (Python side only, no browser attached): one vertex-array message per update (the editor's
   :meth:`EditorServer.refresh`) against one message per bone transform (position + rotation of 21 frames).
 * Timeline: pose of every frame of a 61-frame range in one call against one call per frame.
+* In headless Chromium (software WebGL, 1280x800, no environment map; see ``_editor_browser.py``): time to the
+  first rendered frame, FK slider drag to the updated frame, displayed frames per second during playback; the
+  editor skins on the client (an update sends bone transforms), the peer sends the posed vertex array per update
+  (``EditorServer(client_skinning=False)``).  Skipped without Playwright / Chromium.  These figures depend on the
+  machine's load (software rendering on shared cores): the row names carry the 1-minute load average.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ def _drag_row(backend: str, rep: int) -> Row:
         st.joints_and_tips()
 
     def cold() -> None:
-        solve(st._ik_skeleton(b), {b: target()}, pose=st.skeleton.zero_pose(), translations=st.translations,
+        solve(st._ik_skeleton(), {b: target()}, pose=st.skeleton.zero_pose(), translations=st.translations,
               backend=backend, seed=0)
         st.skinned_vertices()
         st.joints_and_tips()
@@ -53,6 +58,29 @@ def _drag_row(backend: str, rep: int) -> Row:
     t_cold = best_time(cold, repeat=rep, number=2)
     return Row(f"IK drag update (IK {backend} + LBS 4.9k verts)", t_warm * 1e3, "ms", "cold IK solve", t_cold * 1e3,
                target="well under 30 ms")
+
+
+def _browser_rows() -> list[Row]:
+    import os
+
+    import _editor_browser as eb
+
+    why = eb.available()
+    if why is not None:
+        print(f"editor browser rows skipped: {why}", file=sys.stderr)
+        return []
+    client = eb.measure(client_skinning=True)
+    verts = eb.measure(client_skinning=False)
+    load = os.getloadavg()[0]
+    tag = f"(headless Chromium, load {load:.1f})"
+    return [
+        Row(f"browser: first rendered frame {tag}", client["first_frame_s"], "s", "vertex arrays",
+            verts["first_frame_s"], target="<= 2 s"),
+        Row(f"browser: FK slider drag -> updated frame {tag}", client["drag_ms"], "ms", "vertex arrays",
+            verts["drag_ms"], target="<= 60 ms"),
+        Row(f"browser: playback, displayed frames/s {tag}", client["fps"], "fps", "vertex arrays", verts["fps"],
+            higher_is_better=True, target=">= 24 fps"),
+    ]
 
 
 def run(quick: bool = False) -> list[Row]:
@@ -93,6 +121,8 @@ def run(quick: bool = False) -> list[Row]:
                             "21 bone messages x 2", t_bones * 1e3))
         finally:
             srv.close()
+
+    rows.extend(_browser_rows())
 
     st = EditorState.from_default(ik_backend="numpy")
     st.select("forearm_l")

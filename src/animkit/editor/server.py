@@ -130,6 +130,9 @@ class EditorServer:
         Host names to answer to besides ``localhost``, loopback addresses and the bound address.
     xray : bool
         Draw the mesh see-through so that the bones show through it (the *X-ray* checkbox).
+    client_skinning : bool
+        Skin the mesh in the browser (an update sends the bone transforms); False sends the posed vertices on
+        every update (also the fallback for meshes the client cannot skin, see :mod:`animkit.editor.viewport`).
 
     Attributes
     ----------
@@ -158,7 +161,8 @@ class EditorServer:
     def __init__(self, state: EditorState, *, host: str = "127.0.0.1", port: int | None = None,
                  environment_map: bool = True, save_path: str | Path | None = None, warm_numba: bool = True,
                  verbose: bool = False, root: str | Path | None = None,
-                 allowed_hosts: tuple[str, ...] | list[str] = (), xray: bool = True) -> None:
+                 allowed_hosts: tuple[str, ...] | list[str] = (), xray: bool = True,
+                 client_skinning: bool = True) -> None:
         from .._fileio import clean_stale_temps
 
         viser = _viser()
@@ -228,7 +232,7 @@ class EditorServer:
             threading.Thread(target=self._warm_numba, daemon=True, name="animkit-ik-warmup").start()
         self.bridge = Bridge(self._commands(), self._command_failed)
         with self.lock:
-            self.view = Viewport(self.server, state, xray=xray)
+            self.view = Viewport(self.server, state, xray=xray, client_skinning=client_skinning)
             self._scene_callbacks()
             self._build_gui()
             self.frame_view(initial=True)

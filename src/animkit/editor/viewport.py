@@ -106,10 +106,12 @@ def _wxyz(m: Array) -> Array:
 
 
 class Viewport:
-    """The scene nodes of one editor page (see the module docstring); ``server`` is the viser server."""
+    """The scene nodes of one editor page (see the module docstring); ``server`` is the viser server;
+    ``client_skinning=False`` always sends posed vertices (the fallback, and the benchmark's peer)."""
 
-    def __init__(self, server: Any, state: Any, *, xray: bool = True) -> None:
+    def __init__(self, server: Any, state: Any, *, xray: bool = True, client_skinning: bool = True) -> None:
         self.server = server
+        self._want_client_skinning = bool(client_skinning)
         self.state = state
         self.size = float(state.model.size)
         self.mode = "none"
@@ -176,7 +178,7 @@ class Viewport:
         rigid = corr is None or _rigid(np.asarray(corr))
         color = tuple(round(255 * float(c)) for c in np.clip(st.property("materials/skin/color"), 0, 1))
         opacity = 0.55 if self.xray else None
-        if not many and rigid:
+        if self._want_client_skinning and not many and rigid:
             # the client's bind pose: the rig's rest (or, with corrections, identity bones over bind vertices)
             init = rest if corr is None else np.broadcast_to(np.eye(4), rest.shape).copy()
             self._sent_bind = init

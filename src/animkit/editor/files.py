@@ -695,12 +695,19 @@ class Files(Painting):
         return self.doc.props[path].copy() if tr is None else _linear(tr, frame)
 
     def _motion_points(self) -> Array:
-        """Joint and tip positions over the range (at most 60 frames sampled): what the camera frames."""
+        """Joint and tip positions over the range (at most 60 frames sampled): what the camera frames.  Cached
+        until the next edit (every edit, undo and redo bumps the revision; moving the timeline is not one)."""
+        key = (self._revision, self.doc.start, self.doc.end)
+        cached = getattr(self, "_motion_cache", None)
+        if cached is not None and cached[0] == key:
+            return np.asarray(cached[1])
         n = self.doc.end - self.doc.start + 1
         fr = np.linspace(self.doc.start, self.doc.end, min(n, 60))
         pose, trans = self.pose_at(fr)
         fk = self.fk(pose, trans)
-        return np.concatenate([np.asarray(fk.positions), np.asarray(fk.tips)], axis=1).reshape(-1, 3)
+        pts = np.concatenate([np.asarray(fk.positions), np.asarray(fk.tips)], axis=1).reshape(-1, 3)
+        self._motion_cache = (key, _frozen(pts))
+        return np.asarray(pts)
 
     def render_preview(self, path: str | os.PathLike[str], *, size: tuple[int, int] = (320, 240),
                        frames: ArrayLike | None = None, backend: str = "auto") -> list[Path]:

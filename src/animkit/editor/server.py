@@ -361,7 +361,7 @@ class EditorServer:
                 continue
             steps = 1 + int((now - next_at) / period)
             next_at += steps * period
-            with self.lock:
+            with self.lock, self.server.atomic():
                 if st.playing:
                     st.step(steps, loop=self.loop)
                     self.refresh(gui=False)
@@ -948,14 +948,16 @@ class EditorServer:
     # ------------------------------------------------------------------ actions (also used by tests)
     def refresh(self, *, gui: bool = True) -> None:
         """Push the current pose (bone transforms or vertices, bones, joints, handles, gizmo, onion skins, paint
-        colours, properties) and optionally every panel."""
-        self.view.update()
-        self._apply_props()
-        if gui:
-            self._sync_gui()
-        else:
-            self._publish()
-        self._flush_notices()
+        colours, properties) and optionally every panel, as one atomic batch of messages (the page applies the
+        update at once; one wake-up of viser's sender instead of one per message)."""
+        with self.server.atomic():
+            self.view.update()
+            self._apply_props()
+            if gui:
+                self._sync_gui()
+            else:
+                self._publish()
+            self._flush_notices()
         self.updates += 1
 
     def select(self, bone: int | str) -> None:
@@ -963,10 +965,11 @@ class EditorServer:
         self.refresh(gui=True)
 
     def set_frame(self, frame: int) -> None:
-        self.state.set_frame(frame)
-        self.refresh(gui=False)
-        self._sync_status()
-        self._sync_timeline()
+        with self.server.atomic():
+            self.state.set_frame(frame)
+            self.refresh(gui=False)
+            self._sync_status()
+            self._sync_timeline()
 
     def toggle_play(self) -> None:
         st = self.state

@@ -125,6 +125,7 @@ class Viewport:
         self.mesh: Any = None
         self._sent_bind: Array | None = None
         self._sent_pos: Array | None = None
+        self._last_bones: tuple[Array, Array] | None = None  # (wxyz, positions) last sent to the skinned mesh
         self._build()
 
     # ------------------------------------------------------------------ construction
@@ -264,9 +265,18 @@ class Viewport:
             if self.client_skinning:
                 m = self.bone_transforms()
                 q = _wxyz(m)
-                for j, bone in enumerate(self.mesh.bones):
-                    bone.wxyz = q[j]
-                    bone.position = m[j, :3, 3]
+                p = m[:, :3, 3]
+                # only the bones that moved (one message per property and bone: viser 1.1 has no batch setter)
+                last = self._last_bones
+                if last is None:
+                    moved = np.ones(len(q), dtype=bool)
+                else:
+                    moved = (np.abs(q - last[0]).max(axis=1) > 1e-9) | (np.abs(p - last[1]).max(axis=1) > 1e-12)
+                bones = self.mesh.bones
+                for j in np.nonzero(moved)[0].tolist():
+                    bones[j].wxyz = q[j]
+                    bones[j].position = p[j]
+                self._last_bones = (q, p)
             else:
                 v = st.skinned_vertices()
                 assert v is not None

@@ -1,4 +1,5 @@
-"""Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`.
+"""Rigs and forward kinematics: :class:`Skeleton` (static), poses as plain arrays, :func:`forward_kinematics`,
+and :class:`Motion` (a skeleton with sampled frames of poses, e.g. a BVH take).
 
 See :mod:`animkit.rig.skeleton` for the model, :mod:`animkit.rig.dofs` for its degree-of-freedom view,
 :mod:`animkit.rig.fk` for the transform formula, :mod:`animkit.rig.angles` for its inverse
@@ -17,16 +18,18 @@ from .fk import (
     bind_pose,
     chain_transforms,
     forward_kinematics,
+    local_from_bone_last,
     parent_from_bone_transforms,
     point_jacobian,
 )
-from .motion import frame_times
+from .motion import Motion, frame_times
 from .skeleton import JOINT_KINDS, Skeleton, lecture_axes
 from .units import (
     change_up_axis,
     meters_per_unit,
     rest_height,
     rotate_motion,
+    rotate_skeleton,
     scale_motion,
     scale_skeleton,
     up_axis_rotation,
@@ -37,6 +40,7 @@ __all__ = [
     "BindPose",
     "DofModel",
     "FKResult",
+    "Motion",
     "Skeleton",
     "bind_pose",
     "chain_transforms",
@@ -46,12 +50,14 @@ __all__ = [
     "joint_angles_from_local",
     "joint_rotations",
     "lecture_axes",
+    "local_from_bone_last",
     "meters_per_unit",
     "numba_available",
     "parent_from_bone_transforms",
     "point_jacobian",
     "rest_height",
     "rotate_motion",
+    "rotate_skeleton",
     "scale_motion",
     "scale_skeleton",
     "up_axis_rotation",

@@ -11,7 +11,7 @@ vertex's dominant influence (the pivot) before blending.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,10 +26,11 @@ __all__ = ["DQS_KERNEL", "dual_quaternion_skinning"]
 #: The compiled DQS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
 #: Measured by ``python benchmarks/run.py backend`` (5000 vertices, 4 influences of 31 bones, 20 frames) on the
 #: shared 2-core machine at load ~4.5: numpy 7.5e-7 s and numba 8.2e-8 s per unit, 6.0 s to compile cold,
-#: 0.8 s to load from numba's disk cache (beyond ``import numba``).
+#: 0.07 s to load from numba's disk cache beyond numba's runtime start (``backend.RUNTIME_SECONDS``, paid once per
+#: process).
 DQS_KERNEL = _backend.Kernel(
     name="skinning.dqs", module="animkit.skinning._numba", numpy_seconds=7.5e-7, numba_seconds=8.2e-8,
-    compile_seconds=6.0, load_seconds=0.8, min_work=0.0)
+    compile_seconds=6.0, load_seconds=0.07, min_work=0.0)
 
 # frames per chunk so that the (F, V, K, 8) gather stays near 32 MB
 _BLOCK = 1 << 22
@@ -66,6 +67,37 @@ def _dq_from_matrices(m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDAr
     return np.concatenate([qr, qd], axis=-1), scale
 
 
+@overload
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: SkinWeights,
+    joint_weights: ArrayLike,
+    skin_matrices: None = None,
+    normals: None = None,
+    *,
+    backend: str | None = None,
+) -> NDArray[Any]: ...
+@overload
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: ArrayLike | SkinWeights,
+    joint_weights: ArrayLike | None,
+    skin_matrices: ArrayLike,
+    normals: None = None,
+    *,
+    backend: str | None = None,
+) -> NDArray[Any]: ...
+@overload
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: ArrayLike | SkinWeights,
+    joint_weights: ArrayLike | None,
+    skin_matrices: ArrayLike,
+    normals: ArrayLike,
+    *,
+    backend: str | None = None,
+) -> tuple[NDArray[Any], NDArray[Any]]: ...
+@overload
 def dual_quaternion_skinning(
     vertices: ArrayLike,
     joint_indices: ArrayLike | SkinWeights,
@@ -74,7 +106,16 @@ def dual_quaternion_skinning(
     normals: ArrayLike | None = None,
     *,
     backend: str | None = None,
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]: ...
+def dual_quaternion_skinning(
+    vertices: ArrayLike,
+    joint_indices: ArrayLike | SkinWeights,
+    joint_weights: ArrayLike | None = None,
+    skin_matrices: ArrayLike | None = None,
+    normals: ArrayLike | None = None,
+    *,
+    backend: str | None = None,
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     """Deform bind-pose vertices by dual-quaternion skinning.
 
     Same arguments and results as :func:`~animkit.skinning.linear_blend_skinning` (``SkinWeights`` accepted in
@@ -146,7 +187,7 @@ def dual_quaternion_skinning(
 
 def _finish(
     out: NDArray[np.float64], out_n: NDArray[np.float64] | None, batch: tuple[int, ...], n_v: int, dtype: Any
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     pos = out.astype(dtype, copy=False).reshape((*batch, n_v, 3))
     if out_n is None:
         return pos

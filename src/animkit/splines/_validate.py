@@ -83,7 +83,7 @@ def validate_values(name: str, values: ArrayLike, n_keys: int, times_name: str =
     if bad.any():
         idx = np.argwhere(bad)[0]
         where = ", ".join(str(int(i)) for i in idx)
-        raise InvalidInputError(f"{name} must be finite; {name}[{where}]={v[tuple(idx)]!r}")
+        raise InvalidInputError(f"{name} must be finite; {name}[{where}]={float(v[tuple(idx)])!r}")
     return v
 
 
@@ -108,6 +108,16 @@ def query_times(t: ArrayLike) -> NDArray[np.float64]:
     except (TypeError, ValueError) as err:
         raise InvalidInputError(f"t must be numeric times, got {type(t).__name__}: {err}") from err
     return arr
+
+
+def query_range(t: NDArray[np.float64], *, is_sorted: bool = False) -> tuple[float, float]:
+    """``(min, max)`` of flat query times ``t`` (n,), n > 0 (``is_sorted``: the ends); a NaN or infinite time is
+    an :class:`InvalidInputError` naming its flat index and value."""
+    lo, hi = (t[0], t[-1]) if is_sorted else (t.min(), t.max())
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        bad = int(np.argmax(~np.isfinite(t)))
+        raise InvalidInputError(f"t must be finite; t[{bad}]={float(t[bad])!r} (flat index)")
+    return float(lo), float(hi)
 
 
 def check_backend(backend: str | None) -> None:

@@ -438,7 +438,7 @@ class EditorServer:
                     return
                 if not self._attempt(event, lambda: self.state.paint(
                         np.asarray(v.brush.position, dtype=float), mode=self.paint_mode_dd.value,
-                        radius=float(self.radius_sl.value) * v.size / 2, strength=float(self.strength_sl.value))):
+                        radius=float(self.radius_sl.value), strength=float(self.strength_sl.value))):
                     return
                 v.reskin()
                 self.refresh(gui=False)
@@ -516,7 +516,7 @@ class EditorServer:
         with gui.add_folder("IK", expand_by_default=False):
             self.ik_add = gui.add_button("Add handle on bone tip")
             self.ik_remove = gui.add_button("Remove handle")
-            self.chain_num = gui.add_number("Chain", 3, min=1, max=max(1, st.n_bones), step=1,
+            self.chain_num = gui.add_number("Chain", min(3, max(1, st.n_bones)), min=1, max=max(1, st.n_bones), step=1,
                                             hint="bones the handle moves: this one and its ancestors")
             self.pole_cb = gui.add_checkbox("Pole target", False, hint="bend the chain towards a point")
             self.pole_vec = gui.add_vector3("Pole", (0.0, 0.0, 0.0), step=0.01 * s)

@@ -1,0 +1,134 @@
+"""What the editor's page is sent (no browser: viser's scene handles hold the values the client gets): the
+client-skinned mesh of every skinned Khronos model equals ``animkit bake``, bone picking on a rig without a mesh,
+onion skins, one active gizmo at a time."""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("viser")
+
+from _helpers import DATA, SHARED
+from animkit.editor import EditorState
+from animkit.editor.server import EditorServer
+from animkit.editor.viewport import ray_bone_pick
+from animkit.io.gltf import bake, read_gltf
+
+SKINNED = {
+    "CesiumMan": DATA / "gltf/CesiumMan/glTF-Binary/CesiumMan.glb",
+    "Fox": DATA / "gltf/Fox/glTF-Binary/Fox.glb",
+    "RiggedFigure": DATA / "gltf/RiggedFigure/glTF-Binary/RiggedFigure.glb",
+    "RiggedSimple": DATA / "gltf/RiggedSimple/glTF-Binary/RiggedSimple.glb",
+    "SimpleSkin": DATA / "gltf/SimpleSkin/glTF-Embedded/SimpleSkin.gltf",
+    "BrainStem": SHARED / "gltf/BrainStem/glTF-Binary/BrainStem.glb",
+    "RecursiveSkeletons": SHARED / "gltf/RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb",
+}
+
+
+def _serve(st: EditorState, root: Path) -> EditorServer:
+    return EditorServer(st, environment_map=False, warm_numba=False, root=root)
+
+
+@pytest.fixture()
+def humanoid(tmp_path: Path) -> Iterator[EditorServer]:
+    srv = _serve(EditorState.from_default(ik_backend="numpy"), tmp_path)
+    try:
+        yield srv
+    finally:
+        srv.close()
+
+
+@pytest.mark.parametrize("name", sorted(SKINNED))
+def test_the_mesh_sent_to_the_client_equals_the_bake(name: str, tmp_path: Path) -> None:
+    path = SKINNED[name]
+    if not path.exists():
+        pytest.skip(f"{path} not available (shared data)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        st = EditorState.from_file(path, ik_backend="numpy")
+    srv = _serve(st, tmp_path)
+    try:
+        keyed = sorted({f for b in range(st.n_bones) for f in st.key_frames(b)}) or [st.start]
+        doc = read_gltf(path)
+        names = [f"vertices_n{n}_p{p}" for n, nd in enumerate(doc.nodes) if nd.mesh is not None and nd.skin == 0
+                 for p in range(len(doc.meshes[nd.mesh].primitives))]
+        tol = 1e-4 if name == "BrainStem" else 2e-5  # float32 on the wire (and BrainStem's folded rest matrices)
+        for f in (keyed[0], keyed[len(keyed) // 2], keyed[-1]):
+            with srv.lock:
+                srv.set_frame(f)
+            want = np.concatenate([bake(doc, None, times=np.array([f / st.fps]))[k][0] for k in names])
+            sent = srv.view.sent_vertices()
+            assert sent is not None and sent.shape == want.shape
+            np.testing.assert_allclose(sent, want, rtol=0, atol=tol * st.model.size)
+    finally:
+        srv.close()
+
+
+def test_bones_are_picked_on_a_rig_without_a_mesh(tmp_path: Path) -> None:
+    st = EditorState.from_file(DATA / "bvh" / "cmu_02_01.bvh", ik_backend="numpy")
+    assert st.model.positions is None
+    srv = _serve(st, tmp_path)
+    try:
+        joints, tips = st.joints_and_tips()
+        b = st.bone_index(next(n for n in st.skeleton.names if "Forearm" in n or "Elbow" in n or "LeftArm" in n))
+        mid = 0.5 * (joints[b] + tips[b])
+        eye = mid + np.array([0.0, 0.0, 5.0]) * st.model.size
+        srv._click(eye, mid - eye)  # a click whose ray passes through the middle of the bone
+        assert st.selected == b
+        # the pick is the nearest segment to the ray, within 2% of the figure's size
+        off = mid + np.array([0.5, 0.0, 0.0]) * st.model.size
+        assert ray_bone_pick(off + np.array([0.0, 0.0, 5.0]), np.array([0.0, 0.0, -1.0]), joints, tips, 0.02 * st.model.size) is None
+    finally:
+        srv.close()
+
+
+def test_onion_skins_are_the_neighbours_at_the_frames_around(humanoid: EditorServer) -> None:
+    srv, st = humanoid, humanoid.state
+    with srv.lock:
+        b = st.select("forearm_l")
+        st.set_kind("linear")
+        for f, v in ((0, -0.2), (20, -1.2)):
+            st.set_frame(f)
+            st.set_dof(0, v)
+            st.set_key()
+        srv._set_onion(2)
+        srv.set_frame(10)
+    parents = np.asarray(st.skeleton.parents)
+    bones = [b, int(parents[b]), *np.nonzero(parents == b)[0].tolist()]
+    pts = np.asarray(srv.view.onion_lines.points, dtype=float).reshape(4, len(bones), 2, 3)
+    for k, f in enumerate((8, 9, 11, 12)):
+        pose, trans = st.pose_at(np.array([f]))
+        fk = st.fk(pose[0], trans[0])
+        np.testing.assert_allclose(pts[k, :, 0], np.asarray(fk.positions)[bones], atol=1e-6)
+        np.testing.assert_allclose(pts[k, :, 1], np.asarray(fk.tips)[bones], atol=1e-6)
+    assert srv.view.onion_lines.visible
+
+
+def test_one_gizmo_at_a_time(humanoid: EditorServer) -> None:
+    srv, st = humanoid, humanoid.state
+    v = srv.view
+
+    def shown() -> tuple[bool, bool, bool]:
+        return bool(v.fk_gizmo.visible), bool(v.move_gizmo.visible), bool(v.brush.visible)
+
+    with srv.lock:
+        st.select("hand_l")
+        srv._add_handle()  # a handle: G moves its target
+        assert shown() == (False, True, False) and v.move_target == ("ik", st.selected)
+        srv.set_gizmo("rotate")
+        assert shown() == (True, False, False)
+        srv.set_paint_mode(True)
+        assert shown() == (False, False, True)
+        srv.set_gizmo("translate")  # leaves paint mode
+        assert shown() == (False, True, False) and not v.paint_mode
+        srv.set_gizmo("none")
+        assert shown() == (False, False, False)
+        st.select("spine")  # a ball joint without a handle does not translate
+        with pytest.raises(Exception, match="does not translate"):
+            srv.set_gizmo("translate")
+        assert shown() == (False, False, False)

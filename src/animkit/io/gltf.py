@@ -544,6 +544,7 @@ def export_glb(
     cameras: Any = (),
     lights: Any = (),
     name: str | None = None,
+    extras: dict[str, Any] | None = None,
 ) -> GltfDocument:
     """Write a rig, skinned meshes and clips to ``.glb``; returns the document written.
 
@@ -576,7 +577,12 @@ def export_glb(
     name : str, optional
         The skin's name (Blender names the armature after it; default ``"armature"``).  Leaf bones get tip joints
         ``<bone>_end`` at their extents, so that bone displays show every segment.
+    extras : dict, optional
+        The root object's ``extras`` (JSON-serializable application data, e.g. the editor's session record; read
+        back as ``GltfDocument.extras``).
     """
+    from dataclasses import replace
+
     from ._gltf_rig import document_from_rig
 
     if not isinstance(meshes, (list, tuple)):
@@ -585,6 +591,8 @@ def export_glb(
         clips = [clips]
     doc = document_from_rig(skeleton, meshes, clips, cubic=cubic, fps=fps, materials=materials, cameras=cameras,
                             lights=lights, name=name)
+    if extras is not None:
+        doc = replace(doc, extras=dict(extras))
     doc, ext = _spring_extension(doc, skeleton, spring_bones)
     save_glb(path, doc, extensions=ext)
     return doc

@@ -67,4 +67,4 @@ def test_the_editor_keeps_the_end_key_as_its_last_frame() -> None:
     clip = Clip("c", d, [Channel("bones/b/euler", [0.0, 0.35, d], [[0, 0, 0], [0.2, 0, 0], [0.4, 0, 0]], "linear")])
     st._import_clip(clip)
     assert st.doc.end == frame_times(d, 30.0).size - 1 == 22
-    assert sorted(st.doc.keys[1]) == [0, 10, 22]
+    assert st.key_frames("b") == [0, 10, 22]

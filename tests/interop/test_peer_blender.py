@@ -38,6 +38,8 @@ def _bpy_python() -> str | None:
 
 
 BPY = _bpy_python()
+if BPY is None and os.environ.get("ANIMKIT_REQUIRE_BPY") == "1":  # CI installed it: these tests must run
+    raise RuntimeError("ANIMKIT_REQUIRE_BPY=1 but no Python with bpy (set ANIMKIT_BPY_PYTHON)")
 pytestmark = pytest.mark.skipif(BPY is None, reason="no Python with bpy (pip install bpy; set ANIMKIT_BPY_PYTHON)")
 
 
@@ -153,7 +155,7 @@ def test_bvh_to_glb_armature_name_and_leaf_bones_in_blender(tmp_path: Path) -> N
 
 def test_demo_glb_light_camera_colour_in_blender(tmp_path: Path) -> None:
     from animkit.demo import run_demo
-    from animkit.demo.pipeline import KNOB_COLOR, LIGHT, ZOOM
+    from animkit.demo.scenario import KNOB_COLOR, LIGHT, ZOOM
 
     r = run_demo(tmp_path / "demo", frames=12, size=(64, 48), progress=False)
     times = r.times[::2]

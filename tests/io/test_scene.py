@@ -19,7 +19,7 @@ def test_load_is_typed() -> None:
     assert hints["return"] is Scene
     from animkit.io.gltf import SkinnedMesh
 
-    fields = typing.get_type_hints(Scene, localns={"SkinnedMesh": SkinnedMesh})
+    fields = typing.get_type_hints(Scene, localns={"SkinnedMesh": SkinnedMesh, "Clip": Clip})  # both typing-only
     assert fields["motion"] == Motion | None and fields["skeletons"] == list[Skeleton]
     assert fields["clips"] == list[Clip]
 

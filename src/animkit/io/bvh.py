@@ -28,17 +28,18 @@ import io
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from .._fileio import atomic_write
-from ..animation.binding import clip_from_motion as _clip_from_motion
-from ..animation.clip import Clip
 from ..errors import InvalidInputError
 from ..rig.motion import Motion
 from ._bvh_read import _read
 from ._bvh_types import BVHData, BVHWarning
 from ._bvh_write import _write, bvh_from_motion
 from .scene import LazyClips, Scene
+
+if TYPE_CHECKING:  # animkit.animation (clips, splines) is imported when a clip is first built, not by a load
+    from ..animation.clip import Clip
 
 __all__ = [
     "BVHData",
@@ -163,6 +164,8 @@ def clip_from_motion(motion: Motion, *, name: str | None = None) -> Clip:
     (slerp) for the joints that rotate, ``bones/<joint>/translation`` rows (position channels) for the root and
     joints whose translations move.
     """
+    from ..animation.binding import clip_from_motion as _clip_from_motion
+
     return _clip_from_motion(motion, rotation="quat", name=name)
 
 

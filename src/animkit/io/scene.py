@@ -7,12 +7,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, SupportsIndex
 
-from ..animation.clip import Clip
 from ..errors import InvalidInputError
 from ..rig.motion import Motion
 from ..rig.skeleton import Skeleton
 
-if TYPE_CHECKING:  # typing only: gltf.py builds Scenes
+if TYPE_CHECKING:  # typing only: a BVH load never imports animkit.animation (splines) until a clip is asked for
+    from ..animation.clip import Clip
     from .gltf import SkinnedMesh
 
 __all__ = ["LazyClips", "Scene"]

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import animkit
 from _helpers import DATA
@@ -148,3 +150,88 @@ def test_load_memory_is_in_proportion_to_the_file(tmp_path: Path) -> None:
     s_small, s_large = small.stat().st_size, large.stat().st_size
     assert (p_large - p_small) <= 3 * (s_large - s_small), (p_small, p_large, s_small, s_large)
     assert p_large <= 3 * s_large + (6 << 20), (p_large, s_large)
+
+
+# ---------------------------------------------------------------- the vectorized numpy parser (io._bvh_read)
+def _plain(text: str, C: int) -> np.ndarray | None:
+    from animkit.io._bvh_read import _parse_plain
+
+    return _parse_plain(text.encode(), C)
+
+
+def _by_float(text: str, C: int) -> np.ndarray:
+    return np.array([float(t) for t in text.split()]).reshape(-1, C)
+
+
+@pytest.mark.parametrize("fmt", ["%.4f", "%.6f", "%.9g", "%.0f", "%.15g"])
+def test_vectorized_parser_equals_float_bit_for_bit(fmt: str) -> None:
+    rng = np.random.default_rng(11)
+    vals = rng.standard_normal((300, 7)) * rng.choice([1e-6, 1e-2, 1.0, 180.0, 1e6], size=(300, 7))
+    vals[::13, 2] = 0.0
+    vals[4, 5] = -0.0
+    rows = [[fmt % v for v in row] for row in vals]
+
+    def plain(t: str) -> bool:  # what the fast path takes: no exponent, at most 15 digits
+        return "e" not in t and sum(c.isdigit() for c in t) <= 15
+
+    text = "".join(" ".join(r) + " \n" for r in rows)
+    if not all(plain(t) for r in rows for t in r):  # it declines the whole block, as it must
+        assert _plain(text, 7) is None
+        text = "".join(" ".join(r) + "\n" for r in rows if all(plain(t) for t in r))
+    got = _plain(text, 7)
+    assert got is not None and got.shape[0] > 0
+    assert got.tobytes() == _by_float(text, 7).tobytes()  # signed zeros included
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["", "-", "+"]), st.text("0123456789", min_size=0, max_size=9),
+                          st.sampled_from(["", "."]), st.text("0123456789", min_size=0, max_size=9)),
+                min_size=3, max_size=3 * 6),
+       st.sampled_from([" ", "\t", "  ", " \t "]))
+def test_vectorized_parser_is_float_or_declines(parts: list[tuple[str, str, str, str]], sep: str) -> None:
+    toks = [(s + a + d + b) or "0" for s, a, d, b in parts]  # (an empty token would just be more blank)
+    toks = toks[:len(toks) // 3 * 3]
+    text = "".join(sep.join(toks[i:i + 3]) + "\n" + ("\n" if i % 2 else "") for i in range(0, len(toks), 3))
+    got = _plain(text, 3)
+    try:
+        ref = _by_float(text, 3)
+    except ValueError:  # "", "-", "." ...: not numbers; the fast path must decline them
+        assert got is None
+        return
+    if got is not None:
+        assert got.tobytes() == ref.tobytes()
+    else:  # it declines only numbers with more than 15 digits
+        assert any(sum(c.isdigit() for c in t) > 15 for t in toks)
+
+
+@pytest.mark.parametrize("text", [
+    "1 2 3\n4 5\n6\n",  # rows split over lines
+    "1 2 3 4 5 6\n",  # two rows on one line
+    "1 2 3\n4 5 6 7\n",  # a line too long
+    "1e3 2 3\n", "nan 1 2\n", "inf 1 2\n", "1 2 #3\n", "1 2 3\x0b\n", "1.2.3 4 5\n", "1 2- 3\n", "--1 2 3\n",
+    "1 . 3\n", "1 - 3\n", "1 2 1234567890123456\n", "", "\n\n",
+])
+def test_vectorized_parser_declines_what_it_cannot_prove(text: str) -> None:
+    assert _plain(text, 3) is None
+
+
+def test_vectorized_parser_edge_forms() -> None:
+    text = ".5 -.25 +7\n5. -0 -0.000\n\n 123456789012345 0.00000000000001 -99.999999999999\n"
+    got = _plain(text, 3)
+    assert got is not None and got.tobytes() == _by_float(text, 3).tobytes()
+    assert np.signbit(got[1, 1]) and np.signbit(got[1, 2])
+
+
+def test_real_files_parse_the_same_with_and_without_the_vectorized_parser(monkeypatch: pytest.MonkeyPatch) -> None:
+    import animkit.io._bvh_read as reader
+
+    for f in sorted((DATA / "bvh").glob("*.bvh")):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            a = read_bvh(f, backend="numpy")
+            monkeypatch.setattr(reader, "_parse_plain", lambda block, C: None)
+            b = read_bvh(f, backend="numpy")
+            monkeypatch.undo()
+        assert a.motion.rotations.tobytes() == b.motion.rotations.tobytes(), f.name
+        ta, tb = a.motion.translations, b.motion.translations
+        assert (ta is None and tb is None) or (ta is not None and tb is not None and ta.tobytes() == tb.tobytes())

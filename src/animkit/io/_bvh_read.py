@@ -524,6 +524,8 @@ def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int, sink: _Moti
             if status == 0:
                 rows = buf[:got_rows]
         if rows is None and not _blank(block):
+            rows = _parse_plain(block, C)
+        if rows is None and not _blank(block):
             rows = _parse_rows(block)
             if rows is not None and rows.shape[1] != C:
                 rows = None
@@ -559,6 +561,90 @@ def _warn_extra_lines(block: bytes, first_line: int, path: str, n_frames: int) -
 def _blank(block: bytes) -> bool:
     """Only whitespace (``isspace`` stops at the first other byte; ``strip`` would copy the block)."""
     return not block or block.isspace()
+
+
+_POW10 = np.array([10.0 ** k for k in range(16)])
+_IPOW10 = np.array([10 ** k for k in range(16)], dtype=np.int64)
+
+
+_ARANGE = np.arange(0, dtype=np.int32)
+
+
+def _arange(k: int) -> NDArray[np.int32]:
+    """``np.arange(k)`` as int32, a view of one array kept for the next block (no new pages per block)."""
+    global _ARANGE
+    if _ARANGE.size < k:
+        _ARANGE = np.arange(max(k, 2 * _ARANGE.size), dtype=np.int32)
+    return _ARANGE[:k]
+
+
+def _parse_plain(block: bytes, C: int) -> Array | None:
+    """The frame rows (n, C) of ``block`` when every number is plain, ``[+-]digits[.digits]`` with at most 15
+    digits, separated by spaces or tabs, every line holding exactly C numbers or none; else None (the caller then
+    uses :func:`_parse_rows`).
+
+    Vectorized over the block (no per-number Python or C-library call): a number's digits form an integer
+    ``m < 10**15`` (exact in float64) and its ``k`` digits after the point make ``10**k`` exact too, so one IEEE
+    division ``m / 10**k`` is the correctly rounded value of the decimal: bit for bit what ``float()``, strtod
+    and ``np.loadtxt`` return (Clinger's fast path, the same rule as the compiled twin in ``_bvh_numba``).
+    """
+    b = np.frombuffer(block, dtype=np.uint8)
+    n = b.size
+    if n == 0 or C <= 0 or n >= 2**31:  # (int32 positions and counts below)
+        return None
+    padded = np.zeros(n + 2, dtype=bool)
+    in_token = padded[1:-1]
+    np.greater(b, 32, out=in_token)
+    is_digit = (b - np.uint8(48)) <= 9  # uint8 wraps: only '0'..'9' stay below 10
+    is_dot = b == 46
+    n_digits = int(np.count_nonzero(is_digit))
+    n_dots = int(np.count_nonzero(is_dot))
+    n_signs = int(np.count_nonzero(b == 45)) + int(np.count_nonzero(b == 43))
+    n_space = int(np.count_nonzero(b == 32)) + int(np.count_nonzero(b == 10)) + int(np.count_nonzero(b == 9))
+    # every byte is a digit, '.', '-', '+', a space, a tab or a newline (no exponent, nan, '#', \v, \f, ...)
+    if n_digits + n_dots + n_signs + n_space != n or int(np.count_nonzero(in_token)) != n - n_space:
+        return None
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    starts, ends = edges[0::2], edges[1::2]  # tokens [start, end)
+    T = starts.size
+    if T == 0 or T % C:
+        return None
+    # row r is tokens r*C .. r*C+C-1: they must share one line, and rows must lie on distinct lines
+    newlines = np.flatnonzero(b == 10)
+    first = np.searchsorted(newlines, starts[::C])
+    if (first != np.searchsorted(newlines, ends[C - 1::C] - 1)).any() or (np.diff(first) <= 0).any():
+        return None
+    lead = b[starts]
+    negative = lead == 45
+    signed = negative | (lead == 43)
+    if int(np.count_nonzero(signed)) != n_signs:  # a sign anywhere but in front of a number
+        return None
+    digits = (ends - starts).astype(np.int32)  # (int32 indices: half the memory traffic of int64)
+    digits -= signed
+    dotted = None
+    if n_dots:
+        # dots per token: the running count of dots at each token's last byte, differenced (no dot between tokens)
+        per = np.diff(np.cumsum(is_dot.view(np.uint8), dtype=np.int32)[ends - 1], prepend=0)  # (int64: 5x slower)
+        dotted = np.flatnonzero(per)
+        if dotted.size != n_dots:  # a token with two dots
+            return None
+        digits[dotted] -= 1
+    if int(digits.min()) < 1 or int(digits.max()) > 15:
+        return None
+    # m: each digit times 10**(digits after it in its number), summed per number as a difference of one int64
+    # running sum (wrap-around cancels in the difference: every m is below 10**15)
+    last = np.cumsum(digits, dtype=np.int32)
+    last -= 1
+    power = np.repeat(last, digits)
+    power -= _arange(n_digits)
+    weight = _IPOW10[power]
+    weight *= b[np.flatnonzero(is_digit)] - np.uint8(48)
+    m = np.diff(np.cumsum(weight)[last], prepend=0).astype(np.float64)
+    if dotted is not None:
+        m[dotted] /= _POW10[ends[dotted] - np.flatnonzero(is_dot) - 1]
+    if n_signs:
+        np.negative(m, out=m, where=negative)
+    return m.reshape(-1, C)
 
 
 def _parse_rows(block: bytes) -> Array | None:

@@ -25,7 +25,8 @@ BVH = HERE.parent / "tests" / "data" / "bvh" / "cmu_02_01.bvh"
 SETUP = f"""
 import numpy as np
 from animkit.io.bvh import read_bvh
-d = read_bvh({str(BVH)!r})
+BVH_PATH = {str(BVH)!r}
+d = read_bvh(BVH_PATH)
 sk, m = d.skeleton, d.motion
 """
 WORKLOADS = {
@@ -58,6 +59,13 @@ WORKLOADS = {
                          "verts = lo + (hi - lo) * rng.random((V, 3))",
                          "capsule_weights(verts, fk.positions, fk.tips, 3.0, fallback='none', backend=B)",
                          "V * sk.n_bones"),
+    "io.bvh_frames": ("import pathlib, re, tempfile\nfrom animkit.io.bvh import read_bvh\n"
+                      "raw = pathlib.Path(BVH_PATH).read_bytes(); i = raw.index(b'\\n', raw.index(b'Frame Time')) + 1\n"
+                      "body = raw[i:].rstrip() + b'\\n'; n = int(re.search(rb'Frames:\\s*(\\d+)', raw).group(1))\n"
+                      "head = re.sub(rb'Frames:\\s*\\d+', b'Frames: %d' % (30 * n), raw[:i])\n"
+                      "big = pathlib.Path(tempfile.gettempdir()) / 'animkit-bench-backend-frames.bvh'\n"
+                      "big.write_bytes(head + 30 * body); nbytes = 30 * len(body)",
+                      "read_bvh(big, backend=B)", "nbytes"),  # bytes of frame text (the whole read)
 }
 _PROBE = """
 import sys, time, warnings
@@ -73,12 +81,13 @@ print(t1 - t0, t2 - t1)
 
 def _declared() -> dict[str, object]:
     from animkit.ik.solvers.dls import DLS_KERNEL
+    from animkit.io._bvh_read import FRAMES_KERNEL
     from animkit.rig.fk import FK_KERNEL
     from animkit.skinning.dqs import DQS_KERNEL
     from animkit.skinning.lbs import LBS_KERNEL
     from animkit.skinning.weights import CAPSULE_KERNEL
 
-    return {k.name: k for k in (FK_KERNEL, DLS_KERNEL, LBS_KERNEL, DQS_KERNEL, CAPSULE_KERNEL)}
+    return {k.name: k for k in (FK_KERNEL, DLS_KERNEL, LBS_KERNEL, DQS_KERNEL, CAPSULE_KERNEL, FRAMES_KERNEL)}
 
 
 def _fresh_process(name: str, cache: Path) -> tuple[float, float]:

@@ -235,3 +235,32 @@ def test_real_files_parse_the_same_with_and_without_the_vectorized_parser(monkey
         assert a.motion.rotations.tobytes() == b.motion.rotations.tobytes(), f.name
         ta, tb = a.motion.translations, b.motion.translations
         assert (ta is None and tb is None) or (ta is not None and tb is not None and ta.tobytes() == tb.tobytes())
+
+
+_HEAVY_PROBE = """
+import sys
+import animkit
+scene = animkit.load(sys.argv[1])
+assert scene.motion is not None and scene.motion.n_frames > 300 and len(scene.clips) == 1
+import animkit.io.bvh
+animkit.io.bvh.read_bvh(sys.argv[1])
+heavy = {"scipy", "numba", "llvmlite", "matplotlib", "rich", "dask", "distributed", "pandas", "viser", "h5py"}
+print(" ".join(sorted(m for m in sys.modules if m.split(".")[0] in heavy or m.startswith("animkit.animation"))))
+scene.clips[0]  # the clip, asked for: now animkit.animation is imported
+print("animkit.animation" in sys.modules)
+"""
+
+
+def test_a_bvh_load_imports_no_heavy_module() -> None:
+    """A fresh `import animkit; animkit.load(bvh)` (and `read_bvh`) imports numpy and the reader only."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != backend.ENV_VAR}
+    out = subprocess.run([sys.executable, "-c", _HEAVY_PROBE, str(DATA / "bvh" / "cmu_02_01.bvh")], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    heavy, clip_built = out.stdout.splitlines()
+    assert heavy == ""  # no scipy, numba, matplotlib, rich, dask, ... nor the clip machinery
+    assert clip_built == "True"

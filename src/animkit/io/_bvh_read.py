@@ -417,9 +417,13 @@ def _parse_motion_header(rd: _LineReader, path: str) -> tuple[int, float]:
 
 
 _BLOCK = 1 << 20  # bytes of frame lines parsed at once (peak memory is a few times this, never the file)
-# work unit: bytes of frame text; measured on the 2-core benchmark machine (45,110-frame CMU file, 34 MB)
-FRAMES_KERNEL = _backend.Kernel("io.bvh_frames", "animkit.io._bvh_numba", numpy_seconds=8e-9,
-                                numba_seconds=1.5e-9, compile_seconds=1.5, load_seconds=0.05, min_work=200_000)
+# work unit: bytes of frame text (the whole read_bvh call per byte); measured by `python benchmarks/run.py backend`
+# on the 2-core benchmark machine (7.7 MB CMU text, `import numba` 0.37 s in the same run): numpy 3.4e-8 s/B
+# (the vectorized parser), numba 4-6e-9 s/B, a cold compile 1.8-2.3 s, a load from numba's disk cache 0.9-1.3 s.
+# So a fresh process reading one 34 MB CMU file stays on numpy (saves ~0.9 s, readying numba costs ~1.3 s), and
+# from ~50 MB of frame text in one process (a second big file, a batch) the compiled parser pays and takes over.
+FRAMES_KERNEL = _backend.Kernel("io.bvh_frames", "animkit.io._bvh_numba", numpy_seconds=3e-8,
+                                numba_seconds=4e-9, compile_seconds=2.0, load_seconds=1.0, min_work=200_000)
 
 
 class _MotionSink:

@@ -571,17 +571,6 @@ _POW10 = np.array([10.0 ** k for k in range(16)])
 _IPOW10 = np.array([10 ** k for k in range(16)], dtype=np.int64)
 
 
-_ARANGE = np.arange(0, dtype=np.int32)
-
-
-def _arange(k: int) -> NDArray[np.int32]:
-    """``np.arange(k)`` as int32, a view of one array kept for the next block (no new pages per block)."""
-    global _ARANGE
-    if _ARANGE.size < k:
-        _ARANGE = np.arange(max(k, 2 * _ARANGE.size), dtype=np.int32)
-    return _ARANGE[:k]
-
-
 def _parse_plain(block: bytes, C: int) -> Array | None:
     """The frame rows (n, C) of ``block`` when every number is plain, ``[+-]digits[.digits]`` with at most 15
     digits, separated by spaces or tabs, every line holding exactly C numbers or none; else None (the caller then
@@ -594,7 +583,7 @@ def _parse_plain(block: bytes, C: int) -> Array | None:
     """
     b = np.frombuffer(block, dtype=np.uint8)
     n = b.size
-    if n == 0 or C <= 0 or n >= 2**31:  # (int32 positions and counts below)
+    if n == 0 or C <= 0 or n >= 2**31:  # (int32 running counts below)
         return None
     padded = np.zeros(n + 2, dtype=bool)
     in_token = padded[1:-1]
@@ -623,7 +612,7 @@ def _parse_plain(block: bytes, C: int) -> Array | None:
     signed = negative | (lead == 43)
     if int(np.count_nonzero(signed)) != n_signs:  # a sign anywhere but in front of a number
         return None
-    digits = (ends - starts).astype(np.int32)  # (int32 indices: half the memory traffic of int64)
+    digits = ends - starts
     digits -= signed
     dotted = None
     if n_dots:
@@ -637,10 +626,10 @@ def _parse_plain(block: bytes, C: int) -> Array | None:
         return None
     # m: each digit times 10**(digits after it in its number), summed per number as a difference of one int64
     # running sum (wrap-around cancels in the difference: every m is below 10**15)
-    last = np.cumsum(digits, dtype=np.int32)
+    last = np.cumsum(digits)
     last -= 1
     power = np.repeat(last, digits)
-    power -= _arange(n_digits)
+    power -= np.arange(n_digits)
     weight = _IPOW10[power]
     weight *= b[np.flatnonzero(is_digit)] - np.uint8(48)
     m = np.diff(np.cumsum(weight)[last], prepend=0).astype(np.float64)

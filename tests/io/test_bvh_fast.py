@@ -264,3 +264,24 @@ def test_a_bvh_load_imports_no_heavy_module() -> None:
     heavy, clip_built = out.stdout.splitlines()
     assert heavy == ""  # no scipy, numba, matplotlib, rich, dask, ... nor the clip machinery
     assert clip_built == "True"
+
+
+@pytest.mark.parametrize("on_disk", [True, False])
+def test_policy_keeps_one_fresh_cmu_load_on_numpy_and_switches_in_a_long_process(
+        monkeypatch: pytest.MonkeyPatch, on_disk: bool) -> None:
+    """With the measured io.bvh_frames costs: one 34 MB file stays on numpy (readying numba costs more than it
+    would save), cached or not; the compiled parser takes over once a process has read a few such files."""
+    from animkit.io._bvh_read import FRAMES_KERNEL
+
+    monkeypatch.delenv(backend.ENV_VAR, raising=False)
+    monkeypatch.setattr(backend, "_available", True)
+    monkeypatch.setattr(backend, "cached_on_disk", lambda kernel: on_disk)
+    backend._reset()
+    try:
+        size = 34_114_930  # the MOTION text of the 45,110-frame CMU file
+        choices = [backend.choose(FRAMES_KERNEL, size) for _ in range(6)]
+        assert choices[0] == "numpy"
+        assert "numba" in choices and choices.index("numba") <= (2 if on_disk else 4)
+        assert backend.choose(FRAMES_KERNEL, 100_000) == "numpy"  # below min_work: never worth the call
+    finally:
+        backend._reset()

@@ -229,7 +229,7 @@ def test_real_files_parse_the_same_with_and_without_the_vectorized_parser(monkey
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             a = read_bvh(f, backend="numpy")
-            monkeypatch.setattr(reader, "_parse_plain", lambda block, C: None)
+            monkeypatch.setattr(reader, "_parse_plain", lambda *args: None)
             b = read_bvh(f, backend="numpy")
             monkeypatch.undo()
         assert a.motion.rotations.tobytes() == b.motion.rotations.tobytes(), f.name

@@ -509,6 +509,7 @@ def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int, sink: _Moti
     if _backend.choose(FRAMES_KERNEL, _BLOCK if left is None else left, backend) == "numba":
         from ._bvh_numba import parse_block as kernel
     done = 0
+    scratch: dict[str, NDArray[Any]] = {}  # the vectorized parser's work arrays, reused block to block
     pending: tuple[bytes, int, int] | None = None  # lines read but not parsed yet
     while done < n_frames:
         got = pending if pending is not None else rd.read_block(_BLOCK)
@@ -528,7 +529,7 @@ def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int, sink: _Moti
             if status == 0:
                 rows = buf[:got_rows]
         if rows is None and not _blank(block):
-            rows = _parse_plain(block, C)
+            rows = _parse_plain(block, C, scratch)
         if rows is None and not _blank(block):
             rows = _parse_rows(block)
             if rows is not None and rows.shape[1] != C:
@@ -571,7 +572,17 @@ _POW10 = np.array([10.0 ** k for k in range(16)])
 _IPOW10 = np.array([10 ** k for k in range(16)], dtype=np.int64)
 
 
-def _parse_plain(block: bytes, C: int) -> Array | None:
+def _scratch(scratch: dict[str, NDArray[Any]], name: str, size: int, dtype: Any) -> NDArray[Any]:
+    """A work array of ``size`` items kept in ``scratch`` for the next block (grown when too small): a fresh
+    array per block would fault its pages in again each time, which cost more than the parsing itself."""
+    a = scratch.get(name)
+    if a is None or a.size < size:
+        a = np.empty(size + size // 8, dtype=dtype)  # (blocks differ by a line or so: little headroom)
+        scratch[name] = a
+    return a[:size]
+
+
+def _parse_plain(block: bytes, C: int, scratch: dict[str, NDArray[Any]] | None = None) -> Array | None:
     """The frame rows (n, C) of ``block`` when every number is plain, ``[+-]digits[.digits]`` with at most 15
     digits, separated by spaces or tabs, every line holding exactly C numbers or none; else None (the caller then
     uses :func:`_parse_rows`).
@@ -580,30 +591,44 @@ def _parse_plain(block: bytes, C: int) -> Array | None:
     ``m < 10**15`` (exact in float64) and its ``k`` digits after the point make ``10**k`` exact too, so one IEEE
     division ``m / 10**k`` is the correctly rounded value of the decimal: bit for bit what ``float()``, strtod
     and ``np.loadtxt`` return (Clinger's fast path, the same rule as the compiled twin in ``_bvh_numba``).
+    With ``scratch`` (one dict per file) the work arrays are reused from block to block, and the rows returned
+    live in it: valid until the next call.
     """
     b = np.frombuffer(block, dtype=np.uint8)
     n = b.size
-    if n == 0 or C <= 0 or n >= 2**31:  # (int32 running counts below)
+    if n == 0 or C <= 0:
         return None
-    padded = np.zeros(n + 2, dtype=bool)
+    keep = scratch is not None
+    work: dict[str, NDArray[Any]] = scratch if scratch is not None else {}
+    padded = _scratch(work, "padded", n + 2, bool)
+    padded[0] = padded[-1] = False
     in_token = padded[1:-1]
     np.greater(b, 32, out=in_token)
-    is_digit = (b - np.uint8(48)) <= 9  # uint8 wraps: only '0'..'9' stay below 10
-    is_dot = b == 46
+    flag = _scratch(work, "flag", n + 1, bool)
+    byte = _scratch(work, "byte", n, np.uint8)
+    is_digit = _scratch(work, "digit", n, bool)
+    np.less_equal(np.subtract(b, 48, out=byte), 9, out=is_digit)  # uint8 wraps: only '0'..'9' stay below 10
+    is_dot = _scratch(work, "dot", n, bool)
+    np.equal(b, 46, out=is_dot)
+
+    def count(code: int) -> int:
+        return int(np.count_nonzero(np.equal(b, code, out=flag[:n])))
+
     n_digits = int(np.count_nonzero(is_digit))
     n_dots = int(np.count_nonzero(is_dot))
-    n_signs = int(np.count_nonzero(b == 45)) + int(np.count_nonzero(b == 43))
-    n_space = int(np.count_nonzero(b == 32)) + int(np.count_nonzero(b == 10)) + int(np.count_nonzero(b == 9))
+    n_signs = count(45) + count(43)
+    n_space = count(32) + count(9)
+    newlines = np.flatnonzero(np.equal(b, 10, out=flag[:n]))
+    n_space += newlines.size
     # every byte is a digit, '.', '-', '+', a space, a tab or a newline (no exponent, nan, '#', \v, \f, ...)
     if n_digits + n_dots + n_signs + n_space != n or int(np.count_nonzero(in_token)) != n - n_space:
         return None
-    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    edges = np.flatnonzero(np.not_equal(padded[1:], padded[:-1], out=flag))
     starts, ends = edges[0::2], edges[1::2]  # tokens [start, end)
     T = starts.size
     if T == 0 or T % C:
         return None
     # row r is tokens r*C .. r*C+C-1: they must share one line, and rows must lie on distinct lines
-    newlines = np.flatnonzero(b == 10)
     first = np.searchsorted(newlines, starts[::C])
     if (first != np.searchsorted(newlines, ends[C - 1::C] - 1)).any() or (np.diff(first) <= 0).any():
         return None
@@ -612,12 +637,15 @@ def _parse_plain(block: bytes, C: int) -> Array | None:
     signed = negative | (lead == 43)
     if int(np.count_nonzero(signed)) != n_signs:  # a sign anywhere but in front of a number
         return None
-    digits = ends - starts
+    digits = np.subtract(ends, starts, out=_scratch(work, "digits", T, np.intp))
     digits -= signed
     dotted = None
     if n_dots:
-        # dots per token: the running count of dots at each token's last byte, differenced (no dot between tokens)
-        per = np.diff(np.cumsum(is_dot.view(np.uint8), dtype=np.int32)[ends - 1], prepend=0)  # (int64: 5x slower)
+        # dots per token: the running count of dots at each token's last byte, differenced (no dot between
+        # tokens); counted modulo 256 (one byte per byte of text), which still tells every token of one dot from
+        # the others: the tokens found must hold all n_dots dots
+        running = np.cumsum(is_dot.view(np.uint8), dtype=np.uint8, out=byte)
+        per = np.diff(running[ends - 1], prepend=np.uint8(0))
         dotted = np.flatnonzero(per)
         if dotted.size != n_dots:  # a token with two dots
             return None
@@ -625,14 +653,23 @@ def _parse_plain(block: bytes, C: int) -> Array | None:
     if int(digits.min()) < 1 or int(digits.max()) > 15:
         return None
     # m: each digit times 10**(digits after it in its number), summed per number as a difference of one int64
-    # running sum (wrap-around cancels in the difference: every m is below 10**15)
-    last = np.cumsum(digits)
+    # running sum (wrap-around cancels in the difference: every m is below 10**15).  The powers are a running sum
+    # too: -1 from digit to digit, and at each number's first digit a jump to its digit count minus one.
+    last = np.cumsum(digits, out=_scratch(work, "last", T, np.intp))
+    firsts = np.subtract(last, digits, out=_scratch(work, "firsts", T, np.intp))
     last -= 1
-    power = np.repeat(last, digits)
-    power -= np.arange(n_digits)
-    weight = _IPOW10[power]
-    weight *= b[np.flatnonzero(is_digit)] - np.uint8(48)
-    m = np.diff(np.cumsum(weight)[last], prepend=0).astype(np.float64)
+    power = _scratch(work, "power", n_digits, np.intp)
+    power.fill(-1)
+    power[firsts] = digits - 1
+    np.cumsum(power, out=power)
+    weight = np.take(_IPOW10, power, out=_scratch(work, "weight", n_digits, np.int64))
+    values = np.compress(is_digit, b, out=_scratch(work, "values", n_digits, np.uint8))
+    values -= 48
+    weight *= values
+    total = np.take(np.cumsum(weight, out=weight), last, out=_scratch(work, "total", T, np.int64))
+    m = _scratch(work, "m", T, np.float64) if keep else np.empty(T)
+    m[0] = total[0]
+    np.subtract(total[1:], total[:-1], out=m[1:])
     if dotted is not None:
         m[dotted] /= _POW10[ends[dotted] - np.flatnonzero(is_dot) - 1]
     if n_signs:

@@ -3,7 +3,7 @@
 The file is generated here: CMU 01_03 repeated ten times (45,110 frames, 31 joints, 34 MB).  Each repetition
 starts one fresh interpreter per reader, in alternating order (animkit first, then pybvh first), and times the
 whole process from the parent (interpreter start, imports, the load, exit); the table reports medians and the
-ratio of medians.  The child also reports its own import and load times, and which heavy modules the load
+ratio of medians, and the CPU seconds (user + sys) each child used, which a busy machine inflates less.  The child also reports its own import and load times, and which heavy modules the load
 imported.  The 1-minute load average before and after is printed: the machine is shared, compare ratios.
 
 Readers: ``import animkit; animkit.load(path)`` (the documented call) against
@@ -45,7 +45,10 @@ else:
     n = 0
 t2 = time.perf_counter()
 heavy = sorted(m for m in sys.argv[3].split(",") if m in sys.modules)
-print(__import__("json").dumps({"import": t1 - t0, "load": t2 - t1, "frames": n, "heavy": heavy}))
+import resource
+ru = resource.getrusage(resource.RUSAGE_SELF)
+print(__import__("json").dumps({"import": t1 - t0, "load": t2 - t1, "frames": n, "heavy": heavy,
+                                "cpu": ru.ru_utime + ru.ru_stime, "faults": ru.ru_minflt}))
 """
 
 
@@ -106,7 +109,12 @@ def run(quick: bool = False) -> list[Row]:
                         "import pybvh",
                         _median(p, "import")))
         rows.append(Row("  of which the load call", _median(a, "load"), "s", "pybvh.read_bvh_file", _median(p, "load")))
-        rows.append(Row("  floor: python -c 'import numpy' (both pay it)", _median(base, "wall"), "s"))
+        rows.append(Row("  CPU seconds of the whole process (user + sys: less sensitive to a busy machine)",
+                        _median(a, "cpu"), "s", "pybvh", _median(p, "cpu"), target="no more than pybvh"))
+        rows.append(Row("  minor page faults of the whole process", _median(a, "faults"), "count", "pybvh",
+                        _median(p, "faults")))
+        rows.append(Row("  floor: python -c 'import numpy' (both pay it), wall / CPU", _median(base, "wall"), "s",
+                        "CPU", _median(base, "cpu")))
         wins = sum(float(x["wall"]) <= float(y["wall"]) for x, y in zip(a, p))  # type: ignore[arg-type]
         rows.append(Row(f"  repetitions animkit was faster ({wins}/{reps})", wins / reps, "share"))
         heavy = sorted({m for r in a for m in r["heavy"]})  # type: ignore[attr-defined]

@@ -113,8 +113,8 @@ def run(quick: bool = False) -> list[Row]:
                         _median(a, "cpu"), "s", "pybvh", _median(p, "cpu"), target="no more than pybvh"))
         rows.append(Row("  minor page faults of the whole process", _median(a, "faults"), "count", "pybvh",
                         _median(p, "faults")))
-        rows.append(Row("  floor: python -c 'import numpy' (both pay it), wall / CPU", _median(base, "wall"), "s",
-                        "CPU", _median(base, "cpu")))
+        rows.append(Row(f"  floor: python -c 'import numpy' (both pay it; CPU {_median(base, 'cpu'):.2f} s)",
+                        _median(base, "wall"), "s"))
         wins = sum(float(x["wall"]) <= float(y["wall"]) for x, y in zip(a, p))  # type: ignore[arg-type]
         rows.append(Row(f"  repetitions animkit was faster ({wins}/{reps})", wins / reps, "share"))
         heavy = sorted({m for r in a for m in r["heavy"]})  # type: ignore[attr-defined]

@@ -51,7 +51,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,6 +70,9 @@ from ..transforms import (
 )
 from .body import body_height
 from .filters import hemisphere_continuous
+
+if TYPE_CHECKING:
+    from ..animation import Clip
 
 __all__ = ["KINDS", "ReduceReport", "greedy_decimate", "motion_from_clip", "reduce_motion"]
 
@@ -215,7 +218,7 @@ def _eval_at(kind: str, v: Array, m: Array, rows: NDArray[np.int64], frames: NDA
     """Curve values (N, D) of channels ``rows`` at ``frames``, between their keys ``prev`` and ``nxt``."""
     C, F, D = v.shape
     i0 = rows * F + prev  # flat (channel, frame) indices: one gather each
-    v0 = np.ascontiguousarray(v).reshape(C * F, D).take(i0, axis=0)
+    v0: Array = np.ascontiguousarray(v).reshape(C * F, D).take(i0, axis=0)
     if kind == "step":
         return v0
     i1 = rows * F + nxt
@@ -225,7 +228,8 @@ def _eval_at(kind: str, v: Array, m: Array, rows: NDArray[np.int64], frames: NDA
     if kind == "linear":
         if rotation:
             return quat_slerp(v0, v1, u)
-        return v0 + u[:, None] * (v1 - v0)
+        lerp: Array = v0 + u[:, None] * (v1 - v0)
+        return lerp
     # cubic Hermite: h00 v0 + h01 v1 + h (h10 m0 + h11 m1), u in [0, 1] over the key interval h
     mf = np.ascontiguousarray(m).reshape(C * F, D)
     u2 = u * u
@@ -662,7 +666,8 @@ def _fk_rounds(motion: Motion, q_all: Array, ch: _Channels, fits: tuple[_Fit, _F
 def _lever_sum(lever: Array, fits: tuple[_Fit, _Fit]) -> Array:
     """The lever bound ``B`` (K, F): ``sum_c L[c, k] err_c(f)``.  A plain loop in einsum (a BLAS matmul of this
     small size spins its threads on a busy machine: 0.3 ms at best, 5 ms on average, 50 ms at worst)."""
-    return np.einsum("ck,cf->kf", lever, np.concatenate([fits[0].err, fits[1].err], axis=0))
+    bound: Array = np.einsum("ck,cf->kf", lever, np.concatenate([fits[0].err, fits[1].err], axis=0))
+    return bound
 
 
 def _height(skel: Any, up_axis: int, units: str) -> float:
@@ -678,7 +683,7 @@ def _height(skel: Any, up_axis: int, units: str) -> float:
 # ----------------------------------------------------------------------------------------- public
 def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", kinds: Sequence[str] = KINDS,
                   up_axis: int = 1, name: str | None = None, relax: float = 3.0, backend: str | None = None
-                  ) -> tuple[Any, ReduceReport]:
+                  ) -> tuple[Clip, ReduceReport]:
     """Fewest keys per channel such that every joint stays within ``tolerance`` of the dense motion.
 
     Parameters
@@ -754,7 +759,8 @@ def reduce_motion(motion: Motion, tolerance: float, *, units: str = "height", ki
         return ctol / factor
 
     def below(excess: Array) -> Array:  # per channel: the worst excess of the points it moves
-        return np.max(np.where(lever > 0, excess[None, :], 1.0), axis=1)
+        result: Array = np.max(np.where(lever > 0, excess[None, :], 1.0), axis=1)
+        return result
 
     def lever_bound(limit: float) -> None:  # tighten until the lever sum B is within ``limit``
         nonlocal ctol
@@ -834,7 +840,7 @@ def _greedy_keys(v: Array, tol: float, rotation: bool) -> BoolArray:
 
 
 def greedy_decimate(motion: Motion, tolerance: float = 1e-4, *, up_axis: int = 1, name: str | None = None,
-                    backend: str | None = None) -> tuple[Any, ReduceReport]:
+                    backend: str | None = None) -> tuple[Clip, ReduceReport]:
     """The comparison peer: gltf-transform-style greedy per-channel decimation of LINEAR tracks.
 
     Every channel is a LINEAR track keyed at every frame (slerp for rotations); walking the keys, a key is

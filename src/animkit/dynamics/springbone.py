@@ -86,7 +86,7 @@ _CHUNK = 512  # sub-steps whose parent transforms are evaluated at once (bounds 
 # collider passes) plus ~6 us per joint update; the compiled loop takes ~0.3 us per joint update, about 1/20 of
 # numpy's time or less (benchmarks/bench_dynamics.py); a cold compile took 5-20 s on the busy 2-core machine
 SPRING_KERNEL = _backend.Kernel("dynamics.springbone", "animkit.dynamics._spring_numba", numpy_seconds=1e-6,
-                                numba_seconds=5e-8, compile_seconds=10.0, load_seconds=0.3)
+                                numba_seconds=5e-8, compile_seconds=10.0, load_seconds=0.17)
 _LEVEL_US, _JOINT_US = 600.0, 6.0
 
 
@@ -784,7 +784,8 @@ def _on_sphere(p: Array, center: Array, radius: Array, fallback: Array) -> Array
     d = p - center
     n = np.sqrt(np.sum(d * d, axis=-1, keepdims=True))
     unit = np.where(n > 1e-12, d / np.where(n > 1e-12, n, 1.0), fallback)
-    return center + unit * radius[..., None]
+    result: Array = center + unit * radius[..., None]
+    return result
 
 
 def _collide(kind: int, radius: float, head: Array, tail: Array, p: Array, hit_radius: Array

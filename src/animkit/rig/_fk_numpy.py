@@ -31,7 +31,8 @@ from numpy.typing import NDArray
 from ..transforms.quaternion import matrix_from_quat
 from .dofs import ROTATION, SLIDE, TRANSLATION, DofModel
 
-__all__ = ["chain", "chain_levels", "quaternion_locals", "walk"]
+__all__ = ["by_levels", "chain", "chain_in_place", "chain_levels", "fk_by_levels", "frames", "frames_last",
+           "local_transforms", "model_levels", "parent_from_bone", "quaternion_locals", "walk"]
 
 Array = NDArray[Any]
 Entry = float | str  # a constant folded at generation time, or the name of a local variable
@@ -39,6 +40,9 @@ Walk = Callable[..., None]
 
 SMALL = 16  # up to this many poses the walk runs on Python floats, one pose at a time
 CHUNK = 16384  # poses per batch-last chunk (temporaries stay in cache)
+# up to this many poses FK without DoF outputs goes joint-vectorized (fk_by_levels): measured on the 31-joint CMU
+# skeleton, the crossover with the batch-last walk lies near 1500 poses in float64 and 500 in float32
+LEVELS_MAX: dict[Any, int] = {np.float64: 1024, np.float32: 384}
 
 
 # --------------------------------------------------------------------------------------------- generator
@@ -93,6 +97,17 @@ def _matmul(code: _Code, a: list[Entry], b: list[Entry]) -> list[Entry]:
     return [code.lin([(1.0, a[3 * i + m], b[3 * m + k]) for m in range(3)]) for i in range(3) for k in range(3)]
 
 
+def _rotate(code: _Code, r: list[Entry], k: int, cs: Entry, sn: Entry) -> list[Entry]:
+    """``r @ R_k(angle)`` (``cs``, ``sn`` its cosine and sine): the two columns other than ``k`` mix."""
+    i1, i2 = (k + 1) % 3, (k + 2) % 3
+    r = list(r)
+    for i in range(3):
+        a, b = r[3 * i + i1], r[3 * i + i2]
+        r[3 * i + i1] = code.lin([(1.0, a, cs), (1.0, b, sn)])
+        r[3 * i + i2] = code.lin([(1.0, b, cs), (-1.0, a, sn)])
+    return r
+
+
 def _const3x3(m: Array) -> list[Entry]:
     return [float(x) for x in np.asarray(m, dtype=float).reshape(9)]
 
@@ -137,13 +152,7 @@ def _generate(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool,
                     put(16 * nj + 6 * d + c, axis[c])
                     put(16 * nj + 6 * d + 3 + c, origin[c])
             if kind == ROTATION:
-                cs, sn = f"C[{d}]", f"S[{d}]"
-                i1, i2 = (k + 1) % 3, (k + 2) % 3
-                r = list(r)
-                for i in range(3):
-                    a, b = r[3 * i + i1], r[3 * i + i2]
-                    r[3 * i + i1] = code.lin([(1.0, a, cs), (1.0, b, sn)])
-                    r[3 * i + i2] = code.lin([(1.0, b, cs), (-1.0, a, sn)])
+                r = _rotate(code, r, k, f"C[{d}]", f"S[{d}]")
             elif kind == SLIDE:
                 x = f"P[{int(model.source[d])}]"
                 t = [code.lin([(1.0, t[i], 1.0), (1.0, axis[i], x)]) for i in range(3)]
@@ -218,7 +227,7 @@ def _walk_fn(model: DofModel, moving: tuple[int, ...], dofs: bool, chain: bool, 
         if len(model._plans) > 64:  # a few variants per skeleton in practice; never unbounded
             model._plans.clear()
         fn = model._plans[key] = _generate(model, moving, dofs, chain, arrays)
-    return fn  # type: ignore[no-any-return]
+    return fn
 
 
 # --------------------------------------------------------------------------------------------- driver
@@ -227,7 +236,7 @@ def _angle_rows(model: DofModel) -> NDArray[np.int64]:
     hit = model._plans.get("angle_rows")
     if hit is None:
         hit = model._plans["angle_rows"] = np.where(model.kind == ROTATION, model.source, 0)
-    return hit  # type: ignore[no-any-return]
+    return hit
 
 
 def _moving(tf: Array | None) -> tuple[int, ...]:
@@ -239,11 +248,13 @@ def _moving(tf: Array | None) -> tuple[int, ...]:
 
 
 def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool = False,
-         chain: bool = True) -> tuple[Array, Array | None, Array | None]:
+         chain: bool = True, last: bool = False) -> tuple[Array, Array | None, Array | None]:
     """Frames (n, J, 4, 4) and, with ``dofs``, DoF axes and pivots (n, D, 3) of poses ``pf`` (n, J, 3).
 
     ``tf`` (n, J, 3) or None are the translations.  Computed in ``dtype`` (float32 or float64); small batches
     compute in float64 and round once.  With ``chain`` False the frames are every joint's ``parent_from_bone``.
+    With ``last`` (not with ``dofs``) the frames come batch-last, (J, 4, 4, n): the walk's own layout above
+    ``SMALL`` poses, without the transposing copy (a view of the walk's buffer when one chunk holds every pose).
     """
     n, nj = pf.shape[:2]
     nd = model.n_dofs
@@ -274,12 +285,12 @@ def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool
         arr = np.array(res, dtype=dtype)
         frames = arr[:, :16 * nj].reshape(n, nj, 4, 4)
         if not dofs:
-            return frames, None, None
+            return (np.moveaxis(frames, 0, -1) if last else frames), None, None
         dp = arr[:, 16 * nj:].reshape(n, nd, 2, 3)
         return frames, dp[:, :, 0], dp[:, :, 1]
     # batch-last chunks: every output entry is a row of a buffer padded off a power-of-two stride (cache aliasing
     # made the transposing copy 5x slower without the pad); one transposing copy per chunk writes the results
-    frames = np.empty((n, nj, 4, 4), dtype=dtype)
+    frames = np.empty((nj, 4, 4, n) if last else (n, nj, 4, 4), dtype=dtype)
     ax = np.empty((n, nd, 3), dtype=dtype) if dofs else None
     pv = np.empty((n, nd, 3), dtype=dtype) if dofs else None
     m = min(n, CHUNK)
@@ -295,11 +306,162 @@ def walk(model: DofModel, pf: Array, tf: Array | None, dtype: Any, *, dofs: bool
             else ()
         ang = pt[cidx]
         fn(pt, tt, np.cos(ang), np.sin(ang), buf[:, :w] if w < m + 24 else buf)
+        if last and w == n:
+            return fbuf[..., :w], None, None
+        if last:
+            frames[..., a:b] = fbuf[..., :w]
+            continue
         frames[a:b] = np.moveaxis(fbuf[..., :w], -1, 0)
         if ax is not None and pv is not None:
             ax[a:b] = np.moveaxis(dbuf[:, 0, :, :w], -1, 0)
             pv[a:b] = np.moveaxis(dbuf[:, 1, :, :w], -1, 0)
     return frames, ax, pv
+
+
+# --------------------------------------------------------------------------------------------- joint part
+_ROTATIONS: dict[tuple[int, ...], Walk] = {}  # one generated product per sequence of rotation axes (<= 40 kinds)
+
+
+def _rotation_fn(axes: tuple[int, ...]) -> Walk:
+    """``rot(C, S, O)``: ``O[..., i, k]`` = entry (i, k) of ``R_a0(q0) R_a1(q1) ...`` for coordinate axes ``axes``,
+    ``C[s]``/``S[s]`` the cosine and sine of the s-th angle: the walk's rotations (:func:`_rotate`) from the
+    identity, generated as straight-line code with the constants folded (a joint's first rotation costs nothing)."""
+    fn = _ROTATIONS.get(axes)
+    if fn is None:
+        code = _Code()
+        r: list[Entry] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        for s, k in enumerate(axes):
+            r = _rotate(code, r, k, f"C[{s}]", f"S[{s}]")
+        for i in range(3):
+            for k in range(3):
+                e = r[3 * i + k]
+                code.lines.append(f"    O[..., {i}, {k}] = {e!r}" if isinstance(e, float) else f"    O[..., {i}, {k}] = {e}")
+        src = "def rot(C, S, O):\n" + "\n".join(_allocate(code.lines, free=True)) + "\n"
+        namespace: dict[str, Any] = {}
+        exec(compile(src, f"<animkit.rig joint rotation {axes}>", "exec"), namespace)
+        fn = _ROTATIONS[axes] = namespace["rot"]
+        fn.__doc__ = src
+    return fn
+
+
+def _local_plan(model: DofModel) -> dict[str, Any]:
+    """Joints grouped by their sequence of rotation axes (and whether their frames are the identity), each group's
+    angle columns, pre / post rotations and pistons: what :func:`local_transforms` needs, cached on the model."""
+    hit = model._plans.get("local plan")
+    if hit is not None:
+        return hit  # type: ignore[no-any-return]
+    nj = model.n_joints
+    keys: dict[tuple[tuple[int, ...], bool], list[int]] = {}
+    for j in range(nj):
+        ds = range(int(model.joint_start[j]), int(model.joint_start[j + 1]))
+        axes = tuple(int(model.axis[d]) for d in ds if model.kind[d] == ROTATION)
+        keys.setdefault((axes, bool(model.plain[j])), []).append(j)
+    rows: list[int] = []
+    groups = []
+    for (axes, plain), js in keys.items():
+        idx = np.asarray(js, dtype=np.intp)
+        g = len(js)
+        col = len(rows)
+        for s in range(len(axes)):  # column block s: the s-th rotation angle of every joint of the group
+            for j in js:
+                rot = [d for d in range(int(model.joint_start[j]), int(model.joint_start[j + 1]))
+                       if model.kind[d] == ROTATION]
+                rows.append(int(model.source[rot[s]]))
+        sel: Any = slice(js[0], js[-1] + 1) if js == list(range(js[0], js[-1] + 1)) else idx
+        groups.append(dict(sel=sel, g=g, col=col, n=len(axes), fn=_rotation_fn(axes), plain=plain,
+                           pre=None if plain else np.array(model.pre_rotation[idx]),
+                           post=None if plain else np.array(model.post_rotation[idx])))
+    slide = np.flatnonzero(model.kind == SLIDE)
+    pj = model.joint[slide]
+    plan = dict(groups=groups, rows=np.asarray(rows, dtype=np.intp), pistons=pj,
+                piston_rows=np.asarray(model.source[slide], dtype=np.intp),
+                piston_axes=np.array(model.pre_rotation[pj][:, :, 0]), offsets=np.array(model.offsets),
+                levels=model_levels(model))
+    model._plans["local plan"] = plan
+    return plan
+
+
+def local_transforms(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """Every joint's ``parent_from_bone`` (n, J, 4, 4) of poses ``pf`` (n, J, 3) and translations ``tf``: the joint
+    part of the walk, ``T(offset + translation + slide) pre R_dofs post``, vectorized over the joints of each group
+    (same rotation axes) and the poses; computed in ``dtype``."""
+    plan = _local_plan(model)
+    n, nj = pf.shape[:2]
+    out = np.empty((n, nj, 4, 4), dtype=dtype)
+    out[..., 3, :3] = 0.0
+    out[..., 3, 3] = 1.0
+    flat = pf.reshape(n, 3 * nj)
+    rows = plan["rows"]
+    if rows.size:
+        ang = flat[:, rows]
+        if ang.dtype != dtype:
+            ang = ang.astype(dtype)
+        c, s = np.cos(ang), np.sin(ang)
+    for gr in plan["groups"]:
+        g, a, sel = gr["g"], gr["col"], gr["sel"]
+        cs = [c[:, a + g * k: a + g * (k + 1)] for k in range(gr["n"])] if gr["n"] else []
+        sn = [s[:, a + g * k: a + g * (k + 1)] for k in range(gr["n"])] if gr["n"] else []
+        if gr["plain"] and isinstance(sel, slice):
+            gr["fn"](cs, sn, out[:, sel, :3, :3])  # straight into the result
+            continue
+        r = np.empty((n, g, 3, 3), dtype=dtype)
+        gr["fn"](cs, sn, r)
+        out[:, sel, :3, :3] = r if gr["plain"] else gr["pre"] @ r @ gr["post"]
+    t = out[..., :3, 3]
+    t[...] = plan["offsets"] if tf is None else plan["offsets"] + tf
+    pj = plan["pistons"]
+    if pj.size:  # a piston slides along its DoF frame's x axis, R_rest A joint_axis
+        t[:, pj] += flat[:, plan["piston_rows"], None] * plan["piston_axes"]
+    return out
+
+
+def chain_in_place(levels: list[tuple[NDArray[np.intp], NDArray[np.int64]]], m: Array) -> Array:
+    """Turn ``parent_from_bone`` (..., J, 4, 4) into ``local_from_bone`` in place, one batched product per depth
+    (``levels`` from :func:`chain_levels`)."""
+    for idx, pidx in levels:
+        m[..., idx, :, :] = m[..., pidx, :, :] @ m[..., idx, :, :]
+    return m
+
+
+def fk_by_levels(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """``local_from_bone`` (n, J, 4, 4) as the chain of the joints' ``parent_from_bone`` (the definition of FK;
+    equal to the walk): few numpy calls whatever the number of poses, the fast form for a handful of poses."""
+    return chain_in_place(_local_plan(model)["levels"], local_transforms(model, pf, tf, dtype))
+
+
+def by_levels(n: int, nj: int, dtype: Any) -> bool:
+    """Whether ``n`` poses of ``nj`` joints go joint-vectorized (:func:`fk_by_levels`, :func:`local_transforms`)
+    rather than through the batch-last walk: from 2 to ``LEVELS_MAX`` poses (per dtype), where the walk's fixed
+    cost of one numpy call per entry still dominates (31 joints: 0.11 ms for 2 poses against 0.2 ms, 0.2 ms for 16
+    against 1 ms); one pose runs the walk on Python floats (as fast, no numpy call per joint)."""
+    return 1 < n <= LEVELS_MAX[np.dtype(dtype).type] and nj > 0
+
+
+def frames(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """``local_from_bone`` (n, J, 4, 4) of poses ``pf`` (n, J, 3) (translations ``tf`` or None), by the faster of
+    :func:`fk_by_levels` and :func:`walk` for this size."""
+    n, nj = pf.shape[:2]
+    if by_levels(n, nj, dtype):
+        return fk_by_levels(model, pf, tf, dtype)
+    return walk(model, pf, tf, dtype)[0]
+
+
+def frames_last(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """:func:`frames` batch-last, (J, 4, 4, n): the same values (the same form for this size), without the
+    walk's transposing copy."""
+    n, nj = pf.shape[:2]
+    if by_levels(n, nj, dtype):
+        return np.moveaxis(fk_by_levels(model, pf, tf, dtype), 0, -1)
+    return walk(model, pf, tf, dtype, last=True)[0]
+
+
+def parent_from_bone(model: DofModel, pf: Array, tf: Array | None, dtype: Any) -> Array:
+    """Every joint's ``parent_from_bone`` (n, J, 4, 4): :func:`local_transforms`, or the walk without chaining for
+    large batches (its batch-last chunks stay in cache)."""
+    n, nj = pf.shape[:2]
+    if by_levels(n, nj, dtype):
+        return local_transforms(model, pf, tf, dtype)
+    return walk(model, pf, tf, dtype, chain=False)[0]
 
 
 # --------------------------------------------------------------------------------------------- chaining
@@ -314,6 +476,14 @@ def chain_levels(par: NDArray[np.int64]) -> list[tuple[NDArray[np.intp], NDArray
         idx = np.flatnonzero(depth == d)
         out.append((idx, par[idx]))
     return out
+
+
+def model_levels(model: DofModel) -> list[tuple[NDArray[np.intp], NDArray[np.int64]]]:
+    """:func:`chain_levels` of the model's hierarchy, cached on the model."""
+    hit = model._plans.get("levels")
+    if hit is None:
+        hit = model._plans["levels"] = chain_levels(np.asarray(model.parents, dtype=np.int64))
+    return hit
 
 
 def chain(par: NDArray[np.int64], m: Array) -> Array:
@@ -333,7 +503,11 @@ def quaternion_locals(rest_axes: Array, axes: Array, offsets: Array, qf: Array, 
     """
     n, nj = qf.shape[:2]
     out = np.zeros((n, nj, 4, 4), dtype=dtype)
-    out[..., :3, :3] = rest_axes @ matrix_from_quat(qf.astype(float)) @ np.swapaxes(axes, -1, -2)
+    r = matrix_from_quat(qf.astype(float))
+    eye = np.broadcast_to(np.eye(3), np.shape(axes))
+    if not (np.array_equal(rest_axes, eye) and np.array_equal(axes, eye)):  # BVH rigs: the quaternion's matrix
+        r = rest_axes @ r @ np.swapaxes(axes, -1, -2)
+    out[..., :3, :3] = r
     out[..., :3, 3] = offsets if tf is None else offsets + tf
     out[..., 3, 3] = 1
     return out

@@ -29,10 +29,11 @@ _BLOCK = 1 << 22
 #: The compiled LBS family (:mod:`animkit.skinning._numba`); a unit of work is one vertex in one frame.
 #: Measured by ``python benchmarks/run.py backend`` (5000 vertices, 4 influences of 31 bones, 100 frames,
 #: float64) on the shared 2-core machine at load ~4.5: numpy 2.7e-7 s and numba 2.3e-8 s per unit, 3.5 s to
-#: compile cold, 1.2 s to load from numba's disk cache (beyond ``import numba``).
+#: compile cold, 0.035 s to load from numba's disk cache beyond numba's runtime start (``backend.RUNTIME_SECONDS``, paid once per
+#: process).
 LBS_KERNEL = _backend.Kernel(
     name="skinning.lbs", module="animkit.skinning._numba", numpy_seconds=2.7e-7, numba_seconds=2.3e-8,
-    compile_seconds=3.5, load_seconds=1.2, min_work=0.0)
+    compile_seconds=3.5, load_seconds=0.035, min_work=0.0)
 
 
 @overload
@@ -116,7 +117,7 @@ def _linear_blend_skinning(
     skin_matrices: ArrayLike | None,
     normals: ArrayLike | None,
     backend: str | None,
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     verts, weights, mats, nrm, batch, dtype = prepare(vertices, joint_indices, joint_weights, skin_matrices, normals)
     n_v = verts.shape[-2]
     n_j = mats.shape[-3]
@@ -202,6 +203,27 @@ def _lbs_numpy(
     return out, out_n
 
 
+@overload
+def skin(
+    vertices: ArrayLike,
+    weights: SkinWeights,
+    skin_matrices: ArrayLike,
+    *,
+    normals: None = None,
+    method: Method = "lbs",
+    backend: str | None = None,
+) -> NDArray[Any]: ...
+@overload
+def skin(
+    vertices: ArrayLike,
+    weights: SkinWeights,
+    skin_matrices: ArrayLike,
+    *,
+    normals: ArrayLike,
+    method: Method = "lbs",
+    backend: str | None = None,
+) -> tuple[NDArray[Any], NDArray[Any]]: ...
+@overload
 def skin(
     vertices: ArrayLike,
     weights: SkinWeights,
@@ -210,7 +232,16 @@ def skin(
     normals: ArrayLike | None = None,
     method: Method = "lbs",
     backend: str | None = None,
-) -> Any:
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]: ...
+def skin(
+    vertices: ArrayLike,
+    weights: SkinWeights,
+    skin_matrices: ArrayLike,
+    *,
+    normals: ArrayLike | None = None,
+    method: Method = "lbs",
+    backend: str | None = None,
+) -> NDArray[Any] | tuple[NDArray[Any], NDArray[Any]]:
     """Skin ``vertices`` with ``weights`` by ``method="lbs"`` (linear blend) or ``"dqs"`` (dual quaternions).
 
     Same arguments and results as :func:`linear_blend_skinning` / :func:`dual_quaternion_skinning`: positions

@@ -270,7 +270,10 @@ def test_a_bvh_load_imports_no_heavy_module() -> None:
 def test_policy_keeps_one_fresh_cmu_load_on_numpy_and_switches_in_a_long_process(
         monkeypatch: pytest.MonkeyPatch, on_disk: bool) -> None:
     """With the measured io.bvh_frames costs: one 34 MB file stays on numpy (readying numba costs more than it
-    would save), cached or not; the compiled parser takes over once a process has read a few such files."""
+    would save), cached or not; the compiled parser takes over once the saving on the files read so far covers
+    readying it (the ski-rental rule of animkit.backend)."""
+    import math
+
     from animkit.io._bvh_read import FRAMES_KERNEL
 
     monkeypatch.delenv(backend.ENV_VAR, raising=False)
@@ -279,9 +282,12 @@ def test_policy_keeps_one_fresh_cmu_load_on_numpy_and_switches_in_a_long_process
     backend._reset()
     try:
         size = 34_114_930  # the MOTION text of the 45,110-frame CMU file
-        choices = [backend.choose(FRAMES_KERNEL, size) for _ in range(6)]
-        assert choices[0] == "numpy"
-        assert "numba" in choices and choices.index("numba") <= (2 if on_disk else 4)
+        ready = backend.readying_seconds(FRAMES_KERNEL)
+        saving = size * (FRAMES_KERNEL.numpy_seconds - FRAMES_KERNEL.numba_seconds)
+        assert ready > saving  # one file: not worth it, in a fresh process or one that imported numba already
+        expected = math.ceil(ready / saving) - 1  # index of the first call that switches
+        choices = [backend.choose(FRAMES_KERNEL, size) for _ in range(expected + 2)]
+        assert choices[0] == "numpy" and choices.index("numba") == expected
         assert backend.choose(FRAMES_KERNEL, 100_000) == "numpy"  # below min_work: never worth the call
     finally:
         backend._reset()

@@ -418,13 +418,13 @@ def _parse_motion_header(rd: _LineReader, path: str) -> tuple[int, float]:
 
 _BLOCK = 1 << 20  # bytes of frame lines parsed at once (peak memory is a few times this, never the file)
 # work unit: bytes of frame text (the whole read_bvh call per byte); measured by `python benchmarks/run.py backend`
-# on the 2-core benchmark machine (7.7 MB CMU text), load average 3.2 (`import numba` 0.18 s in that run): numpy
-# 1.6e-8 s/B (the vectorized parser), numba 3.4e-9 s/B, a cold compile 1.1 s, a load from numba's disk cache
-# 0.42 s (at load 7 every figure was about twice that, the ratios the same).  So a fresh process reading one 34 MB
-# CMU file stays on numpy (numba would save ~0.43 s; readying it costs ~0.75 s), and once a process has read
-# ~60 MB of frame text (a second big file, a batch) the compiled parser pays and takes over.
-FRAMES_KERNEL = _backend.Kernel("io.bvh_frames", "animkit.io._bvh_numba", numpy_seconds=1.6e-8,
-                                numba_seconds=3.4e-9, compile_seconds=1.1, load_seconds=0.45, min_work=200_000)
+# on the 2-core benchmark machine (10 MB CMU text, load average 2.7; import numba 0.20 s and the runtime start
+# 0.57 s in that run): numpy 1.7e-8 s/B (the vectorized parser), numba 3.7e-9 s/B, a cold compile 0.6 s and a load
+# from numba's disk cache 0.02 s beyond the runtime start.  So one 34 MB CMU file in a fresh process stays on
+# numpy (numba would save ~0.45 s; importing it and starting its runtime cost more), and a process that keeps
+# reading (a batch, the editor) moves to the compiled parser once the saving covers backend.readying_seconds.
+FRAMES_KERNEL = _backend.Kernel("io.bvh_frames", "animkit.io._bvh_numba", numpy_seconds=1.7e-8,
+                                numba_seconds=3.7e-9, compile_seconds=0.6, load_seconds=0.02, min_work=200_000)
 
 
 class _MotionSink:

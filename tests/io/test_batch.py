@@ -266,6 +266,55 @@ def test_interrupt_cancels_and_leaves_no_half_file(tmp_path: Path, dask_cli_clus
     assert len(lines) == 1 and json.loads(lines[0])["status"] == "ok"
 
 
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_ctrl_c_stops_the_local_cluster_and_leaves_no_half_file(tmp_path: Path) -> None:
+    """A real Ctrl-C (SIGINT to the command's whole process group, as a terminal sends it) on `animkit batch`
+    with its default local cluster: exit 130 with one line, whole outputs only, no temp file, no worker left."""
+    inp = tmp_path / "in"
+    files = variations(inp, 24, src=MAX, frames=900)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "animkit.cli.main", "batch", str(inp), "--out", str(out), "--workers", "1",
+           "--quiet"]
+    proc = subprocess.Popen(cmd, env=env(), start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            m = out / "manifest.jsonl"
+            if m.exists() and len(m.read_text().splitlines()) >= 2:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the run ended before it could be interrupted"
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        _kill_now(proc)
+    text = err.decode()
+    assert proc.returncode == 130 and "animkit: interrupted" in text and "Traceback" not in text, text
+    deadline = time.monotonic() + 30
+    while _group_alive(proc.pid) and time.monotonic() < deadline:  # the cluster's processes go with it
+        time.sleep(0.1)
+    assert not _group_alive(proc.pid), "worker processes outlived the interrupted command"
+    done = read_manifest(out / "manifest.jsonl")
+    assert 2 <= len(done) < len(files)
+    for r in done.values():
+        assert load_bake(out / r["output"])["positions"].shape == (900, 31, 3)
+    assert not list(out.rglob("*.tmp"))
+    # a task already running when the command stopped may finish its file (whole, not in the manifest: --resume
+    # bakes it again); nothing else is written
+    written = {p.name for p in out.glob("*.npz")}
+    assert {r["output"] for r in done.values()} <= written
+    for name in written:
+        assert load_bake(out / name)["positions"].shape == (900, 31, 3)
+
+
 @pytest.mark.parametrize(
     ("make", "match"),
     [(lambda d: [str(d / "nothing-*.bvh")], "no .bvh / .gltf / .glb files match"),

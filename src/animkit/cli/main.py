@@ -71,8 +71,8 @@ def main(argv: list[str] | None = None) -> Any:
         warnings.showwarning = _show_warning_one_line
     try:
         return cli.main(args=args, prog_name="animkit", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("animkit: aborted", err=True)
+    except click.exceptions.Abort:  # click's form of Ctrl-C (and of an aborted prompt)
+        click.echo("\nanimkit: interrupted", err=True)
         sys.exit(130)
     except click.UsageError as err:
         # one line for every command's bad options / arguments; a bare group's own help stays as it is

@@ -416,7 +416,9 @@ def _connect(distributed: Any, scheduler: str | None, workers: int | None, timeo
     # worker processes forked from a server that has imported the bake once (where the platform has one): the
     # imports are paid once, not per worker, and a cluster starts in a fraction of a second after the first
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+    # the workers ignore a terminal's Ctrl-C (it reaches the whole process group): the command stops them
+    with dask.config.set({"distributed.worker.multiprocessing-method": method,
+                          "distributed.worker.preload": ["animkit.io._batch_signals"]}):
         if method == "forkserver":
             from distributed.utils import get_mp_context
 

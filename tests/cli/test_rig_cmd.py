@@ -266,3 +266,38 @@ def test_info_missing_argument_is_one_line(capsys):
     code, _, err = run(capsys, "info")
     assert code == 2
     assert err.strip().startswith("animkit: error:") and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("matrices", [False, True])
+def test_gltf_bake_progress_has_stages_that_end_complete(capsys, tmp_path, monkeypatch, matrices):
+    """A glTF bake's bar is never empty: reading the file and sampling its animation (or baking every node with
+    --matrices) are stages with totals, each ending complete, and the schema bake's forward kinematics counts the
+    rows written (Fox "Survey", 3.4 s at 30 fps: 104 rows with the end key)."""
+    from rich.progress import Progress
+
+    import animkit.cli.rig_cmd as rc
+
+    monkeypatch.setattr(rc, "_PROGRESS_BYTES", 0)
+    calls = []
+    real_update = Progress.update
+
+    def update(self, task_id, **kw):
+        calls.append((self.tasks[task_id].description, kw))
+        return real_update(self, task_id, **kw)
+
+    monkeypatch.setattr(Progress, "update", update)
+    fox = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
+    out = tmp_path / "o.npz"
+    extra = ["--matrices"] if matrices else ["--animation", "Survey"]
+    code, _, err = run(capsys, "bake", str(fox), "--out", str(out), *extra)
+    assert code == 0, err
+    stages = {d for d, _ in calls}
+    want = {"baking glTF nodes"} if matrices else {"reading glTF", "forward kinematics"}
+    assert want <= stages, stages
+    for stage in want:
+        got = [kw for d, kw in calls if d == stage]
+        done = [kw["completed"] for kw in got]
+        assert done == sorted(done) and done[-1] == got[-1]["total"] > 0, stage
+    if not matrices:
+        rows = np.load(out)["positions"].shape[0]
+        assert [kw for d, kw in calls if d == "forward kinematics"][-1]["total"] == rows

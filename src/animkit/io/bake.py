@@ -301,12 +301,18 @@ def _read_motion(path: Path, options: BakeOptions, progress: Progress | None) ->
     from ._gltf_convert import motion_from_document
     from ._gltf_read import read_document
 
+    if progress is not None:  # the glTF stages: reading the file, then sampling its animation
+        progress("reading glTF", 0, 2)
     doc = read_document(path)
+    if progress is not None:
+        progress("reading glTF", 1, 2)
     if not doc.skins:
         raise InvalidInputError(f"{path.name} has no skin, so no skeleton to bake as joints (matrices bakes "
                                 "every node)")
     motion = motion_from_document(doc, skin=options.skin, animation=options.animation,
                                   fps=30.0 if options.fps is None else options.fps)
+    if progress is not None:
+        progress("reading glTF", 2, 2)
     return _Source(motion, np.zeros(0, dtype=np.int64), np.zeros((0, 3)), (), path.name)
 
 
@@ -605,7 +611,12 @@ def _bake_matrices(path: Path, opts: BakeOptions, progress: Progress | None) -> 
         from .gltf import bake as gltf_bake
 
         times = None if opts.times is None else np.array(opts.times, dtype=float)
-        return gltf_bake(path, opts.animation, times, opts.fps)
+        if progress is not None:
+            progress("baking glTF nodes", 0, 1)
+        baked = gltf_bake(path, opts.animation, times, opts.fps)
+        if progress is not None:
+            progress("baking glTF nodes", 1, 1)
+        return baked
     if opts.fps is not None or opts.times is not None or opts.animation is not None:
         raise InvalidInputError("animation / times / fps with matrices are for glTF; use frames or start/end/step")
     from .bvh import read_bvh

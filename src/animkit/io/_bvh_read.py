@@ -417,9 +417,14 @@ def _parse_motion_header(rd: _LineReader, path: str) -> tuple[int, float]:
 
 
 _BLOCK = 1 << 20  # bytes of frame lines parsed at once (peak memory is a few times this, never the file)
-# work unit: bytes of frame text; measured on the 2-core benchmark machine (45,110-frame CMU file, 34 MB)
-FRAMES_KERNEL = _backend.Kernel("io.bvh_frames", "animkit.io._bvh_numba", numpy_seconds=8e-9,
-                                numba_seconds=1.5e-9, compile_seconds=1.5, load_seconds=0.05, min_work=200_000)
+# work unit: bytes of frame text (the whole read_bvh call per byte); measured by `python benchmarks/run.py backend`
+# on the 2-core benchmark machine (10 MB CMU text, load average 2.7; import numba 0.20 s and the runtime start
+# 0.57 s in that run): numpy 1.7e-8 s/B (the vectorized parser), numba 3.7e-9 s/B, a cold compile 0.6 s and a load
+# from numba's disk cache 0.02 s beyond the runtime start.  So one 34 MB CMU file in a fresh process stays on
+# numpy (numba would save ~0.45 s; importing it and starting its runtime cost more), and a process that keeps
+# reading (a batch, the editor) moves to the compiled parser once the saving covers backend.readying_seconds.
+FRAMES_KERNEL = _backend.Kernel("io.bvh_frames", "animkit.io._bvh_numba", numpy_seconds=1.7e-8,
+                                numba_seconds=3.7e-9, compile_seconds=0.6, load_seconds=0.02, min_work=200_000)
 
 
 class _MotionSink:
@@ -505,6 +510,7 @@ def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int, sink: _Moti
     if _backend.choose(FRAMES_KERNEL, _BLOCK if left is None else left, backend) == "numba":
         from ._bvh_numba import parse_block as kernel
     done = 0
+    scratch: dict[str, NDArray[Any]] = {}  # the vectorized parser's work arrays, reused block to block
     pending: tuple[bytes, int, int] | None = None  # lines read but not parsed yet
     while done < n_frames:
         got = pending if pending is not None else rd.read_block(_BLOCK)
@@ -523,6 +529,8 @@ def _parse_frames(rd: _LineReader, path: str, n_frames: int, C: int, sink: _Moti
             got_rows, status = kernel(np.frombuffer(block, dtype=np.uint8), C, buf)
             if status == 0:
                 rows = buf[:got_rows]
+        if rows is None and not _blank(block):
+            rows = _parse_plain(block, C, scratch)
         if rows is None and not _blank(block):
             rows = _parse_rows(block)
             if rows is not None and rows.shape[1] != C:
@@ -559,6 +567,115 @@ def _warn_extra_lines(block: bytes, first_line: int, path: str, n_frames: int) -
 def _blank(block: bytes) -> bool:
     """Only whitespace (``isspace`` stops at the first other byte; ``strip`` would copy the block)."""
     return not block or block.isspace()
+
+
+_POW10 = np.array([10.0 ** k for k in range(16)])
+_IPOW10 = np.array([10 ** k for k in range(16)], dtype=np.int64)
+
+
+def _scratch(scratch: dict[str, NDArray[Any]], name: str, size: int, dtype: Any) -> NDArray[Any]:
+    """A work array of ``size`` items kept in ``scratch`` for the next block (grown when too small): a fresh
+    array per block would fault its pages in again each time, which cost more than the parsing itself."""
+    a = scratch.get(name)
+    if a is None or a.size < size:
+        a = np.empty(size + size // 8, dtype=dtype)  # (blocks differ by a line or so: little headroom)
+        scratch[name] = a
+    return a[:size]
+
+
+def _parse_plain(block: bytes, C: int, scratch: dict[str, NDArray[Any]] | None = None) -> Array | None:
+    """The frame rows (n, C) of ``block`` when every number is plain, ``[+-]digits[.digits]`` with at most 15
+    digits, separated by spaces or tabs, every line holding exactly C numbers or none; else None (the caller then
+    uses :func:`_parse_rows`).
+
+    Vectorized over the block (no per-number Python or C-library call): a number's digits form an integer
+    ``m < 10**15`` (exact in float64) and its ``k`` digits after the point make ``10**k`` exact too, so one IEEE
+    division ``m / 10**k`` is the correctly rounded value of the decimal: bit for bit what ``float()``, strtod
+    and ``np.loadtxt`` return (Clinger's fast path, the same rule as the compiled twin in ``_bvh_numba``).
+    With ``scratch`` (one dict per file) the work arrays are reused from block to block, and the rows returned
+    live in it: valid until the next call.
+    """
+    b = np.frombuffer(block, dtype=np.uint8)
+    n = b.size
+    if n == 0 or C <= 0:
+        return None
+    keep = scratch is not None
+    work: dict[str, NDArray[Any]] = scratch if scratch is not None else {}
+    padded = _scratch(work, "padded", n + 2, bool)
+    padded[0] = padded[-1] = False
+    in_token = padded[1:-1]
+    np.greater(b, 32, out=in_token)
+    flag = _scratch(work, "flag", n + 1, bool)
+    byte = _scratch(work, "byte", n, np.uint8)
+    is_digit = _scratch(work, "digit", n, bool)
+    np.less_equal(np.subtract(b, 48, out=byte), 9, out=is_digit)  # uint8 wraps: only '0'..'9' stay below 10
+    is_dot = _scratch(work, "dot", n, bool)
+    np.equal(b, 46, out=is_dot)
+
+    def count(code: int) -> int:
+        return int(np.count_nonzero(np.equal(b, code, out=flag[:n])))
+
+    n_digits = int(np.count_nonzero(is_digit))
+    n_dots = int(np.count_nonzero(is_dot))
+    n_signs = count(45) + count(43)
+    n_space = count(32) + count(9)
+    newlines = np.flatnonzero(np.equal(b, 10, out=flag[:n]))
+    n_space += newlines.size
+    # every byte is a digit, '.', '-', '+', a space, a tab or a newline (no exponent, nan, '#', \v, \f, ...)
+    if n_digits + n_dots + n_signs + n_space != n or int(np.count_nonzero(in_token)) != n - n_space:
+        return None
+    edges = np.flatnonzero(np.not_equal(padded[1:], padded[:-1], out=flag))
+    starts, ends = edges[0::2], edges[1::2]  # tokens [start, end)
+    T = starts.size
+    if T == 0 or T % C:
+        return None
+    # row r is tokens r*C .. r*C+C-1: they must share one line, and rows must lie on distinct lines
+    first = np.searchsorted(newlines, starts[::C])
+    if (first != np.searchsorted(newlines, ends[C - 1::C] - 1)).any() or (np.diff(first) <= 0).any():
+        return None
+    lead = b[starts]
+    negative = lead == 45
+    signed = negative | (lead == 43)
+    if int(np.count_nonzero(signed)) != n_signs:  # a sign anywhere but in front of a number
+        return None
+    digits = np.subtract(ends, starts, out=_scratch(work, "digits", T, np.intp))
+    digits -= signed
+    dotted = None
+    if n_dots:
+        # dots per token: the running count of dots at each token's last byte, differenced (no dot between
+        # tokens); counted modulo 256 (one byte per byte of text), which still tells every token of one dot from
+        # the others: the tokens found must hold all n_dots dots
+        running = np.cumsum(is_dot.view(np.uint8), dtype=np.uint8, out=byte)
+        per = np.diff(running[ends - 1], prepend=np.uint8(0))
+        dotted = np.flatnonzero(per)
+        if dotted.size != n_dots:  # a token with two dots
+            return None
+        digits[dotted] -= 1
+    if int(digits.min()) < 1 or int(digits.max()) > 15:
+        return None
+    # m: each digit times 10**(digits after it in its number), summed per number as a difference of one int64
+    # running sum (wrap-around cancels in the difference: every m is below 10**15).  The powers are a running sum
+    # too: -1 from digit to digit, and at each number's first digit a jump to its digit count minus one.
+    last = np.cumsum(digits, out=_scratch(work, "last", T, np.intp))
+    firsts = np.subtract(last, digits, out=_scratch(work, "firsts", T, np.intp))
+    last -= 1
+    power = _scratch(work, "power", n_digits, np.intp)
+    power.fill(-1)
+    power[firsts] = digits - 1
+    np.cumsum(power, out=power)
+    weight = np.take(_IPOW10, power, out=_scratch(work, "weight", n_digits, np.int64))
+    values = np.compress(is_digit, b, out=_scratch(work, "values", n_digits, np.uint8))
+    values -= 48
+    weight *= values
+    total = np.take(np.cumsum(weight, out=weight), last, out=_scratch(work, "total", T, np.int64))
+    m = _scratch(work, "m", T, np.float64) if keep else np.empty(T)
+    m[0] = total[0]
+    np.subtract(total[1:], total[:-1], out=m[1:])
+    if dotted is not None:
+        m[dotted] /= _POW10[ends[dotted] - np.flatnonzero(is_dot) - 1]
+    if n_signs:
+        np.negative(m, out=m, where=negative)
+    return m.reshape(-1, C)
 
 
 def _parse_rows(block: bytes) -> Array | None:

@@ -51,3 +51,24 @@ def test_step_and_linear_floats_are_the_splines_kinds():
                 continue
             t = np.concatenate([np.linspace(s.input[0] - 1, s.input[-1] + 1, 97), s.input])
             assert np.array_equal(sample_sampler(s, t), make(kind, s.input, s.output)(t)), name
+
+
+def test_sampler_curve_is_built_once_for_read_only_keys_and_never_stale() -> None:
+    """The reader's samplers (read-only arrays) keep their curve between calls; a sampler with writable arrays
+    is rebuilt on each call, so keys edited in place are what it samples."""
+    from animkit.io.gltf import GltfSampler
+
+    tk = np.array([0.0, 1.0, 3.0])
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0], [3.0, 2.0, 1.0]])
+    ro = GltfSampler(tk.copy(), v.copy())
+    ro.input.flags.writeable = False
+    ro.output.flags.writeable = False
+    first = sample_sampler(ro, np.array([0.5, 2.0]))
+    np.testing.assert_allclose(first, [[0.5, 1.0, 1.5], [2.0, 2.0, 2.0]], atol=1e-15)
+    assert ro.__dict__.get("_curve") is not None
+    np.testing.assert_array_equal(sample_sampler(ro, np.array([0.5, 2.0])), first)
+    rw = GltfSampler(tk.copy(), v.copy())
+    np.testing.assert_allclose(sample_sampler(rw, np.array([0.5])), [[0.5, 1.0, 1.5]], atol=1e-15)
+    rw.output[1] = [10.0, 20.0, 30.0]
+    np.testing.assert_allclose(sample_sampler(rw, np.array([0.5])), [[5.0, 10.0, 15.0]], atol=1e-15)
+    assert "_curve" not in rw.__dict__

@@ -57,6 +57,25 @@ def trs_matrices(t: Any, q: Any, s: Any) -> Array:
     return m
 
 
+def _sampler_curve(s: GltfSampler) -> Any:
+    """The sampler's curve through the one curve core, built once per sampler whose arrays are read-only (as
+    the reader leaves them: keys cannot change under the cached curve); a sampler with writable arrays gets a
+    fresh curve each call."""
+    hit = s.__dict__.get("_curve")
+    if hit is not None:
+        return hit
+    tk, v = s.input, s.output
+    if s.interpolation == "CUBICSPLINE" and tk.size > 1:
+        assert s.in_tangents is not None and s.out_tangents is not None
+        curve = make("hermite", tk, v, tangents=s.out_tangents, in_tangents=s.in_tangents)
+    else:
+        curve = make("step" if s.interpolation == "STEP" else "linear", tk, v)
+    arrays = (tk, v, s.in_tangents, s.out_tangents)
+    if all(a is None or not a.flags.writeable for a in arrays):
+        object.__setattr__(s, "_curve", curve)  # a cache beside the frozen fields (not part of eq or repr)
+    return curve
+
+
 def sample_sampler(s: GltfSampler, times: Array, rotation: bool = False) -> Array:
     """Values (T, C) of sampler ``s`` at ``times`` (T,) seconds, per the glTF spec.
 
@@ -79,12 +98,7 @@ def sample_sampler(s: GltfSampler, times: Array, rotation: bool = False) -> Arra
         on = u == 0.0
         out[on] = v[i][on]
         return out
-    if s.interpolation == "CUBICSPLINE" and k > 1:
-        assert s.in_tangents is not None and s.out_tangents is not None
-        curve = make("hermite", tk, v, tangents=s.out_tangents, in_tangents=s.in_tangents)
-    else:
-        curve = make("step" if s.interpolation == "STEP" else "linear", tk, v)
-    out = curve(t)
+    out = _sampler_curve(s)(t)
     return quat_normalize(out) if rotation and (s.interpolation != "STEP" or k == 1) else out
 
 
@@ -198,21 +212,3 @@ def skin_vertices(vertices: Array, joints: NDArray[np.int64], weights: Array, sk
     from ..skinning import linear_blend_skinning
 
     return np.asarray(linear_blend_skinning(vertices, joints, weights, skin_matrices), dtype=np.float64)
-    # blend the matrices per vertex (T, V, 3, 4), then apply; chunks over T bound the memory to ~32 MB
-    nt = skin_matrices.shape[0]
-    nv = joints.shape[0]
-    out = np.empty((nt, nv, 3))
-    step = max(1, (32 << 20) // max(1, nv * 96))
-    for a in range(0, nt, step):
-        s = skin_matrices[a : a + step, :, :3, :]
-        m = np.zeros((s.shape[0], nv, 3, 4))
-        for k in range(joints.shape[1]):
-            m += weights[None, :, k, None, None] * s[:, joints[:, k]]
-        v = vertices if vertices.ndim == 2 else vertices[a : a + step]
-        sub = "vj" if v.ndim == 2 else "tvj"
-        out[a : a + step] = np.einsum(f"tvij,{sub}->tvi", m[..., :3], v) + m[..., 3]
-    none = weights.sum(axis=1) <= 0
-    if none.any():
-        v = np.broadcast_to(vertices, (nt, nv, 3))
-        out[:, none] = v[:, none]
-    return out

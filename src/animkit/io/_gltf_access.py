@@ -55,6 +55,9 @@ class _Ctx:
         warnings.warn(f"{self.path or '<input>'} at {pointer}: {msg}", GltfWarning, stacklevel=4)
 
 
+_KINDS: dict[str, type] = {"str": str, "list": list, "dict": dict, "bool": bool}
+
+
 def _get(ctx: _Ctx, obj: Any, key: str, ptr: str, kind: str, default: Any = None, required: bool = False) -> Any:
     """Typed field access: kind is 'int' (>= 0), 'num', 'str', 'list', 'dict', 'bool'."""
     if not isinstance(obj, dict):
@@ -64,17 +67,15 @@ def _get(ctx: _Ctx, obj: Any, key: str, ptr: str, kind: str, default: Any = None
             raise ctx.err(f"required field {key!r} is missing", ptr)
         return default
     v = obj[key]
-    p = f"{ptr}/{key}"
-    ok = {
-        "int": isinstance(v, int) and not isinstance(v, bool) and v >= 0,
-        "num": isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
-        "str": isinstance(v, str),
-        "list": isinstance(v, list),
-        "dict": isinstance(v, dict),
-        "bool": isinstance(v, bool),
-    }[kind]
+    if kind == "int":
+        ok = isinstance(v, int) and not isinstance(v, bool) and v >= 0
+    elif kind == "num":
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    else:
+        ok = isinstance(v, _KINDS[kind])
     if not ok:
         want = {"int": "a non-negative integer", "num": "a finite number"}.get(kind, f"a {kind}")
+        p = f"{ptr}/{key}"
         raise ctx.err(f"{key} must be {want}, got {v!r:.60}", p)
     return v
 

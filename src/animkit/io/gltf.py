@@ -26,7 +26,7 @@ import os
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -64,7 +64,10 @@ from ._gltf_types import (
     GltfSkin,
     GltfTexture,
 )
-from .scene import Scene
+from .scene import LazyClips, Scene
+
+if TYPE_CHECKING:
+    from ..animation import Clip
 
 __all__ = [
     "MAX_SAMPLE_BYTES",
@@ -408,7 +411,8 @@ def load_scene(
                 None if sk is None else sk.inverse_bind_matrices, nd.skin,
                 None if sk is None else sk.joints, pr.morph_positions, pr.morph_normals, mw,
             ))
-    clips = clips_from_document(doc, joints)
+    # built on first use (what a caller that reads only meshes or skeletons does not pay for)
+    clips: list[Clip] = LazyClips(len(doc.animations), lambda: clips_from_document(doc, joints))
     sampled = _SampledAnimations(doc, sample_fps)
     springs = None
     if skeletons and "VRMC_springBone" in ((doc.json or {}).get("extensions") or {}):

@@ -38,9 +38,16 @@
         const rows = new Set((ak.doc.rows || []).map((r) => r.id));
         ak.keySel = ak.keySel.filter((k) => rows.has(k[0]));
       }
-      draw();
+      drawSoon();
     }
     hideBridge();
+  }
+  // state updates (every frame during playback) redraw the panel once per animation frame at most
+  let drawQueued = false;
+  function drawSoon() {
+    if (drawQueued) return;
+    drawQueued = true;
+    requestAnimationFrame(() => { drawQueued = false; draw(); });
   }
 
   // ------------------------------------------------------------------ the bridge
@@ -206,24 +213,34 @@
     window.addEventListener("mouseup", onUp, true);
     canvas.addEventListener("wheel", (e) => { e.preventDefault(); e.stopPropagation(); zoom(e); }, {passive: false});
     canvas.addEventListener("dblclick", (e) => { e.stopPropagation(); fitY = null; draw(); });
-    window.addEventListener("resize", draw);
+    window.addEventListener("resize", () => { sizeCache = null; draw(); });
   }
 
   // geometry of the drawing area
   const L = 46, R = 10, T = 8, B = 20, LABELS = 110;
   let fitY = null;  // [lo, hi] of the graph's value axis, null: fit
-  function size() {
-    let right = 0;
-    for (const el of document.querySelectorAll("div")) {  // leave viser's control panel uncovered
-      const st = el.style;
+  // The panel leaves viser's control panel uncovered.  Finding that panel scans the page's text, so the element
+  // is remembered while it stays in the page, and the size is measured at most every 100 ms (and on resize).
+  let sidePanel = null;
+  let sizeCache = null;
+  function findSidePanel() {
+    if (sidePanel && sidePanel.isConnected) return sidePanel;
+    sidePanel = null;
+    for (const el of document.querySelectorAll("div")) {
       if (el.textContent && el.textContent.startsWith("animkit editor") && el.getBoundingClientRect().width > 200) {
-        right = Math.max(right, window.innerWidth - el.getBoundingClientRect().left);
+        sidePanel = el;
         break;
       }
-      if (st === undefined) break;
     }
+    return sidePanel;
+  }
+  function size() {
+    if (sizeCache && performance.now() - sizeCache.at < 100) return sizeCache;
+    const el = findSidePanel();
+    let right = el ? window.innerWidth - el.getBoundingClientRect().left : 0;
     right = Math.min(Math.max(right, 0), window.innerWidth * 0.6);
-    return {w: Math.max(200, window.innerWidth - right - 8), h: H - 26};
+    sizeCache = {w: Math.max(200, window.innerWidth - right - 8), h: H - 26, at: performance.now()};
+    return sizeCache;
   }
   function xRange() {
     const d = ak.doc;

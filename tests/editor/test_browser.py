@@ -469,3 +469,32 @@ def test_second_tab_is_read_only(editor: EditorServer, page: Any) -> None:
         context.close()
     wait_for(lambda: len(editor.server.get_clients()) == 1, what="the second tab to leave")
     assert editor.editor_client == first
+
+
+def _webgl_attributes(page: Any) -> dict[str, Any]:
+    return page.evaluate("""() => {
+        const c = [...document.querySelectorAll('canvas')].find(c => c.id !== 'animkit-canvas' && c.width > 0);
+        return c.getContext('webgl2').getContextAttributes(); }""")
+
+
+def test_antialias_auto_is_off_on_software_webgl(editor: EditorServer, page: Any) -> None:
+    # headless Chromium with --disable-gpu renders WebGL with SwiftShader: "auto" drops multisampling there
+    gl = page.evaluate("animkit.gl")
+    assert "swiftshader" in gl["renderer"].lower() and gl["software"] is True
+    assert gl["antialias"] is False
+    assert _webgl_attributes(page)["antialias"] is False
+
+
+def test_antialias_on_keeps_multisampling(page: Any, tmp_path: Path) -> None:
+    st = EditorState.from_default(ik_backend="numpy")
+    srv = EditorServer(st, environment_map=False, warm_numba=False, root=tmp_path, antialias="on")
+    pg = page.context.browser.new_page(viewport=VIEW)  # the module's browser (one Playwright per thread)
+    try:
+        pg.goto(srv.url, timeout=TIMEOUT_MS)
+        pg.wait_for_function("window.animkit && animkit.gl.antialias !== null", timeout=TIMEOUT_MS)
+        assert pg.evaluate("animkit.config") == {"antialias": "on"}
+        assert pg.evaluate("animkit.gl.antialias") is True
+        assert _webgl_attributes(pg)["antialias"] is True
+    finally:
+        pg.close()
+        srv.close()

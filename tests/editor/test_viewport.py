@@ -132,3 +132,13 @@ def test_one_gizmo_at_a_time(humanoid: EditorServer) -> None:
         with pytest.raises(Exception, match="does not translate"):
             srv.set_gizmo("translate")
         assert shown() == (False, False, False)
+
+
+def test_antialias_option_is_checked_and_passed_to_the_page() -> None:
+    from animkit.editor.page import PageAddon
+    from animkit.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="antialias"):
+        EditorServer(EditorState.from_default(ik_backend="numpy"), antialias="fast", warm_numba=False)
+    js = PageAddon({"antialias": "off"}).js.decode()
+    assert js.startswith('window.animkitConfig = {"antialias":"off"};\n')

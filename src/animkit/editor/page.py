@@ -48,9 +48,13 @@ def _viser_index() -> bytes:
 
 
 class PageAddon:
-    """Serves viser's page with the editor's script in it, and the script (see the module docstring)."""
+    """Serves viser's page with the editor's script in it, and the script (see the module docstring).
 
-    def __init__(self) -> None:
+    ``config`` (JSON-serialisable) is set as ``window.animkitConfig`` before the script runs: the page options
+    the script needs before viser starts (``antialias``: ``"auto"`` / ``"on"`` / ``"off"``).
+    """
+
+    def __init__(self, config: dict[str, Any] | None = None) -> None:
         index = _viser_index()
         tag = f'<script src="{ADDON_PATH}"></script>'.encode()
         i = index.find(b"<head>")
@@ -58,7 +62,8 @@ class PageAddon:
             self.index = tag + index
         else:
             self.index = index[: i + 6] + tag + index[i + 6:]
-        self.js = _addon_js()
+        prefix = "window.animkitConfig = " + json.dumps(dict(config or {}), separators=(",", ":")) + ";\n"
+        self.js = prefix.encode() + _addon_js()
         self._gz: dict[str, bytes] = {}
 
     def handle(self, connection: Any, request: Any) -> Any:

@@ -46,6 +46,7 @@ log = logging.getLogger("animkit.editor")
 
 _COMPONENTS = ("Rot x", "Rot y", "Rot z", "Pos x", "Pos y", "Pos z")
 _COLORS = ("#d62728", "#2ca02c", "#1f77b4", "#d62728", "#2ca02c", "#1f77b4")
+ANTIALIAS = ("auto", "on", "off")  # the 3D view's multisampling (see EditorServer)
 _PROP_LABELS = {"lights/key/intensity": "Light", "cameras/main/zoom": "Zoom", "materials/skin/color": "Colour"}
 _MAX_SAMPLES = 1500  # points of a curve sent to the graph editor
 
@@ -133,6 +134,10 @@ class EditorServer:
     client_skinning : bool
         Skin the mesh in the browser (an update sends the bone transforms); False sends the posed vertices on
         every update (also the fallback for meshes the client cannot skin, see :mod:`animkit.editor.viewport`).
+    antialias : {"auto", "on", "off"}
+        Multisampling of the 3D view: ``"auto"`` (default) turns it off when the browser renders WebGL in
+        software (SwiftShader, llvmpipe: no GPU), where it costs a large share of every frame, and keeps it on a
+        GPU.
 
     Attributes
     ----------
@@ -162,8 +167,11 @@ class EditorServer:
                  environment_map: bool = True, save_path: str | Path | None = None, warm_numba: bool = True,
                  verbose: bool = False, root: str | Path | None = None,
                  allowed_hosts: tuple[str, ...] | list[str] = (), xray: bool = True,
-                 client_skinning: bool = True) -> None:
+                 client_skinning: bool = True, antialias: str = "auto") -> None:
         from .._fileio import clean_stale_temps
+
+        if antialias not in ANTIALIAS:
+            raise InvalidInputError(f"antialias must be one of {', '.join(ANTIALIAS)}, not {antialias!r}")
 
         viser = _viser()
         self.state = state
@@ -205,7 +213,7 @@ class EditorServer:
                 raise InvalidInputError(f"port {want} on {host} is not available ({busy.strerror or busy}); give "
                                         "another --port, or none for a free one")
         self.policy = RequestPolicy(host, allowed_hosts)
-        self.addon = PageAddon()
+        self.addon = PageAddon({"antialias": antialias})
         with install_request_guard(self.policy, self.addon.handle) as guards:
             self.server = viser.ViserServer(host=host, port=want, verbose=verbose)
         if not guards:

@@ -1,5 +1,6 @@
 // animkit editor: the page add-on (see animkit/editor/page.py).  Loaded before viser's own script.
 //
+// * the 3D view's antialiasing (off on software WebGL by default, see below);
 // * keyboard shortcuts a Blender user tries first (captured before viser's camera keys);
 // * a warning when the tab closes with unsaved changes (beforeunload);
 // * a graph editor (the selected bone's curves: keys and tangent handles drag) and a dope sheet (every bone's
@@ -10,12 +11,49 @@
 (() => {
   "use strict";
   if (window.animkit) return;
+  const CONFIG = window.animkitConfig || {};
+
+  // ------------------------------------------------------------------ the 3D view's WebGL context
+  // Multisampling costs a software rasteriser (SwiftShader, llvmpipe: no GPU) a large share of every frame.
+  // antialias "auto" turns it off there only (a real GPU keeps it); "on" / "off" force it.  viser asks for its
+  // context after this script ran, so the choice is made in getContext.
+  const glInfo = {antialias: null, renderer: null, software: null};
+  const SOFTWARE = /swiftshader|llvmpipe|softpipe|software|microsoft basic render/i;
+  function probeRenderer(orig) {
+    try {
+      const gl = orig.call(document.createElement("canvas"), "webgl");
+      if (!gl) return "";
+      const ext = gl.getExtension("WEBGL_debug_renderer_info");
+      const name = String(gl.getParameter(ext ? ext.UNMASKED_RENDERER_WEBGL : gl.RENDERER) || "");
+      const lose = gl.getExtension("WEBGL_lose_context");
+      if (lose) lose.loseContext();
+      return name;
+    } catch (e) {
+      return "";
+    }
+  }
+  const origGetContext = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function (kind, options) {
+    if (kind === "webgl2" || kind === "webgl") {
+      const want = CONFIG.antialias || "auto";
+      if (want === "auto" && glInfo.software === null) {
+        glInfo.renderer = probeRenderer(origGetContext);
+        glInfo.software = SOFTWARE.test(glInfo.renderer);
+      }
+      const aa = want === "on" ? true : want === "off" ? false : !glInfo.software;
+      if (!aa) options = Object.assign({}, options || {}, {antialias: false});
+      glInfo.antialias = options && options.antialias === false ? false : true;
+    }
+    return origGetContext.call(this, kind, options);
+  };
+
   const BRIDGE_LABEL = "animkit-bridge";
   const TAB = Math.random().toString(36).slice(2, 10) + Date.now().toString(36);
   const ak = (window.animkit = {
     tab: TAB, anim: null, doc: null, pending: [], nextId: 1, sent: 0,
     view: "graph", shown: true, units: "frames", keySel: [], graphKey: null, hidden: {},
     commands: [],  // every command queued: [id, name, args] (tests read it)
+    gl: glInfo, config: CONFIG,
   });
 
   // ------------------------------------------------------------------ state published by the server

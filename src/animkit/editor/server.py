@@ -46,6 +46,7 @@ log = logging.getLogger("animkit.editor")
 
 _COMPONENTS = ("Rot x", "Rot y", "Rot z", "Pos x", "Pos y", "Pos z")
 _COLORS = ("#d62728", "#2ca02c", "#1f77b4", "#d62728", "#2ca02c", "#1f77b4")
+PLAY_WIDGET_RATE = 10.0  # panel widget updates per second during playback (the view updates every frame)
 ANTIALIAS = ("auto", "on", "off")  # the 3D view's multisampling (see EditorServer)
 _PROP_LABELS = {"lights/key/intensity": "Light", "cameras/main/zoom": "Zoom", "materials/skin/color": "Colour"}
 _MAX_SAMPLES = 1500  # points of a curve sent to the graph editor
@@ -356,9 +357,15 @@ class EditorServer:
         """Step the timeline at the document's rate while playing (frames are dropped, not delayed, when an
         update takes longer than a frame)."""
         next_at = time.monotonic()
+        widgets_at = 0.0  # when the panel's widgets were last synced during playback
+        stale = False  # frames played since then
         while not self._closing.is_set():
             st = self.state
             if not st.playing:
+                if stale:  # stopped: the widgets show the frame it stopped on
+                    with self.lock, self.server.atomic():
+                        self._sync_timeline()
+                    stale = False
                 next_at = time.monotonic()
                 time.sleep(0.02)
                 continue
@@ -372,8 +379,15 @@ class EditorServer:
             with self.lock, self.server.atomic():
                 if st.playing:
                     st.step(steps, loop=self.loop)
-                    self.refresh(gui=False)
-                    self._sync_timeline()
+                    self.refresh(gui=False)  # the view and the page script's state: every frame
+                    # the panel's widgets (frame slider, pose sliders, properties) at most PLAY_WIDGET_RATE per
+                    # second: each update re-renders viser's panel, which a software-rendered page pays per frame
+                    if now - widgets_at >= 1.0 / PLAY_WIDGET_RATE:
+                        widgets_at = now
+                        self._sync_timeline()
+                        stale = False
+                    else:
+                        stale = True
 
     # ------------------------------------------------------------------ notices of the state
     def _flush_notices(self, event: Any = None) -> None:

@@ -498,3 +498,22 @@ def test_antialias_on_keeps_multisampling(page: Any, tmp_path: Path) -> None:
     finally:
         pg.close()
         srv.close()
+
+
+def test_empty_background_quad_is_skipped_and_a_background_image_still_shows(editor: EditorServer, page: Any) -> None:
+    # viser's background quad discards every pixel without an image: the page leaves it out of the frame
+    n0 = page.evaluate("animkit.glStats.backgroundSkipped")
+    with editor.lock:
+        editor.set_frame(3)
+    wait_for(lambda: page.evaluate("animkit.glStats.backgroundSkipped") > n0, what="a frame without the quad")
+    box = page.locator("canvas").first.bounding_box()
+    corner = (int(box["height"]) - 300, 40)  # above the bottom panel, left of the figure: background only
+    before = canvas_pixels(page)[corner]
+    green = np.zeros((64, 64, 3), np.uint8)
+    green[..., 1] = 255
+    try:
+        editor.server.scene.set_background_image(green, format="png")
+        wait_for(lambda: abs(canvas_pixels(page)[corner] - [0, 255, 0]).max() < 40, what="the background image")
+    finally:
+        editor.server.scene.set_background_image(None)
+    wait_for(lambda: abs(canvas_pixels(page)[corner] - before).max() < 10, what="the background without the image")

@@ -1,6 +1,7 @@
 // animkit editor: the page add-on (see animkit/editor/page.py).  Loaded before viser's own script.
 //
-// * the 3D view's antialiasing (off on software WebGL by default, see below);
+// * the 3D view's antialiasing (off on software WebGL by default, see below), and viser's empty background
+//   quad left out of every frame (it draws nothing without a background image);
 // * keyboard shortcuts a Blender user tries first (captured before viser's camera keys);
 // * a warning when the tab closes with unsaved changes (beforeunload);
 // * a graph editor (the selected bone's curves: keys and tangent handles drag) and a dope sheet (every bone's
@@ -152,6 +153,61 @@
     ak.sent = ak.pending[ak.pending.length - 1][0];
     // viser may drop an update that follows another within 50 ms: resend until acknowledged
     setTimeout(() => { if (ak.pending.length) flushSoon(); }, 250);
+  }
+
+  // ------------------------------------------------------------------ viser's background quad
+  // viser draws a screen-filling quad for a background image on every frame, also when there is none: its
+  // fragment shader then discards every pixel (uniform "enabled" false), so the draw changes nothing, but a
+  // software rasteriser still runs the shader for each of the canvas's pixels (a third of a frame here).  The
+  // draw is skipped while "enabled" is false: the picture is the same.  (Found by its fragment shader.)
+  const bgPrograms = new WeakSet();
+  const bgEnabledLoc = new WeakMap();  // uniform location -> its program
+  const bgEnabled = new WeakMap();  // program -> the value of "enabled"
+  const glStats = (ak.glStats = {backgroundSkipped: 0});
+  let glProgram = null;
+  function isBackground(gl, prog) {
+    try {
+      for (const sh of gl.getAttachedShaders(prog) || []) {
+        const src = gl.getShaderSource(sh) || "";
+        if (src.includes("readDepth(sampler2D depthMap") && src.includes("uniform bool enabled")) return true;
+      }
+    } catch (e) {
+      return false;
+    }
+    return false;
+  }
+  for (const Ctx of [window.WebGL2RenderingContext, window.WebGLRenderingContext]) {
+    if (!Ctx) continue;
+    const P = Ctx.prototype;
+    const link = P.linkProgram, loc = P.getUniformLocation, use = P.useProgram, u1i = P.uniform1i;
+    P.linkProgram = function (prog) {
+      if (prog && isBackground(this, prog)) bgPrograms.add(prog);
+      return link.call(this, prog);
+    };
+    P.getUniformLocation = function (prog, name) {
+      const l = loc.call(this, prog, name);
+      if (l && name === "enabled" && bgPrograms.has(prog)) bgEnabledLoc.set(l, prog);
+      return l;
+    };
+    P.useProgram = function (prog) {
+      glProgram = prog;
+      return use.call(this, prog);
+    };
+    P.uniform1i = function (l, v) {
+      const prog = l && bgEnabledLoc.get(l);
+      if (prog) bgEnabled.set(prog, !!v);
+      return u1i.call(this, l, v);
+    };
+    for (const f of ["drawElements", "drawArrays"]) {
+      const draw = P[f];
+      P[f] = function (...a) {
+        if (glProgram && bgPrograms.has(glProgram) && !bgEnabled.get(glProgram)) {
+          glStats.backgroundSkipped++;
+          return undefined;
+        }
+        return draw.apply(this, a);
+      };
+    }
   }
 
   // ------------------------------------------------------------------ keyboard

@@ -142,3 +142,43 @@ def test_antialias_option_is_checked_and_passed_to_the_page() -> None:
         EditorServer(EditorState.from_default(ik_backend="numpy"), antialias="fast", warm_numba=False)
     js = PageAddon({"antialias": "off"}).js.decode()
     assert js.startswith('window.animkitConfig = {"antialias":"off"};\n')
+
+
+def _cube() -> tuple[np.ndarray, np.ndarray]:
+    v = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+    # counter-clockwise seen from outside (index = 4x + 2y + z)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    t = np.array([[a, b, c] for a, b, c, d in quads] + [[a, c, d] for a, b, c, d in quads], dtype=np.int64)
+    return v, t
+
+
+def test_closed_outward_on_a_cube() -> None:
+    from animkit.editor.viewport import closed_outward
+
+    v, t = _cube()
+    p = v[t]  # outward normals, checked independently: the normal points away from the centre
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    assert np.all(np.einsum("ij,ij->i", n, p.mean(axis=1) - 0.5) > 0)
+    assert closed_outward(v, t)
+    assert not closed_outward(v, t[:, ::-1])  # inside out
+    assert not closed_outward(v, t[1:])  # a hole
+    flipped = t.copy()
+    flipped[0] = flipped[0, ::-1]
+    assert not closed_outward(v, flipped)  # one triangle wound the wrong way
+    assert not closed_outward(v, np.zeros((0, 3), np.int64))
+
+
+def test_xray_mesh_draws_front_faces_of_a_closed_mesh(tmp_path: Path) -> None:
+    from animkit.editor.viewport import closed_outward
+
+    st = EditorState.from_default(ik_backend="numpy")
+    assert closed_outward(st.model.positions, st.model.triangles)
+    srv = EditorServer(st, environment_map=False, warm_numba=False, root=tmp_path)
+    try:
+        assert srv.view.xray and srv.mesh.side == "front" and srv.mesh.opacity == pytest.approx(0.55)
+        srv.view.set_xray(False)
+        assert srv.mesh.side == "double" and srv.mesh.opacity is None
+        srv.view.set_xray(True)
+        assert srv.mesh.side == "front"
+    finally:
+        srv.close()

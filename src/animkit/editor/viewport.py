@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Viewport", "ray_bone_pick", "ray_mesh_hit"]
+__all__ = ["Viewport", "closed_outward", "ray_bone_pick", "ray_mesh_hit"]
 
 Array = NDArray[np.float64]
 
@@ -93,6 +93,28 @@ def ray_bone_pick(origin: Any, direction: Any, starts: Array, ends: Array, toler
     return int(np.argmin(score))
 
 
+def closed_outward(positions: Array, triangles: NDArray[np.int64]) -> bool:
+    """True when the triangle mesh ``positions`` (V, 3), ``triangles`` (T, 3) is closed and consistently
+    oriented (every directed edge appears once and its reverse once) with its normals pointing out (positive
+    enclosed volume): seen from outside, its front faces hide every back face."""
+    t = np.asarray(triangles, dtype=np.int64)
+    if t.ndim != 2 or t.shape[0] == 0 or t.shape[1] != 3:
+        return False
+    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    n = int(t.max()) + 1
+    key = e[:, 0] * n + e[:, 1]
+    rev = e[:, 1] * n + e[:, 0]
+    skey = np.sort(key)
+    if np.any(skey[1:] == skey[:-1]):  # an edge used twice in one direction: not consistently oriented
+        return False
+    i = np.searchsorted(skey, rev)
+    if not np.all((i < skey.size) & (skey[np.minimum(i, skey.size - 1)] == rev)):  # a border edge
+        return False
+    p = np.asarray(positions, dtype=float)[t]
+    volume = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0
+    return bool(volume > 0)
+
+
 def _rigid(m: Array, tol: float = 1e-5) -> bool:
     r = m[..., :3, :3]
     return bool(np.allclose(r @ np.swapaxes(r, -1, -2), np.eye(3), atol=tol) and np.all(np.linalg.det(r) > 0))
@@ -123,6 +145,7 @@ class Viewport:
         self.syncing = False
         self.client_skinning = False
         self.mesh: Any = None
+        self._xray_side = "double"  # the X-ray mesh's faces (see _build_mesh)
         self._sent_bind: Array | None = None
         self._sent_pos: Array | None = None
         self._last_bones: tuple[Array, Array] | None = None  # (wxyz, positions) last sent to the skinned mesh
@@ -179,6 +202,11 @@ class Viewport:
         rigid = corr is None or _rigid(np.asarray(corr))
         color = tuple(round(255 * float(c)) for c in np.clip(st.property("materials/skin/color"), 0, 1))
         opacity = 0.55 if self.xray else None
+        # X-ray draws a see-through mesh; double-sided that is two passes (back faces, then front faces).  A
+        # closed, outward mesh shows the same figure with its front faces only, in one pass (software WebGL pays
+        # for every pass over the figure's pixels); an open one (cloth, planes) stays double-sided.
+        self._xray_side = "front" if closed_outward(m.positions, m.triangles) else "double"
+        side = self._side()
         if self._want_client_skinning and not many and rigid:
             # the client's bind pose: the rig's rest (or, with corrections, identity bones over bind vertices)
             init = rest if corr is None else np.broadcast_to(np.eye(4), rest.shape).copy()
@@ -187,21 +215,26 @@ class Viewport:
             self.mesh = sc.add_mesh_skinned(
                 "/character/mesh", m.positions.astype(np.float32), m.triangles.astype(np.uint32),
                 bone_wxyzs=_wxyz(init).astype(np.float32), bone_positions=init[:, :3, 3].astype(np.float32),
-                skin_weights=dense.astype(np.float32), color=color, opacity=opacity, side="double",
+                skin_weights=dense.astype(np.float32), color=color, opacity=opacity, side=side,
                 cast_shadow=False, receive_shadow=False)
             self.client_skinning = True
         else:
             v = st.skinned_vertices()
             assert v is not None
             self.mesh = sc.add_mesh_simple("/character/mesh", v.astype(np.float32), m.triangles.astype(np.uint32),
-                                           color=color, opacity=opacity, side="double", cast_shadow=False,
+                                           color=color, opacity=opacity, side=side, cast_shadow=False,
                                            receive_shadow=False)
             self.client_skinning = False
+
+    def _side(self) -> str:
+        """The mesh's faces drawn: opaque, both sides (one pass); X-ray, see ``_build_mesh``."""
+        return self._xray_side if self.xray else "double"
 
     def set_xray(self, on: bool) -> None:
         self.xray = bool(on)
         if self.mesh is not None:
             self.mesh.opacity = 0.55 if self.xray else None
+            self.mesh.side = self._side()
 
     def reskin(self) -> None:
         """The weights changed (painting): send the skinned mesh's influences again."""

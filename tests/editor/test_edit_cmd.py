@@ -28,13 +28,15 @@ def test_host_policy(capsys: pytest.CaptureFixture[str]) -> None:
 def test_help_lists_options() -> None:
     res = CliRunner().invoke(cli, ["edit", "--help"])
     assert res.exit_code == 0
-    assert "--port" in res.output and "--host" in res.output
+    assert "--port" in res.output and "--host" in res.output and "--antialias" in res.output
+    bad = CliRunner().invoke(cli, ["edit", "--antialias", "fast"])
+    assert bad.exit_code != 0 and "fast" in bad.output
 
 
 def test_edit_serves_on_loopback_and_stops_on_ctrl_c(tmp_path: object) -> None:
     pytest.importorskip("viser")
     code = "import sys; from animkit.cli.main import main; sys.exit(main())"
-    proc = subprocess.Popen([sys.executable, "-c", code, "edit", "--no-env-map"], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-c", code, "edit", "--no-env-map", "--antialias", "off"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=str(tmp_path))
     try:
         url = None
@@ -50,6 +52,8 @@ def test_edit_serves_on_loopback_and_stops_on_ctrl_c(tmp_path: object) -> None:
         assert url is not None and url.startswith("http://127.0.0.1:"), url
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.status == 200
+        with urllib.request.urlopen(url.rstrip("/") + "/animkit/editor.js", timeout=10) as r:
+            assert r.read().startswith(b'window.animkitConfig = {"antialias":"off"};')
     finally:
         proc.send_signal(signal.SIGINT)
         try:

@@ -182,3 +182,18 @@ def test_xray_mesh_draws_front_faces_of_a_closed_mesh(tmp_path: Path) -> None:
         assert srv.mesh.side == "front"
     finally:
         srv.close()
+
+
+def test_floor_grid_lines() -> None:
+    from animkit.editor.viewport import floor_grid
+
+    cells, sections = floor_grid(4.0, 16, 4)
+    both = np.concatenate([cells, sections])
+    assert np.all(both[..., 1] == 0.0)  # on the floor (y up)
+    # 17 lines each way, 0.25 apart, from -2 to 2; sections at whole metres
+    along_z = both[both[:, 0, 0] == both[:, 1, 0]]
+    assert sorted(along_z[:, 0, 0]) == pytest.approx(np.linspace(-2, 2, 17))
+    assert np.all(np.abs(along_z[:, :, 2]) == 2.0)
+    sec_x = sorted(sections[sections[:, 0, 0] == sections[:, 1, 0]][:, 0, 0])
+    assert sec_x == pytest.approx([-2, -1, 0, 1, 2])
+    assert len(cells) == 24 and len(sections) == 10

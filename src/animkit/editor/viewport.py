@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Viewport", "closed_outward", "ray_bone_pick", "ray_mesh_hit"]
+__all__ = ["Viewport", "closed_outward", "floor_grid", "ray_bone_pick", "ray_mesh_hit"]
 
 Array = NDArray[np.float64]
 
@@ -115,6 +115,20 @@ def closed_outward(positions: Array, triangles: NDArray[np.int64]) -> bool:
     return bool(volume > 0)
 
 
+def floor_grid(extent: float, cells: int, every: int) -> tuple[Array, Array]:
+    """Line segments ``(N, 2, 3)`` of a square grid on the xz plane centred on the origin, ``extent`` wide with
+    ``cells`` cells a side: (the cell lines, the section lines: every ``every``-th line and the border)."""
+    h = 0.5 * float(extent)
+    k = np.arange(cells + 1)
+    x = -h + k * (2 * h / cells)
+    along_z = np.stack([np.stack([x, np.zeros_like(x), np.full_like(x, -h)], -1),
+                        np.stack([x, np.zeros_like(x), np.full_like(x, h)], -1)], axis=1)
+    along_x = along_z[:, :, [2, 1, 0]]
+    seg = np.concatenate([along_z, along_x])
+    sec = np.concatenate([k % every == 0, k % every == 0]) | np.concatenate([k == cells, k == cells])
+    return seg[~sec], seg[sec]
+
+
 def _rigid(m: Array, tol: float = 1e-5) -> bool:
     r = m[..., :3, :3]
     return bool(np.allclose(r @ np.swapaxes(r, -1, -2), np.eye(3), atol=tol) and np.all(np.linalg.det(r) > 0))
@@ -181,8 +195,13 @@ class Viewport:
                                                visible=False)
         self.move_target: tuple[str, int] | None = None  # what the translate gizmo moves: ("root"|"ik", bone)
         extent = max(2.0, 2.0 * float(np.ceil(s)))
-        sc.add_grid("/grid", width=extent, height=extent, plane="xz", cell_size=max(extent / 16, 0.05),
-                    section_size=max(extent / 4, 0.2))
+        # the floor grid as lines (viser's shader grid shades every pixel of its plane: a fifth of a software
+        # WebGL frame); cells light grey, every fourth line (sections) darker, on the xz plane (y up)
+        cells, sections = floor_grid(extent, 16, 4)
+        self.grid = (sc.add_line_segments("/grid/cells", cells.astype(np.float32), np.array([200, 200, 200], np.uint8),
+                                          thickness=1.0, thickness_units="screen"),
+                     sc.add_line_segments("/grid/sections", sections.astype(np.float32),
+                                          np.array([140, 140, 140], np.uint8), thickness=1.5, thickness_units="screen"))
         self.light = sc.add_light_directional("/lights/key", intensity=float(st.property("lights/key/intensity")[0]),
                                               position=(1.5 * s, 3.0 * s, 3.0 * s))
         self.frustum = sc.add_camera_frustum("/cameras/main", fov=0.6, aspect=4 / 3, scale=0.08 * s,

@@ -469,3 +469,51 @@ def test_second_tab_is_read_only(editor: EditorServer, page: Any) -> None:
         context.close()
     wait_for(lambda: len(editor.server.get_clients()) == 1, what="the second tab to leave")
     assert editor.editor_client == first
+
+
+def _webgl_attributes(page: Any) -> dict[str, Any]:
+    return page.evaluate("""() => {
+        const c = [...document.querySelectorAll('canvas')].find(c => c.id !== 'animkit-canvas' && c.width > 0);
+        return c.getContext('webgl2').getContextAttributes(); }""")
+
+
+def test_antialias_auto_is_off_on_software_webgl(editor: EditorServer, page: Any) -> None:
+    # headless Chromium with --disable-gpu renders WebGL with SwiftShader: "auto" drops multisampling there
+    gl = page.evaluate("animkit.gl")
+    assert "swiftshader" in gl["renderer"].lower() and gl["software"] is True
+    assert gl["antialias"] is False
+    assert _webgl_attributes(page)["antialias"] is False
+
+
+def test_antialias_on_keeps_multisampling(page: Any, tmp_path: Path) -> None:
+    st = EditorState.from_default(ik_backend="numpy")
+    srv = EditorServer(st, environment_map=False, warm_numba=False, root=tmp_path, antialias="on")
+    pg = page.context.browser.new_page(viewport=VIEW)  # the module's browser (one Playwright per thread)
+    try:
+        pg.goto(srv.url, timeout=TIMEOUT_MS)
+        pg.wait_for_function("window.animkit && animkit.gl.antialias !== null", timeout=TIMEOUT_MS)
+        assert pg.evaluate("animkit.config") == {"antialias": "on"}
+        assert pg.evaluate("animkit.gl.antialias") is True
+        assert _webgl_attributes(pg)["antialias"] is True
+    finally:
+        pg.close()
+        srv.close()
+
+
+def test_empty_background_quad_is_skipped_and_a_background_image_still_shows(editor: EditorServer, page: Any) -> None:
+    # viser's background quad discards every pixel without an image: the page leaves it out of the frame
+    n0 = page.evaluate("animkit.glStats.backgroundSkipped")
+    with editor.lock:
+        editor.set_frame(3)
+    wait_for(lambda: page.evaluate("animkit.glStats.backgroundSkipped") > n0, what="a frame without the quad")
+    box = page.locator("canvas").first.bounding_box()
+    corner = (int(box["height"]) - 300, 40)  # above the bottom panel, left of the figure: background only
+    before = canvas_pixels(page)[corner]
+    green = np.zeros((64, 64, 3), np.uint8)
+    green[..., 1] = 255
+    try:
+        editor.server.scene.set_background_image(green, format="png")
+        wait_for(lambda: abs(canvas_pixels(page)[corner] - [0, 255, 0]).max() < 40, what="the background image")
+    finally:
+        editor.server.scene.set_background_image(None)
+    wait_for(lambda: abs(canvas_pixels(page)[corner] - before).max() < 10, what="the background without the image")

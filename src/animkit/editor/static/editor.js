@@ -1,5 +1,7 @@
 // animkit editor: the page add-on (see animkit/editor/page.py).  Loaded before viser's own script.
 //
+// * the 3D view's antialiasing (off on software WebGL by default, see below), and viser's empty background
+//   quad left out of every frame (it draws nothing without a background image);
 // * keyboard shortcuts a Blender user tries first (captured before viser's camera keys);
 // * a warning when the tab closes with unsaved changes (beforeunload);
 // * a graph editor (the selected bone's curves: keys and tangent handles drag) and a dope sheet (every bone's
@@ -10,12 +12,49 @@
 (() => {
   "use strict";
   if (window.animkit) return;
+  const CONFIG = window.animkitConfig || {};
+
+  // ------------------------------------------------------------------ the 3D view's WebGL context
+  // Multisampling costs a software rasteriser (SwiftShader, llvmpipe: no GPU) a large share of every frame.
+  // antialias "auto" turns it off there only (a real GPU keeps it); "on" / "off" force it.  viser asks for its
+  // context after this script ran, so the choice is made in getContext.
+  const glInfo = {antialias: null, renderer: null, software: null};
+  const SOFTWARE = /swiftshader|llvmpipe|softpipe|software|microsoft basic render/i;
+  function probeRenderer(orig) {
+    try {
+      const gl = orig.call(document.createElement("canvas"), "webgl");
+      if (!gl) return "";
+      const ext = gl.getExtension("WEBGL_debug_renderer_info");
+      const name = String(gl.getParameter(ext ? ext.UNMASKED_RENDERER_WEBGL : gl.RENDERER) || "");
+      const lose = gl.getExtension("WEBGL_lose_context");
+      if (lose) lose.loseContext();
+      return name;
+    } catch (e) {
+      return "";
+    }
+  }
+  const origGetContext = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function (kind, options) {
+    if (kind === "webgl2" || kind === "webgl") {
+      const want = CONFIG.antialias || "auto";
+      if (want === "auto" && glInfo.software === null) {
+        glInfo.renderer = probeRenderer(origGetContext);
+        glInfo.software = SOFTWARE.test(glInfo.renderer);
+      }
+      const aa = want === "on" ? true : want === "off" ? false : !glInfo.software;
+      if (!aa) options = Object.assign({}, options || {}, {antialias: false});
+      glInfo.antialias = options && options.antialias === false ? false : true;
+    }
+    return origGetContext.call(this, kind, options);
+  };
+
   const BRIDGE_LABEL = "animkit-bridge";
   const TAB = Math.random().toString(36).slice(2, 10) + Date.now().toString(36);
   const ak = (window.animkit = {
     tab: TAB, anim: null, doc: null, pending: [], nextId: 1, sent: 0,
     view: "graph", shown: true, units: "frames", keySel: [], graphKey: null, hidden: {},
     commands: [],  // every command queued: [id, name, args] (tests read it)
+    gl: glInfo, config: CONFIG,
   });
 
   // ------------------------------------------------------------------ state published by the server
@@ -38,9 +77,16 @@
         const rows = new Set((ak.doc.rows || []).map((r) => r.id));
         ak.keySel = ak.keySel.filter((k) => rows.has(k[0]));
       }
-      draw();
+      drawSoon();
     }
     hideBridge();
+  }
+  // state updates (every frame during playback) redraw the panel once per animation frame at most
+  let drawQueued = false;
+  function drawSoon() {
+    if (drawQueued) return;
+    drawQueued = true;
+    requestAnimationFrame(() => { drawQueued = false; draw(); });
   }
 
   // ------------------------------------------------------------------ the bridge
@@ -107,6 +153,61 @@
     ak.sent = ak.pending[ak.pending.length - 1][0];
     // viser may drop an update that follows another within 50 ms: resend until acknowledged
     setTimeout(() => { if (ak.pending.length) flushSoon(); }, 250);
+  }
+
+  // ------------------------------------------------------------------ viser's background quad
+  // viser draws a screen-filling quad for a background image on every frame, also when there is none: its
+  // fragment shader then discards every pixel (uniform "enabled" false), so the draw changes nothing, but a
+  // software rasteriser still runs the shader for each of the canvas's pixels (a third of a frame here).  The
+  // draw is skipped while "enabled" is false: the picture is the same.  (Found by its fragment shader.)
+  const bgPrograms = new WeakSet();
+  const bgEnabledLoc = new WeakMap();  // uniform location -> its program
+  const bgEnabled = new WeakMap();  // program -> the value of "enabled"
+  const glStats = (ak.glStats = {backgroundSkipped: 0});
+  let glProgram = null;
+  function isBackground(gl, prog) {
+    try {
+      for (const sh of gl.getAttachedShaders(prog) || []) {
+        const src = gl.getShaderSource(sh) || "";
+        if (src.includes("readDepth(sampler2D depthMap") && src.includes("uniform bool enabled")) return true;
+      }
+    } catch (e) {
+      return false;
+    }
+    return false;
+  }
+  for (const Ctx of [window.WebGL2RenderingContext, window.WebGLRenderingContext]) {
+    if (!Ctx) continue;
+    const P = Ctx.prototype;
+    const link = P.linkProgram, loc = P.getUniformLocation, use = P.useProgram, u1i = P.uniform1i;
+    P.linkProgram = function (prog) {
+      if (prog && isBackground(this, prog)) bgPrograms.add(prog);
+      return link.call(this, prog);
+    };
+    P.getUniformLocation = function (prog, name) {
+      const l = loc.call(this, prog, name);
+      if (l && name === "enabled" && bgPrograms.has(prog)) bgEnabledLoc.set(l, prog);
+      return l;
+    };
+    P.useProgram = function (prog) {
+      glProgram = prog;
+      return use.call(this, prog);
+    };
+    P.uniform1i = function (l, v) {
+      const prog = l && bgEnabledLoc.get(l);
+      if (prog) bgEnabled.set(prog, !!v);
+      return u1i.call(this, l, v);
+    };
+    for (const f of ["drawElements", "drawArrays"]) {
+      const draw = P[f];
+      P[f] = function (...a) {
+        if (glProgram && bgPrograms.has(glProgram) && !bgEnabled.get(glProgram)) {
+          glStats.backgroundSkipped++;
+          return undefined;
+        }
+        return draw.apply(this, a);
+      };
+    }
   }
 
   // ------------------------------------------------------------------ keyboard
@@ -206,24 +307,34 @@
     window.addEventListener("mouseup", onUp, true);
     canvas.addEventListener("wheel", (e) => { e.preventDefault(); e.stopPropagation(); zoom(e); }, {passive: false});
     canvas.addEventListener("dblclick", (e) => { e.stopPropagation(); fitY = null; draw(); });
-    window.addEventListener("resize", draw);
+    window.addEventListener("resize", () => { sizeCache = null; draw(); });
   }
 
   // geometry of the drawing area
   const L = 46, R = 10, T = 8, B = 20, LABELS = 110;
   let fitY = null;  // [lo, hi] of the graph's value axis, null: fit
-  function size() {
-    let right = 0;
-    for (const el of document.querySelectorAll("div")) {  // leave viser's control panel uncovered
-      const st = el.style;
+  // The panel leaves viser's control panel uncovered.  Finding that panel scans the page's text, so the element
+  // is remembered while it stays in the page, and the size is measured at most every 100 ms (and on resize).
+  let sidePanel = null;
+  let sizeCache = null;
+  function findSidePanel() {
+    if (sidePanel && sidePanel.isConnected) return sidePanel;
+    sidePanel = null;
+    for (const el of document.querySelectorAll("div")) {
       if (el.textContent && el.textContent.startsWith("animkit editor") && el.getBoundingClientRect().width > 200) {
-        right = Math.max(right, window.innerWidth - el.getBoundingClientRect().left);
+        sidePanel = el;
         break;
       }
-      if (st === undefined) break;
     }
+    return sidePanel;
+  }
+  function size() {
+    if (sizeCache && performance.now() - sizeCache.at < 100) return sizeCache;
+    const el = findSidePanel();
+    let right = el ? window.innerWidth - el.getBoundingClientRect().left : 0;
     right = Math.min(Math.max(right, 0), window.innerWidth * 0.6);
-    return {w: Math.max(200, window.innerWidth - right - 8), h: H - 26};
+    sizeCache = {w: Math.max(200, window.innerWidth - right - 8), h: H - 26, at: performance.now()};
+    return sizeCache;
   }
   function xRange() {
     const d = ak.doc;

@@ -359,7 +359,10 @@ def test_drag_ik_handle_with_the_mouse(editor: EditorServer, page: Any) -> None:
     shoulder = st.joints_and_tips()[0][chain[-1]]
     reach = sum(float(np.linalg.norm(st.joints_and_tips()[1][c] - st.joints_and_tips()[0][c])) for c in chain)
     short = max(0.0, float(np.linalg.norm(target1 - shoulder)) - reach)
-    assert st.handle_loss() < max(0.01 * loss_before, 2.0 * 0.5 * short ** 2 + 1e-6)
+    bound = max(0.01 * loss_before, 2.0 * 0.5 * short ** 2 + 1e-6)
+    # the solve of the drag's last target may still be on its way under load: wait for it (bounded)
+    wait_for(lambda: st.handle_loss() < bound, timeout=10.0,
+             what=f"the IK loss below {bound:.3g}")
     others = np.setdiff1d(np.arange(st.n_bones), chain)
     np.testing.assert_allclose(st.pose[others], pose0[others], atol=1e-12)  # nothing outside the chain moved
     # the whole drag is one undo step

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -71,3 +75,59 @@ def run_cli_captured(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[in
         code = int(e.code or 0)
     out = capsys.readouterr()
     return code, out.out, out.err
+
+
+def wait_for(cond: Callable[[], object], timeout: float = 20.0, what: str = "condition") -> object:
+    """Poll ``cond`` every 50 ms until it returns something true (returned); fail naming ``what`` after
+    ``timeout`` seconds."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+# headless Chromium for the editor's browser tests (Debian's chromium through Playwright, software WebGL)
+CHROMIUM = os.environ.get("ANIMKIT_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--enable-unsafe-swiftshader"]
+BROWSER_TIMEOUT_MS = 30_000
+
+
+def require_chromium() -> None:
+    """Skip the calling test module when there is no chromium at :data:`CHROMIUM`."""
+    if not (os.path.exists(CHROMIUM) or shutil.which(CHROMIUM)):
+        pytest.skip(f"no chromium at {CHROMIUM}", allow_module_level=True)
+
+
+def scipy_bvh_world(data: Any, frames: Any = None) -> tuple[list[Any], np.ndarray, np.ndarray]:
+    """An independent BVH forward kinematics by scipy, straight from a read file's channel table
+    (``Rotation.from_euler`` in CHANNELS order, degrees; OFFSET + position channels): world rotations (one scipy
+    ``Rotation`` of F frames per joint), world positions (F, J, 3) and End Sites (F, E, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    table = data.channel_values() if frames is None else data.channel_values()[frames]
+    sk = data.skeleton
+    col = 0
+    R: list[Any] = []
+    T: list[Any] = []
+    for j in range(sk.n_bones):
+        pos = np.zeros((len(table), 3))
+        seq, ang = "", []
+        for ch in data.channels[j]:
+            if ch.endswith("position"):
+                pos[:, "XYZ".index(ch[0])] = table[:, col]
+            else:
+                seq += ch[0]
+                ang.append(table[:, col])
+            col += 1
+        r = Rotation.from_euler(seq, np.stack(ang, -1), degrees=True) if seq else Rotation.identity(len(table))
+        t = sk.offsets[j] + pos
+        p = sk.parents[j]
+        R.append(r if p < 0 else R[p] * r)
+        T.append(t if p < 0 else T[p] + R[p].apply(t))
+    ends = np.stack([T[p] + R[p].apply(o) for p, o in data.end_sites], 1)
+    return R, np.stack(T, 1), ends

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from _helpers import DATA
-from animkit.cli.main import main
+from _helpers import DATA, run_cli_captured
 from animkit.io.bvh import read_bvh
 from animkit.io.gltf import read_gltf
 from animkit.io.motionfile import load_motion
@@ -16,14 +15,7 @@ WALK131 = DATA / "bvh" / "cmu_131_01_max.bvh"
 FOX = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
 
 
-def run(capsys, *args):
-    code = 0
-    try:
-        main(list(args))
-    except SystemExit as e:
-        code = int(e.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+run = run_cli_captured  # (exit status, stdout, stderr) of `animkit ARGS` in-process
 
 
 def test_help_lists_the_commands(capsys):

@@ -5,23 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.spatial.transform import Rotation
 
-from _helpers import DATA
-from animkit.cli.main import main
+from _helpers import DATA, run_cli_captured, scipy_bvh_world
 from animkit.io.bvh import read_bvh
 
 CLIP = DATA / "bvh" / "cmu_131_01_max.bvh"
 
 
-def run(capsys, *args):
-    code = 0
-    try:
-        main(list(args))
-    except SystemExit as e:
-        code = int(e.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+run = run_cli_captured  # (exit status, stdout, stderr) of `animkit ARGS` in-process
 
 
 def test_info_bvh(capsys):
@@ -48,27 +39,8 @@ def test_info_json_rig(capsys, tmp_path):
 
 def reference_world(data, frames):
     """Joint and End Site world transforms by scipy, straight from the channel table."""
-    table = data.channel_values()[frames]
-    sk = data.skeleton
-    col = 0
-    R, T = [], []
-    for j in range(sk.n_bones):
-        pos = np.zeros((len(frames), 3))
-        seq, ang = "", []
-        for ch in data.channels[j]:
-            if ch.endswith("position"):
-                pos[:, "XYZ".index(ch[0])] = table[:, col]
-            else:
-                seq += ch[0]
-                ang.append(table[:, col])
-            col += 1
-        r = Rotation.from_euler(seq, np.stack(ang, -1), degrees=True)
-        t = sk.offsets[j] + pos
-        p = sk.parents[j]
-        R.append(r if p < 0 else R[p] * r)
-        T.append(t if p < 0 else T[p] + R[p].apply(t))
-    ends = [T[p] + R[p].apply(o) for p, o in data.end_sites]
-    return (np.stack([r.as_matrix() for r in R], 1), np.stack(T, 1), np.stack(ends, 1),
+    R, T, ends = scipy_bvh_world(data, frames)
+    return (np.stack([r.as_matrix() for r in R], 1), T, ends,
             np.stack([R[p].as_matrix() for p, _ in data.end_sites], 1))
 
 

@@ -8,43 +8,30 @@ from __future__ import annotations
 
 import io
 import os
-import shutil
 import socket
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
+from _helpers import BROWSER_TIMEOUT_MS, CHROMIUM, CHROMIUM_ARGS, require_chromium, wait_for
+
 pytest.importorskip("viser")
 sync_api = pytest.importorskip("playwright.sync_api")
 
-CHROMIUM = os.environ.get("ANIMKIT_CHROMIUM", "/usr/bin/chromium")
-if not (os.path.exists(CHROMIUM) or shutil.which(CHROMIUM)):
-    pytest.skip(f"no chromium at {CHROMIUM}", allow_module_level=True)
+require_chromium()
 
 from animkit.editor import EditorState  # noqa: E402
 from animkit.editor.server import EditorServer  # noqa: E402
 
 pytestmark = pytest.mark.browser
 
-ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        "--enable-unsafe-swiftshader"]
-TIMEOUT_MS = 30_000
+ARGS = CHROMIUM_ARGS
+TIMEOUT_MS = BROWSER_TIMEOUT_MS
 VIEW = {"width": 1000, "height": 700}
-
-
-def wait_for(cond: Callable[[], Any], timeout: float = 20.0, what: str = "condition") -> Any:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 @pytest.fixture(scope="module")

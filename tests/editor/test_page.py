@@ -8,42 +8,28 @@ Headless Chromium through Playwright (see tests/editor/test_browser.py); skips w
 
 from __future__ import annotations
 
-import os
-import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pytest
 
+from _helpers import BROWSER_TIMEOUT_MS, CHROMIUM, CHROMIUM_ARGS, require_chromium, wait_for
+
 pytest.importorskip("viser")
 sync_api = pytest.importorskip("playwright.sync_api")
 
-CHROMIUM = os.environ.get("ANIMKIT_CHROMIUM", "/usr/bin/chromium")
-if not (os.path.exists(CHROMIUM) or shutil.which(CHROMIUM)):
-    pytest.skip(f"no chromium at {CHROMIUM}", allow_module_level=True)
+require_chromium()
 
 from animkit.editor import EditorState  # noqa: E402
 from animkit.editor.server import EditorServer  # noqa: E402
 
 pytestmark = pytest.mark.browser
 
-ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        "--enable-unsafe-swiftshader"]
-TIMEOUT_MS = 30_000
+ARGS = CHROMIUM_ARGS
+TIMEOUT_MS = BROWSER_TIMEOUT_MS
 VIEW = {"width": 1280, "height": 800}
-
-
-def wait_for(cond: Callable[[], Any], timeout: float = 20.0, what: str = "condition") -> Any:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 @pytest.fixture(scope="module")
@@ -191,7 +177,8 @@ def test_keyboard_shortcuts(editor: EditorServer, page: Any) -> None:
     wait_for(lambda: st.frame == 9, what="Left to step back")
     press(page, "ArrowUp")  # next key
     wait_for(lambda: st.frame == 20, what="Up to jump to the next key")
-    assert st.pose[b, 0] == pytest.approx(-1.0)
+    # the frame is set before the pose is sampled there (the page's command thread): read it once it is
+    wait_for(lambda: st.pose[b, 0] == pytest.approx(-1.0), timeout=5.0, what="the pose at the next key (-1.0)")
     press(page, "ArrowDown")  # previous key
     wait_for(lambda: st.frame == 0, what="Down to jump to the previous key")
     press(page, "r")

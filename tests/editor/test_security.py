@@ -17,11 +17,13 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from _helpers import wait_for
 
 viser = pytest.importorskip("viser")
 pytest.importorskip("websockets")
@@ -36,16 +38,6 @@ from animkit.editor.state import EditorPairWarning, check_saved_pair  # noqa: E4
 from animkit.errors import InvalidInputError  # noqa: E402
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
-
-
-def wait_for(cond: Callable[[], Any], timeout: float = 20.0, what: str = "condition") -> Any:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from scipy.spatial.transform import Rotation, Slerp
 
-from _helpers import DATA
+from _helpers import DATA, scipy_bvh_world
 from animkit.errors import InvalidInputError
 from animkit.io.bake import SCHEMA, BakeOptions, bake, bake_file, load_bake
 from animkit.io.bvh import read_bvh, write_bvh
@@ -25,27 +25,8 @@ def scipy_world(path, frames=None):
     """World rotations (F, J) scipy Rotation list, positions (F, J, 3), End Sites (F, E, 3), straight from the
     file's channel table (Rotation.from_euler in CHANNELS order, degrees)."""
     d = read_bvh(path)
-    table = d.channel_values() if frames is None else d.channel_values()[frames]
-    sk = d.skeleton
-    col = 0
-    R, T = [], []
-    for j in range(sk.n_bones):
-        pos = np.zeros((len(table), 3))
-        seq, ang = "", []
-        for ch in d.channels[j]:
-            if ch.endswith("position"):
-                pos[:, "XYZ".index(ch[0])] = table[:, col]
-            else:
-                seq += ch[0]
-                ang.append(table[:, col])
-            col += 1
-        r = Rotation.from_euler(seq, np.stack(ang, -1), degrees=True) if seq else Rotation.identity(len(table))
-        t = sk.offsets[j] + pos
-        p = sk.parents[j]
-        R.append(r if p < 0 else R[p] * r)
-        T.append(t if p < 0 else T[p] + R[p].apply(t))
-    ends = np.stack([T[p] + R[p].apply(o) for p, o in d.end_sites], 1)
-    return d, R, np.stack(T, 1), ends
+    R, T, ends = scipy_bvh_world(d, frames)
+    return d, R, T, ends
 
 
 @pytest.fixture(scope="module")

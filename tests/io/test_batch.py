@@ -174,25 +174,33 @@ def run(args: list[str]) -> int:
     return 0
 
 
-def test_resume_after_a_kill_redoes_only_the_missing_files(tmp_path: Path, dask_cli_cluster: str) -> None:
-    """Kill a run (SIGKILL to its whole process group, local cluster included) once some files are done; the
-    finished outputs are whole, and --resume bakes only the others."""
-    inp = tmp_path / "in"
-    files = variations(inp, 24, src=MAX, frames=900)
-    out = tmp_path / "out"
+def _batch_until_done(inp: Path, out: Path, n_done: int) -> subprocess.Popen[bytes]:
+    """`animkit batch INP --out OUT --workers 1` in its own process group (stderr piped), returned once its
+    manifest lists ``n_done`` files (or it ended, or 120 s passed); the caller stops it."""
     cmd = [sys.executable, "-m", "animkit.cli.main", "batch", str(inp), "--out", str(out), "--workers", "1",
            "--quiet"]
     proc = subprocess.Popen(cmd, env=env(), start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                            stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
             m = out / "manifest.jsonl"
-            if m.exists() and len(m.read_text().splitlines()) >= 3:
+            if m.exists() and len(m.read_text().splitlines()) >= n_done:
                 break
             time.sleep(0.02)
-    finally:
+    except BaseException:
         _kill_now(proc)
+        raise
+    return proc
+
+
+def test_resume_after_a_kill_redoes_only_the_missing_files(tmp_path: Path, dask_cli_cluster: str) -> None:
+    """Kill a run (SIGKILL to its whole process group, local cluster included) once some files are done; the
+    finished outputs are whole, and --resume bakes only the others."""
+    inp, out = tmp_path / "in", tmp_path / "out"
+    files = variations(inp, 24, src=MAX, frames=900)
+    proc = _batch_until_done(inp, out, 3)
+    _kill_now(proc)
     done = read_manifest(out / "manifest.jsonl")
     assert 3 <= len(done) < len(files), "the run should have been killed half-way"
     for r in done.values():  # every output written is whole
@@ -244,6 +252,8 @@ def _kill_now(proc: subprocess.Popen[bytes]) -> None:
         except ProcessLookupError:
             pass
     proc.wait(timeout=30)
+    if proc.stderr is not None:
+        proc.stderr.close()
 
 
 def test_interrupt_cancels_and_leaves_no_half_file(tmp_path: Path, dask_cli_cluster: str) -> None:
@@ -277,20 +287,10 @@ def _group_alive(pgid: int) -> bool:
 def test_ctrl_c_stops_the_local_cluster_and_leaves_no_half_file(tmp_path: Path) -> None:
     """A real Ctrl-C (SIGINT to the command's whole process group, as a terminal sends it) on `animkit batch`
     with its default local cluster: exit 130 with one line, whole outputs only, no temp file, no worker left."""
-    inp = tmp_path / "in"
+    inp, out = tmp_path / "in", tmp_path / "out"
     files = variations(inp, 24, src=MAX, frames=900)
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "animkit.cli.main", "batch", str(inp), "--out", str(out), "--workers", "1",
-           "--quiet"]
-    proc = subprocess.Popen(cmd, env=env(), start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
+    proc = _batch_until_done(inp, out, 2)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            m = out / "manifest.jsonl"
-            if m.exists() and len(m.read_text().splitlines()) >= 2:
-                break
-            time.sleep(0.02)
         assert proc.poll() is None, "the run ended before it could be interrupted"
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)

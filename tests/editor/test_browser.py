@@ -507,3 +507,40 @@ def test_empty_background_quad_is_skipped_and_a_background_image_still_shows(edi
     finally:
         editor.server.scene.set_background_image(None)
     wait_for(lambda: abs(canvas_pixels(page)[corner] - before).max() < 10, what="the background without the image")
+
+
+def test_a_slider_drag_leaves_out_the_stale_frame_and_draws_the_answer(editor: EditorServer, page: Any) -> None:
+    # the frame in which a pose slider moves would redraw the view unchanged while the server's answer is on its
+    # way: the page leaves its draws out (the canvas keeps its picture) until the answer arrives
+    st = editor.state
+    with editor.lock:
+        st.set_frame(0)
+        editor.select("forearm_l")
+    b = st.selected
+    slider = page.locator("[role=slider]").nth(_slider_index(page, "Rot x"))
+    slider.scroll_into_view_if_needed()
+    box = slider.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    held = page.evaluate("animkit.hold.frames")
+    start = float(st.doc.pose[b, 0])
+    before = canvas_pixels(page)
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, 7):
+        page.mouse.move(x - 5 * k, y)
+        time.sleep(0.12)
+    page.mouse.up()
+    wait_for(lambda: float(st.doc.pose[b, 0]) < start - 0.05, what="the dragged joint angle")
+    assert page.evaluate("animkit.hold.frames") > held  # stale frames were left out
+    assert page.evaluate("animkit.hold.until <= performance.now()")  # ... and the hold ended with the answers
+    # the view shows the answer, drawn whole: the forearm moved, the rest of the picture is there
+    hand = project(editor, page, [np.asarray(st.joints_and_tips()[1])[b]])[0]
+    cbox = page.locator("canvas").first.bounding_box()
+    wait_for(lambda: np.abs(canvas_pixels(page) - before).max() > 40, what="the redrawn view")
+    after = canvas_pixels(page)
+    assert after.std() > 5.0
+    cx, cy = int(hand[0] - cbox["x"]), int(hand[1] - cbox["y"])
+    assert (after[max(cy - 15, 0): cy + 15, max(cx - 15, 0): cx + 15].mean(axis=2) < 200).mean() > 0.1
+    with editor.lock:
+        st.undo()
+        editor.refresh(gui=True)

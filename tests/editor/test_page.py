@@ -128,21 +128,43 @@ def test_the_figure_is_framed_on_load_and_on_request(editor: EditorServer, page:
     joints, tips = st.joints_and_tips()
     pts = np.concatenate([joints, tips])
     box = page.locator("canvas").first.bounding_box()
+    # the part of the view the panels leave uncovered: above the bottom panel, left of viser's side panel
+    bottom = page.locator("#animkit-panel").bounding_box()["y"]
+    right = page.evaluate("""() => { const el = [...document.querySelectorAll('div')].find(d =>
+        d.textContent.startsWith('animkit editor') && d.getBoundingClientRect().width > 200);
+        return el.getBoundingClientRect().left; }""")
+    assert box["y"] < bottom < box["y"] + box["height"] and box["x"] < right < box["x"] + box["width"]
 
-    def framed() -> bool:
+    def framed(tall_at_least: float = 0.5) -> bool:
         xy = project(editor, page, pts)
-        inside = ((xy[:, 0] > box["x"]) & (xy[:, 0] < box["x"] + box["width"]) & (xy[:, 1] > box["y"])
-                  & (xy[:, 1] < box["y"] + box["height"]))
-        tall = (xy[:, 1].max() - xy[:, 1].min()) / box["height"]
-        return bool(inside.all() and tall > 0.3)
+        inside = (xy[:, 0] > box["x"]) & (xy[:, 0] < right) & (xy[:, 1] > box["y"]) & (xy[:, 1] < bottom)
+        tall = (xy[:, 1].max() - xy[:, 1].min()) / (bottom - box["y"])
+        middle = 0.5 * (xy[:, 0].min() + xy[:, 0].max()), 0.5 * (xy[:, 1].min() + xy[:, 1].max())
+        centred = (abs(middle[0] - 0.5 * (box["x"] + right)) < 0.1 * (right - box["x"])
+                   and abs(middle[1] - 0.5 * (box["y"] + bottom)) < 0.1 * (bottom - box["y"]))
+        return bool(inside.all() and tall > tall_at_least and centred)
 
-    assert framed()  # on load
+    wait_for(framed, what="the figure framed on load")  # the page reports its panels; that frames its view
     cam = _client(editor).camera
     cam.position = (30.0, 40.0, 60.0)  # far away: the figure is a dot
     cam.look_at = (20.0, 0.0, 0.0)
     wait_for(lambda: not framed(), what="the view to move away")
+    press(page, "Home")  # keeps the view's direction (from high above here: the figure looks shorter)
+    wait_for(lambda: framed(0.3), what="Home to frame the figure")
+    # looking through the animated camera puts the view at its eye, looking at its target
+    with editor.lock:
+        editor.look_through_camera()
+    want = st.camera_at(aspect=box["width"] / box["height"])
+
+    def through() -> bool:
+        c = _client(editor).camera
+        look = np.asarray(c.look_at, float) - np.asarray(c.position, float)
+        aim = np.asarray(want.target, float) - np.asarray(want.eye, float)
+        return bool(np.allclose(c.position, want.eye, atol=1e-3)
+                    and np.dot(look, aim) / (np.linalg.norm(look) * np.linalg.norm(aim)) > 0.9999)
+
+    wait_for(through, what="the view through the animated camera")
     press(page, "Home")
-    wait_for(framed, what="Home to frame the figure")
 
 
 def test_keyboard_shortcuts(editor: EditorServer, page: Any) -> None:

@@ -4,6 +4,7 @@ onion skins, one active gizmo at a time."""
 
 from __future__ import annotations
 
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -197,3 +198,86 @@ def test_floor_grid_lines() -> None:
     sec_x = sorted(sections[sections[:, 0, 0] == sections[:, 1, 0]][:, 0, 0])
     assert sec_x == pytest.approx([-2, -1, 0, 1, 2])
     assert len(cells) == 24 and len(sections) == 10
+
+
+def test_a_drag_places_the_camera_on_the_last_fit_and_refits_when_it_settles(humanoid: EditorServer) -> None:
+    from _helpers import wait_for
+    from animkit.editor import server as server_mod
+
+    srv, st = humanoid, humanoid.state
+    v = srv.view
+
+    def placed() -> np.ndarray:
+        return np.asarray(v.frustum.position, dtype=float)
+
+    def fitted() -> np.ndarray:
+        return np.asarray(st.camera_at(refit=True).eye, dtype=float)
+
+    with srv.lock:
+        st.select("upper_arm_l")
+        srv._set_dof(2, 1.4)  # a drag update: the arm out to the side widens the motion the camera frames
+        assert st.motion_stale() and srv._refit_due is not None
+        stale = placed()
+        old = np.asarray(st.camera_at(refit=False).eye, dtype=float)
+        np.testing.assert_allclose(stale, old, atol=1e-6)  # the last fit, not resampled
+        due = srv._refit_due
+    assert np.abs(fitted() - stale).max() > 1e-3  # the edit does move the fitted camera
+    assert due - time.monotonic() <= server_mod.CAMERA_REFIT_DELAY
+    wait_for(lambda: srv._refit_due is None, what="the camera refit")
+    np.testing.assert_allclose(placed(), fitted(), atol=1e-6)
+    assert not st.motion_stale()
+    with srv.lock:  # an edit from the panel (not a drag) fits at once
+        srv._set_prop("cameras/main/zoom", 2.0)
+        np.testing.assert_allclose(placed(), fitted(), atol=1e-6)
+
+
+def test_every_batch_is_sent_when_the_outermost_one_ends(humanoid: EditorServer, monkeypatch: pytest.MonkeyPatch) -> None:
+    # viser holds a batch that ends inside its 1/60 s window until the window closes: the editor flushes it
+    srv = humanoid
+    flushes: list[int] = []
+    monkeypatch.setattr(srv.server, "flush", lambda: flushes.append(getattr(srv._batches, "depth", 0)))
+    with srv.lock:
+        srv.set_frame(4)  # set_frame's batch holds refresh's batch: one flush, after both
+        assert flushes == [0]
+        srv._set_dof(0, 0.3)
+        assert flushes == [0, 0]
+        with srv._batch():
+            srv.refresh(gui=False)
+            srv.refresh(gui=False)
+            assert flushes == [0, 0]
+        assert flushes == [0, 0, 0]
+
+
+def test_framing_centres_the_figure_in_the_uncovered_region(humanoid: EditorServer) -> None:
+    from animkit.editor.viewport import visible_region
+
+    v, st = humanoid.view, humanoid.state
+    fov, aspect = np.radians(75.0), 1280 / 800
+    region = visible_region(1280, 800, right=335, bottom=250)
+    np.testing.assert_allclose(region, (-1.0, 1 - 2 * 335 / 1280, -1 + 2 * 250 / 800, 1.0))
+    assert visible_region(400, 300, right=350, bottom=0) == (-1.0, 1.0, -1.0, 1.0)  # a panel wider than 3/4
+    pos, look = v.framing(fov=fov, aspect=aspect, region=region)
+    joints, tips = st.joints_and_tips()
+    pts = np.concatenate([joints, tips, st.skinned_vertices()])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    # project with a pinhole camera at pos looking at look (y up)
+    fwd = (look - pos) / np.linalg.norm(look - pos)
+    right = np.cross(fwd, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+
+    def ndc(p: np.ndarray) -> np.ndarray:
+        q = p - pos
+        z = q @ fwd
+        return np.stack([(q @ right) / (z * np.tan(fov / 2) * aspect), (q @ up) / (z * np.tan(fov / 2))], axis=-1)
+
+    np.testing.assert_allclose(ndc(centre), [0.5 * (region[0] + region[1]), 0.5 * (region[2] + region[3])],
+                               atol=1e-9)
+    xy = ndc(pts)
+    assert (xy[:, 0] > region[0]).all() and (xy[:, 0] < region[1]).all()
+    assert (xy[:, 1] > region[2]).all() and (xy[:, 1] < region[3]).all()
+    assert xy[:, 1].max() - xy[:, 1].min() > 0.6 * (region[3] - region[2])  # and fills it
+    # the whole view without panels: the centre projects to the middle
+    _, look2 = v.framing(fov=fov, aspect=aspect)
+    np.testing.assert_allclose(look2, centre, atol=1e-9)

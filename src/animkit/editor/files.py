@@ -684,27 +684,39 @@ class Files(Painting):
         return [p, clip_path]
 
     # ------------------------------------------------------------------ the animated camera, preview
-    def camera_at(self, frame: float | None = None, *, aspect: float = 4 / 3) -> Any:
+    def camera_at(self, frame: float | None = None, *, aspect: float = 4 / 3, refit: bool = True) -> Any:
         """The animated camera ``cameras/main`` at ``frame`` (default: current): a 3/4 view fitted to the whole
         motion (:func:`animkit.render.fit_camera`), its field of view divided by the keyed zoom.  Separate from
-        the editing view (the browser's camera); the preview renders through it."""
+        the editing view (the browser's camera); the preview renders through it.
+
+        ``refit=False`` frames the motion as it was last fitted when edits were made since (no resampling of the
+        range: what the editor uses during a drag; :meth:`motion_stale` says whether a refit is due)."""
         from ..render import fit_camera
 
         f = self.frame if frame is None else float(frame)
         zoom = float(self._prop_at("cameras/main/zoom", f)[0])
         fov = float(2 * np.arctan(np.tan(np.radians(17.5)) / max(zoom, 1e-3)))
-        return fit_camera(self._motion_points(), aspect=aspect, fov_y=fov)
+        return fit_camera(self._motion_points(refit=refit), aspect=aspect, fov_y=fov)
+
+    def motion_stale(self) -> bool:
+        """True when the motion the animated camera frames predates the last edit (see :meth:`camera_at`)."""
+        cached = getattr(self, "_motion_cache", None)
+        return cached is None or cached[0] != self._motion_key()
+
+    def _motion_key(self) -> tuple[int, int, int]:
+        return (self._revision, self.doc.start, self.doc.end)
 
     def _prop_at(self, path: str, frame: float) -> Array:
         tr = self.doc.prop_keys.get(path)
         return self.doc.props[path].copy() if tr is None else _linear(tr, frame)
 
-    def _motion_points(self) -> Array:
+    def _motion_points(self, *, refit: bool = True) -> Array:
         """Joint and tip positions over the range (at most 60 frames sampled): what the camera frames.  Cached
-        until the next edit (every edit, undo and redo bumps the revision; moving the timeline is not one)."""
-        key = (self._revision, self.doc.start, self.doc.end)
+        until the next edit (every edit, undo and redo bumps the revision; moving the timeline is not one), or
+        kept after edits with ``refit=False``."""
+        key = self._motion_key()
         cached = getattr(self, "_motion_cache", None)
-        if cached is not None and cached[0] == key:
+        if cached is not None and (cached[0] == key or not refit):
             return np.asarray(cached[1])
         n = self.doc.end - self.doc.start + 1
         fr = np.linspace(self.doc.start, self.doc.end, min(n, 60))

@@ -36,7 +36,7 @@ from ..errors import AnimkitError, InvalidInputError, MissingDependencyError
 from .page import BRIDGE_LABEL, Bridge, PageAddon, state_html
 from .security import GuardError, RequestPolicy, confine_path, install_request_guard
 from .state import PAINT_MODES, PROPERTIES, EditorState
-from .viewport import Viewport, ray_bone_pick, ray_mesh_hit
+from .viewport import Viewport, ray_bone_pick, ray_mesh_hit, visible_region
 
 __all__ = ["EditorServer", "free_port", "ray_bone_pick", "ray_mesh_hit"]
 
@@ -47,6 +47,10 @@ log = logging.getLogger("animkit.editor")
 _COMPONENTS = ("Rot x", "Rot y", "Rot z", "Pos x", "Pos y", "Pos z")
 _COLORS = ("#d62728", "#2ca02c", "#1f77b4", "#d62728", "#2ca02c", "#1f77b4")
 PLAY_WIDGET_RATE = 10.0  # panel widget updates per second during playback (the view updates every frame)
+DEFAULT_PAGE = (1280.0, 800.0)  # px: the page framed before it reports its size (see frame_view)
+DEFAULT_PANELS = (335.0, 250.0)  # px: viser's side panel ("medium") and the bottom panel covering that page
+VIEW_COMMANDS = ("view_insets",)  # page commands a read-only tab may run (they touch its own view only)
+CAMERA_REFIT_DELAY = 0.25  # s after a drag's last update before the animated camera is fitted to the new motion
 ANTIALIAS = ("auto", "on", "off")  # the 3D view's multisampling (see EditorServer)
 _PROP_LABELS = {"lights/key/intensity": "Light", "cameras/main/zoom": "Zoom", "materials/skin/color": "Colour"}
 _MAX_SAMPLES = 1500  # points of a curve sent to the graph editor
@@ -91,6 +95,11 @@ def _viser() -> Any:
 
 def _limit(x: float, fallback: float) -> float:
     return float(x) if np.isfinite(x) else fallback
+
+
+def _drag_over(event: Any) -> bool:
+    """A gizmo's update that ends its drag (viser sends a last update with ``phase == "end"``)."""
+    return getattr(event, "phase", None) == "end"
 
 
 def _runs(frames: list[int]) -> list[list[int]]:
@@ -177,6 +186,9 @@ class EditorServer:
         viser = _viser()
         self.state = state
         self.lock = threading.RLock()
+        self._batches = threading.local()  # depth of nested message batches (see _batch)
+        self._refit_due: float | None = None  # when the animated camera is fitted to an edited motion
+        self._insets: dict[int, tuple[float, float, float, float]] = {}  # client -> page view and panels (px)
         self.host = host
         src = state.source
         # the save root: every path the browser names must stay inside it
@@ -302,6 +314,7 @@ class EditorServer:
 
     def _on_disconnect(self, client: Any) -> None:
         with self.lock:
+            self._insets.pop(int(client.client_id), None)
             if self.editor_client != int(client.client_id):
                 return
             rest = sorted(c for c in self.server.get_clients() if c != int(client.client_id))
@@ -361,9 +374,12 @@ class EditorServer:
         stale = False  # frames played since then
         while not self._closing.is_set():
             st = self.state
+            if self._refit_due is not None and time.monotonic() >= self._refit_due:
+                with self.lock, self._batch():
+                    self._refit_camera()
             if not st.playing:
                 if stale:  # stopped: the widgets show the frame it stopped on
-                    with self.lock, self.server.atomic():
+                    with self.lock, self._batch():
                         self._sync_timeline()
                     stale = False
                 next_at = time.monotonic()
@@ -376,7 +392,7 @@ class EditorServer:
                 continue
             steps = 1 + int((now - next_at) / period)
             next_at += steps * period
-            with self.lock, self.server.atomic():
+            with self.lock, self._batch():
                 if st.playing:
                     st.step(steps, loop=self.loop)
                     self.refresh(gui=False)  # the view and the page script's state: every frame
@@ -409,6 +425,9 @@ class EditorServer:
 
         @v.fk_gizmo.on_update
         def _(event: Any) -> None:
+            if _drag_over(event):
+                self._drag_end(event)
+                return
             if self._syncing or v.syncing:
                 return
             from ..transforms.quaternion import matrix_from_quat
@@ -425,6 +444,9 @@ class EditorServer:
 
         @v.move_gizmo.on_update
         def _(event: Any) -> None:
+            if _drag_over(event):
+                self._drag_end(event)
+                return
             if self._syncing or v.syncing:
                 return
             with self.lock:
@@ -443,20 +465,18 @@ class EditorServer:
                     self._sync_sliders()
                     self._sync_status()
 
-        for gz in (v.fk_gizmo, v.move_gizmo):
-            gz.on_drag_end(self._drag_end)
 
         # paint mode: a brush cursor; dragging it paints continuously along the surface (one undo step per drag),
         # since viser's scene pointer events report clicks, not drags.  A click on the mesh moves it there.
         @v.brush.on_update
         def _(event: Any) -> None:
+            if _drag_over(event):  # its dabs become one undo step
+                self._drag_end(event)
+                return
             if self._syncing or v.syncing or not v.paint_mode:
                 return
             with self.lock:
                 if not self._may_edit(event):
-                    return
-                if getattr(event, "phase", None) == "end":  # the drag is over: its dabs become one undo step
-                    self.state.commit()
                     return
                 if not self._attempt(event, lambda: self.state.paint(
                         np.asarray(v.brush.position, dtype=float), mode=self.paint_mode_dd.value,
@@ -466,7 +486,6 @@ class EditorServer:
                 self.refresh(gui=False)
                 self._sync_status()
 
-        v.brush.on_drag_end(self._drag_end)
         self.server.scene.on_click()(self._on_scene_click)
 
     def _drag_end(self, event: Any) -> None:
@@ -687,14 +706,24 @@ class EditorServer:
         self._apply_props()
         self._sync_status()
 
-    def _apply_props(self) -> None:
+    def _apply_props(self, *, refit: bool = True) -> None:
         """Light intensity, mesh colour and the animated camera's frustum from the state (the editing view keeps
-        its own camera)."""
+        its own camera).  ``refit=False`` (the updates of a drag) places the frustum on the motion as last fitted
+        and fits it to the edited motion CAMERA_REFIT_DELAY after the drag's last update (the fit samples the
+        whole range: most of a drag update's time otherwise)."""
         st = self.state
         self.view.light.intensity = float(st.property("lights/key/intensity")[0])
         if self.view.mesh is not None:
             self.view.mesh.color = tuple(round(255 * float(c))
                                          for c in np.clip(st.property("materials/skin/color"), 0, 1))
+        if refit or not st.motion_stale():
+            self._refit_camera()
+        else:
+            self.view.camera(refit=False)
+            self._refit_due = time.monotonic() + CAMERA_REFIT_DELAY
+
+    def _refit_camera(self) -> None:
+        self._refit_due = None
         self.view.camera()
 
     def _set_dof(self, k: int, value: float) -> None:
@@ -872,11 +901,11 @@ class EditorServer:
         with self.lock:
             if self._may_edit(event):
                 self.bridge.run(event.client, text)
-            else:
+            else:  # a read-only tab: only what concerns its own view runs
                 saved = self.bridge.handlers
-                self.bridge.handlers = {}
+                self.bridge.handlers = {k: saved[k] for k in VIEW_COMMANDS}
                 try:
-                    self.bridge.run(event.client, text)  # acknowledge, run nothing
+                    self.bridge.run(event.client, text)  # acknowledge, run only VIEW_COMMANDS
                 finally:
                     self.bridge.handlers = saved
             self._flush_notices(event)
@@ -965,6 +994,7 @@ class EditorServer:
             "key_drag": key_drag, "tangent": tangent, "commit": commit, "move_keys": move_keys,
             "delete_keys": delete_keys, "copy_keys": copy_keys, "paste": paste,
             "copy_pose": lambda c, a: self.pose_action("Copy"), "paste_pose": paste_pose,
+            "view_insets": self._view_insets,
         }
 
     # ------------------------------------------------------------------ actions (also used by tests)
@@ -972,9 +1002,9 @@ class EditorServer:
         """Push the current pose (bone transforms or vertices, bones, joints, handles, gizmo, onion skins, paint
         colours, properties) and optionally every panel, as one atomic batch of messages (the page applies the
         update at once; one wake-up of viser's sender instead of one per message)."""
-        with self.server.atomic():
+        with self._batch():
             self.view.update()
-            self._apply_props()
+            self._apply_props(refit=gui)
             if gui:
                 self._sync_gui()
             else:
@@ -986,8 +1016,22 @@ class EditorServer:
         self.state.select(bone)
         self.refresh(gui=True)
 
+    @contextlib.contextmanager
+    def _batch(self) -> Iterator[None]:
+        """One atomic batch of messages (the page applies it at once), sent when the outermost batch of this
+        thread ends: viser holds a batch that ended inside its 1/60 s message window until the window closes."""
+        depth = getattr(self._batches, "depth", 0)
+        self._batches.depth = depth + 1
+        try:
+            with self.server.atomic():
+                yield
+        finally:
+            self._batches.depth = depth
+            if depth == 0:
+                self.server.flush()
+
     def set_frame(self, frame: int) -> None:
-        with self.server.atomic():
+        with self._batch():
             self.state.set_frame(frame)
             self.refresh(gui=False)
             self._sync_status()
@@ -1036,21 +1080,44 @@ class EditorServer:
         self.refresh(gui=False)
 
     def frame_view(self, *, initial: bool = False) -> None:
-        """Frame the figure in every tab's view, keeping each view's direction (and for tabs opened later)."""
+        """Frame the figure in every tab's view, keeping each view's direction (and for tabs opened later), in
+        the part of the view the page's panels leave uncovered (as each page reports it; before that, the
+        panels of a 1280 x 800 page)."""
         cam0 = self.server.initial_camera
-        pos, look = self.view.framing(fov=float(np.radians(50.0)))
+        w, h = DEFAULT_PAGE
+        pos, look = self.view.framing(fov=float(cam0.fov), aspect=w / h,
+                                      region=visible_region(w, h, *DEFAULT_PANELS))
         cam0.position = tuple(float(c) for c in pos)
         cam0.look_at = tuple(float(c) for c in look)
         if initial:
             return
         for client in self.server.get_clients().values():
-            with contextlib.suppress(Exception):
-                cam = client.camera
-                aspect = cam.image_width / max(cam.image_height, 1) if cam.image_height else 1.6
-                d = np.asarray(cam.position, dtype=float) - np.asarray(cam.look_at, dtype=float)
-                pos, look = self.view.framing(fov=float(cam.fov), aspect=aspect, direction=d)
-                cam.look_at = tuple(float(c) for c in look)
-                cam.position = tuple(float(c) for c in pos)
+            self._frame_client(client)
+
+    def _frame_client(self, client: Any) -> None:
+        with contextlib.suppress(Exception):
+            cam = client.camera
+            w, h, right, bottom = self._insets.get(int(client.client_id), (0.0, 0.0, 0.0, 0.0))
+            if not (w > 0 and h > 0):  # not reported yet: the camera's image and the default panels
+                w, h = (cam.image_width, cam.image_height) if cam.image_height else DEFAULT_PAGE
+                right, bottom = DEFAULT_PANELS
+            d = np.asarray(cam.position, dtype=float) - np.asarray(cam.look_at, dtype=float)
+            pos, look = self.view.framing(fov=float(cam.fov), aspect=w / h, direction=d,
+                                          region=visible_region(w, h, right, bottom))
+            # viser moves the look-at point with the position: the position first, then the point to look at
+            cam.position = tuple(float(c) for c in pos)
+            cam.look_at = tuple(float(c) for c in look)
+
+    def _view_insets(self, client: Any, a: dict[str, Any]) -> None:
+        """A page's view size and the panels covering it (pixels); the first report frames that tab's view."""
+        vals = tuple(float(a.get(k, 0.0)) for k in ("width", "height", "right", "bottom"))
+        if not all(np.isfinite(vals)) or vals[0] <= 0 or vals[1] <= 0:
+            raise InvalidInputError(f"view insets need a positive finite width and height, got {a!r}")
+        cid = int(client.client_id)
+        first = cid not in self._insets
+        self._insets[cid] = vals  # type: ignore[assignment]
+        if first:
+            self._frame_client(client)
 
     def look_through_camera(self, event: Any = None) -> None:
         """Put the tab's view where the animated camera is (its field of view included)."""
@@ -1061,8 +1128,8 @@ class EditorServer:
             aspect = cam.image_width / max(cam.image_height, 1) if cam.image_height else 4 / 3
             a = self.state.camera_at(aspect=aspect)
             cam.fov = float(a.fov_y)
-            cam.look_at = tuple(float(x) for x in a.target)
             cam.position = tuple(float(x) for x in a.eye)
+            cam.look_at = tuple(float(x) for x in a.target)
 
     def set_paint_mode(self, on: bool) -> None:
         self.view.paint_mode = bool(on) and self.state.weights is not None

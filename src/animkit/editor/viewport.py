@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Viewport", "closed_outward", "floor_grid", "ray_bone_pick", "ray_mesh_hit"]
+__all__ = ["Viewport", "closed_outward", "floor_grid", "ray_bone_pick", "ray_mesh_hit", "visible_region"]
 
 Array = NDArray[np.float64]
 
@@ -62,6 +62,18 @@ def ray_mesh_hit(origin: Any, direction: Any, vertices: Array, triangles: NDArra
         return None
     k = int(np.argmin(np.where(hit, t, np.inf)))
     return np.asarray(o + t[k] * d)
+
+
+def visible_region(width: float, height: float, right: float = 0.0,
+                   bottom: float = 0.0) -> tuple[float, float, float, float]:
+    """The part of a ``width`` x ``height`` (pixels) view that panels covering its ``right`` and ``bottom`` edges
+    leave uncovered, as (left, right, bottom, top) in normalised device coordinates (what
+    :meth:`Viewport.framing` takes).  A panel taking more than 3/4 of the view is ignored (the view is too small
+    to frame around it)."""
+    w, h = max(float(width), 1.0), max(float(height), 1.0)
+    r = float(np.clip(right, 0.0, w)) if right <= 0.75 * w else 0.0
+    b = float(np.clip(bottom, 0.0, h)) if bottom <= 0.75 * h else 0.0
+    return (-1.0, 1.0 - 2.0 * r / w, -1.0 + 2.0 * b / h, 1.0)
 
 
 def ray_bone_pick(origin: Any, direction: Any, starts: Array, ends: Array, tolerance: float) -> int | None:
@@ -440,9 +452,10 @@ class Viewport:
         self.path.points = np.stack([tips[:-1], tips[1:]], axis=1).astype(np.float32)
         self.path.visible = True
 
-    def camera(self, aspect: float = 4 / 3) -> None:
-        """Place the frustum of the animated camera ``cameras/main`` at the current frame."""
-        cam = self.state.camera_at(aspect=aspect)
+    def camera(self, aspect: float = 4 / 3, *, refit: bool = True) -> None:
+        """Place the frustum of the animated camera ``cameras/main`` at the current frame (``refit``: see
+        :meth:`EditorState.camera_at`)."""
+        cam = self.state.camera_at(aspect=aspect, refit=refit)
         pos, look = np.asarray(cam.eye, dtype=float), np.asarray(cam.target, dtype=float)
         # viser frustums look along +z (OpenCV): z = forward, y = down
         fwd = look - pos
@@ -466,9 +479,14 @@ class Viewport:
         joints, tips = self.state.joints_and_tips()
         return ray_bone_pick(origin, direction, joints, tips, 0.02 * self.size)
 
-    def framing(self, fov: float, aspect: float = 1.6, direction: Any = None) -> tuple[Array, Array]:
+    def framing(self, fov: float, aspect: float = 1.6, direction: Any = None,
+                region: tuple[float, float, float, float] = (-1.0, 1.0, -1.0, 1.0)) -> tuple[Array, Array]:
         """(camera position, look-at) that fits the current figure (joints, tips, mesh) in view ``fov``
-        (vertical, radians) from ``direction`` (eye minus look-at; default from the front, a bit above)."""
+        (vertical, radians) from ``direction`` (eye minus look-at; default from the front, a bit above).
+
+        ``region`` (left, right, bottom, top), in normalised device coordinates (-1..1, y up), is the part of
+        the view the figure is fitted into and centred in: the part the page's panels leave uncovered (see
+        :func:`visible_region`); the look-at point moves off the figure's centre accordingly."""
         st = self.state
         joints, tips = st.joints_and_tips()
         pts = [joints, tips]
@@ -484,6 +502,20 @@ class Viewport:
         d = np.array([0.0, 0.35, 1.0]) if direction is None else np.asarray(direction, dtype=float)
         n = float(np.linalg.norm(d))
         d = d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
-        half = 0.5 * min(fov, 2 * np.arctan(np.tan(fov / 2) * aspect))
+        left, right, bottom, top = (float(c) for c in region)
+        if not (-1.0 <= left < right <= 1.0 and -1.0 <= bottom < top <= 1.0):
+            left, right, bottom, top = -1.0, 1.0, -1.0, 1.0
+        tv = np.tan(fov / 2)  # half height of the view at unit depth
+        th = tv * aspect
+        half = np.arctan(min(th * 0.5 * (right - left), tv * 0.5 * (top - bottom)))
         dist = 1.1 * radius / np.sin(half)
-        return center + d * dist, center
+        # camera axes for that direction (y up): the figure's centre projects to the region's centre
+        fwd = -d
+        side = np.cross(fwd, np.array([0.0, 1.0, 0.0]))
+        if np.linalg.norm(side) < 1e-9:
+            side = np.array([1.0, 0.0, 0.0])
+        side /= np.linalg.norm(side)
+        up = np.cross(side, fwd)
+        u0, v0 = 0.5 * (left + right), 0.5 * (bottom + top)
+        look = center - (u0 * th * dist) * side - (v0 * tv * dist) * up
+        return look + d * dist, look

@@ -201,6 +201,7 @@
     for (const f of ["drawElements", "drawArrays"]) {
       const draw = P[f];
       P[f] = function (...a) {
+        if (held()) return undefined;
         if (glProgram && bgPrograms.has(glProgram) && !bgEnabled.get(glProgram)) {
           glStats.backgroundSkipped++;
           return undefined;
@@ -208,6 +209,51 @@
         return draw.apply(this, a);
       };
     }
+    for (const f of ["clear", "drawElementsInstanced", "drawArraysInstanced", "drawRangeElements"]) {
+      const orig = P[f];
+      if (!orig) continue;
+      P[f] = function (...a) {
+        if (held()) return undefined;
+        return orig.apply(this, a);
+      };
+    }
+  }
+
+  // ------------------------------------------------------------------ no stale frame while an answer is on its way
+  // A value sent from a GUI slider comes back from the server as a new pose within a few milliseconds, but the
+  // animation frame in which the slider moved would redraw the 3D view unchanged (viser renders for 250 ms after
+  // each change): on software WebGL that frame takes ~20 ms, and the answer waits behind it.  So the view's draws
+  // are left out (the canvas keeps its picture) from a slider's input until the next message batch from the
+  // server arrives, for at most HOLD_MS.  The choice is made once per task, so a frame is drawn whole or not at all.
+  const HOLD_MS = 50;
+  const hold = (ak.hold = {until: 0, frames: 0});
+  let heldNow = null;
+  function held() {
+    if (heldNow === null) {
+      heldNow = performance.now() < hold.until;
+      if (heldNow) hold.frames++;
+      queueMicrotask(() => { heldNow = null; });
+    }
+    return heldNow;
+  }
+  function holdView() { hold.until = performance.now() + HOLD_MS; }
+  function releaseView() { hold.until = 0; }
+  function onSlider(e) {
+    const t = e.target;
+    if (t && t.closest && t.closest("[role=slider], .mantine-Slider-root")) holdView();
+  }
+  for (const type of ["pointerdown", "pointermove"]) {
+    window.addEventListener(type, (e) => { if (e.buttons) onSlider(e); }, true);
+  }
+  window.addEventListener("keydown", onSlider, true);
+  const OrigWorker = window.Worker;
+  if (OrigWorker) {
+    window.Worker = class extends OrigWorker {
+      constructor(...a) {
+        super(...a);
+        this.addEventListener("message", releaseView);
+      }
+    };
   }
 
   // ------------------------------------------------------------------ keyboard
@@ -336,6 +382,17 @@
     sizeCache = {w: Math.max(200, window.innerWidth - right - 8), h: H - 26, at: performance.now()};
     return sizeCache;
   }
+  // The server frames the figure in the part of the 3D view the panels leave uncovered: it is told the view's
+  // size and the panels' extent whenever they change (the first report frames this tab's view).
+  let insetsSent = null;
+  function reportInsets(bottom) {
+    const el = findSidePanel();
+    const right = el ? Math.max(0, window.innerWidth - el.getBoundingClientRect().left) : 0;
+    const now = {width: window.innerWidth, height: window.innerHeight, right: Math.round(right), bottom: bottom};
+    if (insetsSent && ["width", "height", "right", "bottom"].every((k) => Math.abs(insetsSent[k] - now[k]) < 2)) return;
+    insetsSent = now;
+    send("view_insets", now, "insets");
+  }
   function xRange() {
     const d = ak.doc;
     return [d.start, Math.max(d.end, d.start + 1)];
@@ -389,6 +446,7 @@
     if (info) info.textContent = ak.view === "graph"
       ? `${d.bone} - ${d.kind}${d.tangents ? " (drag keys and tangent handles)" : " (drag keys)"} - frame ${frame}`
       : `dope sheet - ${ak.keySel.length} selected (drag to move, Ctrl+C / Ctrl+V, Delete) - frame ${frame}`;
+    reportInsets(ak.shown ? H : 26);
     if (!ak.shown) return;
     if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
     ctx.clearRect(0, 0, w, h);

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import time
@@ -131,3 +132,12 @@ def scipy_bvh_world(data: Any, frames: Any = None) -> tuple[list[Any], np.ndarra
         T.append(t if p < 0 else T[p] + R[p].apply(t))
     ends = np.stack([T[p] + R[p].apply(o) for p, o in data.end_sites], 1)
     return R, np.stack(T, 1), ends
+
+
+def dismiss_notifications(page: Any) -> None:
+    """Close the notifications viser shows at the top left of the view (the software-WebGL warning, the
+    editing-tab notice): at small page sizes they cover the framed figure that tests click on."""
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        with contextlib.suppress(Exception):
+            button.click(timeout=2000)
+    wait_for(lambda: page.locator(".mantine-Notification-root").count() == 0, what="the notifications to close")

@@ -17,7 +17,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from _helpers import BROWSER_TIMEOUT_MS, CHROMIUM, CHROMIUM_ARGS, require_chromium, wait_for
+from _helpers import (
+    BROWSER_TIMEOUT_MS,
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    dismiss_notifications,
+    require_chromium,
+    wait_for,
+)
 
 pytest.importorskip("viser")
 sync_api = pytest.importorskip("playwright.sync_api")
@@ -57,6 +64,7 @@ def page(editor: EditorServer) -> Iterator[Any]:
             client = next(iter(editor.server.get_clients().values()))
             wait_for(lambda: client.camera.image_width > 0, what="the client's camera")
             time.sleep(1.0)  # let the first frames render
+            dismiss_notifications(pg)
             yield pg
         finally:
             browser.close()
@@ -473,6 +481,9 @@ def test_antialias_auto_is_off_on_software_webgl(editor: EditorServer, page: Any
     assert "swiftshader" in gl["renderer"].lower() and gl["software"] is True
     assert gl["antialias"] is False
     assert _webgl_attributes(page)["antialias"] is False
+    # ... and shading "auto" gives the mesh the toon material (about half the cost in software)
+    wait_for(lambda: editor._software.get(_client(editor).client_id) is True, what="the page's renderer report")
+    assert editor.view.mesh.material == "toon5"
 
 
 def test_antialias_on_keeps_multisampling(page: Any, tmp_path: Path) -> None:

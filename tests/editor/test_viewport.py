@@ -143,6 +143,32 @@ def test_antialias_option_is_checked_and_passed_to_the_page() -> None:
         EditorServer(EditorState.from_default(ik_backend="numpy"), antialias="fast", warm_numba=False)
     js = PageAddon({"antialias": "off"}).js.decode()
     assert js.startswith('window.animkitConfig = {"antialias":"off"};\n')
+    with pytest.raises(InvalidInputError, match="shading must be one of auto, standard, toon"):
+        EditorServer(EditorState.from_default(ik_backend="numpy"), shading="flat", warm_numba=False)
+
+
+def test_shading_follows_the_tabs_renderers(humanoid: EditorServer, tmp_path: Path) -> None:
+    srv = humanoid
+
+    class Tab:
+        def __init__(self, cid: int) -> None:
+            self.client_id = cid
+
+    assert srv.shading == "auto" and srv.view.mesh.material == "standard"  # no tab has reported
+    srv._renderer(Tab(7), {"software": False})
+    assert srv.view.mesh.material == "standard"
+    srv._renderer(Tab(8), {"software": True})  # one tab without a GPU: the cheaper material for the shared view
+    assert srv.view.mesh.material == "toon5"
+    srv._on_disconnect(Tab(8))
+    assert srv.view.mesh.material == "standard"
+    fixed = EditorServer(EditorState.from_default(ik_backend="numpy"), shading="toon", environment_map=False,
+                         warm_numba=False, root=tmp_path)
+    try:
+        assert fixed.view.mesh.material == "toon5"
+        fixed._renderer(Tab(1), {"software": False})
+        assert fixed.view.mesh.material == "toon5"
+    finally:
+        fixed.close()
 
 
 def _cube() -> tuple[np.ndarray, np.ndarray]:
@@ -281,3 +307,42 @@ def test_framing_centres_the_figure_in_the_uncovered_region(humanoid: EditorServ
     # the whole view without panels: the centre projects to the middle
     _, look2 = v.framing(fov=fov, aspect=aspect)
     np.testing.assert_allclose(look2, centre, atol=1e-9)
+
+
+def _shading_passes(index_stream: np.ndarray, size: int = 64, lanes: int = 4) -> int:
+    """SwiftShader's vertex cache (src/Pipeline/VertexRoutine.cpp, VertexProcessor.hpp): direct mapped by vertex
+    number, 64 entries; a miss shades the next 4 entries of the index stream (one SIMD pass)."""
+    tag = np.full(size, -1)
+    n = 0
+    stream = np.asarray(index_stream).ravel()
+    for pos, v in enumerate(stream.tolist()):
+        if tag[v & (size - 1)] != v:
+            n += 1
+            for w in stream[pos:pos + lanes][::-1].tolist():
+                tag[w & (size - 1)] = w
+    return n
+
+
+def test_vertex_cache_order_is_the_same_mesh_with_fewer_shading_passes() -> None:
+    from animkit.editor.viewport import vertex_cache_order
+
+    st = EditorState.from_default(ik_backend="numpy")
+    pos, tri = np.asarray(st.model.positions), np.asarray(st.model.triangles)
+    new_tri, order = vertex_cache_order(tri, len(pos))
+    assert sorted(order.tolist()) == list(range(len(pos)))  # a permutation of the vertices
+    # the same triangles, each with its winding: compare rotations to a canonical start
+    def canon(t: np.ndarray) -> set[tuple[int, ...]]:
+        return {tuple(np.roll(r, -int(np.argmin(r))).tolist()) for r in t}
+
+    assert canon(order[new_tri]) == canon(tri) and len(new_tri) == len(tri)
+    before, after = _shading_passes(tri), _shading_passes(new_tri)
+    assert after <= 0.8 * before, (before, after)
+    # vertices no triangle uses keep a place (last); an empty mesh and bad indices
+    t2, o2 = vertex_cache_order([[2, 3, 4]], 6)
+    assert t2.tolist() == [[0, 1, 2]] and o2.tolist()[:3] == [2, 3, 4] and sorted(o2.tolist()[3:]) == [0, 1, 5]
+    t3, o3 = vertex_cache_order(np.zeros((0, 3), int), 3)
+    assert t3.shape == (0, 3) and o3.tolist() == [0, 1, 2]
+    from animkit.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match=r"index vertices 0\.\.2"):
+        vertex_cache_order([[0, 1, 3]], 3)

@@ -52,9 +52,11 @@ def _check_host(host: str | None) -> str:
 @click.option("--animation", default=None, help="glTF animation to open (index or name; default the first).")
 @click.option("--antialias", type=click.Choice(["auto", "on", "off"]), default="auto", show_default=True,
               help="Multisampling of the 3D view; auto: off when the browser renders WebGL in software.")
+@click.option("--shading", type=click.Choice(["auto", "standard", "toon"]), default="auto", show_default=True,
+              help="The mesh's material; auto: toon (about half the cost) while a tab renders WebGL in software.")
 def edit(file: Path | None, port: int | None, host: str | None, save_path: Path | None, root: Path | None,
          allow_hosts: tuple[str, ...], no_env_map: bool, fps: float | None, frames: int | None,
-         animation: str | None, antialias: str) -> None:
+         animation: str | None, antialias: str, shading: str) -> None:
     """Open the animation editor (keys, FK/IK posing, splines, weight paint) in the browser."""
     from ..editor import EditorState
     from ..editor.server import EditorServer
@@ -65,7 +67,7 @@ def edit(file: Path | None, port: int | None, host: str | None, save_path: Path 
     else:
         state = EditorState.from_default(fps=30.0 if fps is None else fps, end=60 if frames is None else frames)
     srv = EditorServer(state, host=h, port=port, environment_map=not no_env_map, save_path=save_path, root=root,
-                       allowed_hosts=allow_hosts, antialias=antialias)
+                       allowed_hosts=allow_hosts, antialias=antialias, shading=shading)
     click.echo(f"animkit editor: {srv.url}  (Ctrl-C to stop; saves go to {srv.root})")
     try:
         while True:

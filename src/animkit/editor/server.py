@@ -49,9 +49,10 @@ _COLORS = ("#d62728", "#2ca02c", "#1f77b4", "#d62728", "#2ca02c", "#1f77b4")
 PLAY_WIDGET_RATE = 10.0  # panel widget updates per second during playback (the view updates every frame)
 DEFAULT_PAGE = (1280.0, 800.0)  # px: the page framed before it reports its size (see frame_view)
 DEFAULT_PANELS = (335.0, 250.0)  # px: viser's side panel ("medium") and the bottom panel covering that page
-VIEW_COMMANDS = ("view_insets",)  # page commands a read-only tab may run (they touch its own view only)
+VIEW_COMMANDS = ("view_insets", "renderer")  # page commands a read-only tab may run (they touch its own view only)
 CAMERA_REFIT_DELAY = 0.25  # s after a drag's last update before the animated camera is fitted to the new motion
 ANTIALIAS = ("auto", "on", "off")  # the 3D view's multisampling (see EditorServer)
+SHADING = ("auto", "standard", "toon")  # the mesh's material (see EditorServer)
 _PROP_LABELS = {"lights/key/intensity": "Light", "cameras/main/zoom": "Zoom", "materials/skin/color": "Colour"}
 _MAX_SAMPLES = 1500  # points of a curve sent to the graph editor
 
@@ -148,6 +149,10 @@ class EditorServer:
         Multisampling of the 3D view: ``"auto"`` (default) turns it off when the browser renders WebGL in
         software (SwiftShader, llvmpipe: no GPU), where it costs a large share of every frame, and keeps it on a
         GPU.
+    shading : {"auto", "standard", "toon"}
+        The mesh's material: viser's physically based ``"standard"``, or ``"toon"`` (diffuse light in five
+        steps: about half the cost of a software-rendered mesh).  ``"auto"`` (default) shades toon while a tab
+        reports software WebGL and standard otherwise.
 
     Attributes
     ----------
@@ -177,11 +182,15 @@ class EditorServer:
                  environment_map: bool = True, save_path: str | Path | None = None, warm_numba: bool = True,
                  verbose: bool = False, root: str | Path | None = None,
                  allowed_hosts: tuple[str, ...] | list[str] = (), xray: bool = True,
-                 client_skinning: bool = True, antialias: str = "auto") -> None:
+                 client_skinning: bool = True, antialias: str = "auto", shading: str = "auto") -> None:
         from .._fileio import clean_stale_temps
 
         if antialias not in ANTIALIAS:
             raise InvalidInputError(f"antialias must be one of {', '.join(ANTIALIAS)}, not {antialias!r}")
+        if shading not in SHADING:
+            raise InvalidInputError(f"shading must be one of {', '.join(SHADING)}, not {shading!r}")
+        self.shading = shading
+        self._software: dict[int, bool] = {}  # client -> renders WebGL in software (as its page reports)
 
         viser = _viser()
         self.state = state
@@ -254,6 +263,7 @@ class EditorServer:
         self.bridge = Bridge(self._commands(), self._command_failed)
         with self.lock:
             self.view = Viewport(self.server, state, xray=xray, client_skinning=client_skinning)
+            self._apply_shading()
             self._scene_callbacks()
             self._build_gui()
             self.frame_view(initial=True)
@@ -315,6 +325,8 @@ class EditorServer:
     def _on_disconnect(self, client: Any) -> None:
         with self.lock:
             self._insets.pop(int(client.client_id), None)
+            if self._software.pop(int(client.client_id), None) is not None:
+                self._apply_shading()
             if self.editor_client != int(client.client_id):
                 return
             rest = sorted(c for c in self.server.get_clients() if c != int(client.client_id))
@@ -994,7 +1006,7 @@ class EditorServer:
             "key_drag": key_drag, "tangent": tangent, "commit": commit, "move_keys": move_keys,
             "delete_keys": delete_keys, "copy_keys": copy_keys, "paste": paste,
             "copy_pose": lambda c, a: self.pose_action("Copy"), "paste_pose": paste_pose,
-            "view_insets": self._view_insets,
+            "view_insets": self._view_insets, "renderer": self._renderer,
         }
 
     # ------------------------------------------------------------------ actions (also used by tests)
@@ -1107,6 +1119,21 @@ class EditorServer:
             # viser moves the look-at point with the position: the position first, then the point to look at
             cam.position = tuple(float(c) for c in pos)
             cam.look_at = tuple(float(c) for c in look)
+
+    def _renderer(self, client: Any, a: dict[str, Any]) -> None:
+        """A page's WebGL renderer: software or not (``shading="auto"`` follows it)."""
+        self._software[int(client.client_id)] = bool(a.get("software"))
+        self._apply_shading()
+
+    def mesh_material(self) -> str:
+        """viser's material for the mesh under the ``shading`` option and the tabs connected now."""
+        if self.shading == "auto":
+            return "toon5" if any(self._software.values()) else "standard"
+        return "toon5" if self.shading == "toon" else "standard"
+
+    def _apply_shading(self) -> None:
+        if self.view.mesh is not None:
+            self.view.mesh.material = self.mesh_material()
 
     def _view_insets(self, client: Any, a: dict[str, Any]) -> None:
         """A page's view size and the panels covering it (pixels); the first report frames that tab's view."""

@@ -37,7 +37,7 @@
   HTMLCanvasElement.prototype.getContext = function (kind, options) {
     if (kind === "webgl2" || kind === "webgl") {
       const want = CONFIG.antialias || "auto";
-      if (want === "auto" && glInfo.software === null) {
+      if (glInfo.software === null) {  // (the server's shading "auto" follows it too)
         glInfo.renderer = probeRenderer(origGetContext);
         glInfo.software = SOFTWARE.test(glInfo.renderer);
       }
@@ -385,7 +385,12 @@
   // The server frames the figure in the part of the 3D view the panels leave uncovered: it is told the view's
   // size and the panels' extent whenever they change (the first report frames this tab's view).
   let insetsSent = null;
+  let rendererSent = false;
   function reportInsets(bottom) {
+    if (!rendererSent && glInfo.software !== null) {  // the mesh's shading follows a software renderer
+      rendererSent = true;
+      send("renderer", {software: glInfo.software, name: glInfo.renderer || ""});
+    }
     const el = findSidePanel();
     const right = el ? Math.max(0, window.innerWidth - el.getBoundingClientRect().left) : 0;
     const now = {width: window.innerWidth, height: window.innerHeight, right: Math.round(right), bottom: bottom};

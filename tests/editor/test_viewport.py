@@ -154,7 +154,7 @@ def test_shading_follows_the_tabs_renderers(humanoid: EditorServer, tmp_path: Pa
         def __init__(self, cid: int) -> None:
             self.client_id = cid
 
-    assert srv.shading == "auto" and srv.view.mesh.material == "standard"  # no tab has reported
+    assert srv.shading == "auto" and srv.view.mesh.material == "toon5"  # no tab has reported: the cheap one
     srv._renderer(Tab(7), {"software": False})
     assert srv.view.mesh.material == "standard"
     srv._renderer(Tab(8), {"software": True})  # one tab without a GPU: the cheaper material for the shared view

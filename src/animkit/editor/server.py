@@ -152,7 +152,8 @@ class EditorServer:
     shading : {"auto", "standard", "toon"}
         The mesh's material: viser's physically based ``"standard"``, or ``"toon"`` (diffuse light in five
         steps: about half the cost of a software-rendered mesh).  ``"auto"`` (default) shades toon while a tab
-        reports software WebGL and standard otherwise.
+        reports software WebGL (and until the first tab reports its renderer: a software renderer compiles
+        every material it is given, slowly), standard when the tabs have GPUs.
 
     Attributes
     ----------
@@ -1127,8 +1128,8 @@ class EditorServer:
 
     def mesh_material(self) -> str:
         """viser's material for the mesh under the ``shading`` option and the tabs connected now."""
-        if self.shading == "auto":
-            return "toon5" if any(self._software.values()) else "standard"
+        if self.shading == "auto":  # toon until a tab reports a GPU (a software renderer compiles each slowly)
+            return "toon5" if not self._software or any(self._software.values()) else "standard"
         return "toon5" if self.shading == "toon" else "standard"
 
     def _apply_shading(self) -> None:

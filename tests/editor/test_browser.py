@@ -555,3 +555,54 @@ def test_a_slider_drag_leaves_out_the_stale_frame_and_draws_the_answer(editor: E
     with editor.lock:
         st.undo()
         editor.refresh(gui=True)
+
+
+def test_drag_the_rotate_gizmo_with_the_mouse(editor: EditorServer, page: Any) -> None:
+    # FK with the rotate gizmo (R): grab one of its rings on the shoulder and drag along it
+    st = editor.state
+    with editor.lock:
+        st.set_pose(st.skeleton.zero_pose(), np.zeros((st.n_bones, 3)))
+        st.commit()
+        b = st.select("upper_arm_l")
+        editor.set_gizmo("rotate")
+        editor.refresh(gui=True)
+    wait_for(lambda: bool(editor.view.fk_gizmo.visible), what="the rotate gizmo")
+    time.sleep(1.0)  # the gizmo reaches the page
+    pose0 = st.pose.copy()
+    lo, hi, _ = st.dof_limits(b)
+    centre = project(editor, page, [np.asarray(editor.view.fk_gizmo.position, dtype=float)])[0]
+    box = page.locator("canvas").first.bounding_box()
+    rotated = False
+    for _attempt in range(4):
+        img = canvas_pixels(page)
+        cx, cy = int(centre[0] - box["x"]), int(centre[1] - box["y"])
+        y0, x0 = max(cy - 90, 0), max(cx - 90, 0)
+        sub = img[y0: cy + 90, x0: cx + 90]
+        ring = (sub[..., 2] > 180) & (sub[..., 0] < 120) & (sub[..., 1] < 190)  # the blue ring's pixels
+        ys, xs = np.nonzero(ring)
+        assert xs.size > 20, "no ring of the rotate gizmo in the picture"
+        k = int(np.argsort(np.hypot(xs + x0 - cx, ys + y0 - cy))[xs.size // 2])  # a pixel along the ring
+        px, py = xs[k] + x0 + box["x"], ys[k] + y0 + box["y"]
+        r = np.array([px - centre[0], py - centre[1]])
+        tangent = np.array([-r[1], r[0]]) / max(float(np.linalg.norm(r)), 1e-6)
+        page.mouse.move(float(px), float(py))
+        page.mouse.down()
+        for s in range(1, 5):
+            page.mouse.move(float(px + 8 * s * tangent[0]), float(py + 8 * s * tangent[1]))
+        page.mouse.up()
+        try:
+            wait_for(lambda: np.abs(st.pose[b] - pose0[b]).max() > 0.02, timeout=6.0, what="the joint to turn")
+            rotated = True
+            break
+        except AssertionError:
+            time.sleep(1.0)
+    assert rotated, "the rotate gizmo did not turn the joint"
+    others = np.setdiff1d(np.arange(st.n_bones), [b])
+    np.testing.assert_allclose(st.pose[others], pose0[others], atol=1e-12)  # only the selected joint turned
+    assert (st.pose[b] >= lo - 1e-9).all() and (st.pose[b] <= hi + 1e-9).all()  # within its limits
+    wait_for(lambda: editor.view.dragging is None, what="the end of the drag")
+    with editor.lock:  # the drag is one undo step
+        st.undo()
+        np.testing.assert_allclose(st.pose, pose0, atol=1e-12)
+        editor.set_gizmo("none")
+        editor.refresh(gui=True)

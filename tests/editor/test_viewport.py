@@ -298,8 +298,13 @@ def test_framing_centres_the_figure_in_the_uncovered_region(humanoid: EditorServ
         z = q @ fwd
         return np.stack([(q @ right) / (z * np.tan(fov / 2) * aspect), (q @ up) / (z * np.tan(fov / 2))], axis=-1)
 
-    np.testing.assert_allclose(ndc(centre), [0.5 * (region[0] + region[1]), 0.5 * (region[2] + region[3])],
+    # seen from the front (the eye on the line through the centre along the framing direction) ...
+    d = pos - centre
+    np.testing.assert_allclose(d / np.linalg.norm(d), np.array([0.0, 0.35, 1.0]) / np.linalg.norm([0.0, 0.35, 1.0]),
                                atol=1e-9)
+    # ... the view turned so that the centre lands in the middle of the region
+    np.testing.assert_allclose(ndc(centre), [0.5 * (region[0] + region[1]), 0.5 * (region[2] + region[3])],
+                               atol=1e-6)
     xy = ndc(pts)
     assert (xy[:, 0] > region[0]).all() and (xy[:, 0] < region[1]).all()
     assert (xy[:, 1] > region[2]).all() and (xy[:, 1] < region[3]).all()

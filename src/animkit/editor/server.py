@@ -47,6 +47,8 @@ log = logging.getLogger("animkit.editor")
 _COMPONENTS = ("Rot x", "Rot y", "Rot z", "Pos x", "Pos y", "Pos z")
 _COLORS = ("#d62728", "#2ca02c", "#1f77b4", "#d62728", "#2ca02c", "#1f77b4")
 PLAY_WIDGET_RATE = 10.0  # panel widget updates per second during playback (the view updates every frame)
+EDIT_FOV = float(np.radians(45.0))  # vertical field of view of a new tab's editing view (viser's is 75 degrees:
+# the figure, framed off-centre in the uncovered part of the view, would look stretched at its edge)
 DEFAULT_PAGE = (1280.0, 800.0)  # px: the page framed before it reports its size (see frame_view)
 DEFAULT_PANELS = (335.0, 250.0)  # px: viser's side panel ("medium") and the bottom panel covering that page
 VIEW_COMMANDS = ("view_insets", "renderer")  # page commands a read-only tab may run (they touch its own view only)
@@ -1097,6 +1099,7 @@ class EditorServer:
         the part of the view the page's panels leave uncovered (as each page reports it; before that, the
         panels of a 1280 x 800 page)."""
         cam0 = self.server.initial_camera
+        cam0.fov = EDIT_FOV
         w, h = DEFAULT_PAGE
         pos, look = self.view.framing(fov=float(cam0.fov), aspect=w / h,
                                       region=visible_region(w, h, *DEFAULT_PANELS))

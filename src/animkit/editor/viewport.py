@@ -525,7 +525,8 @@ class Viewport:
 
         ``region`` (left, right, bottom, top), in normalised device coordinates (-1..1, y up), is the part of
         the view the figure is fitted into and centred in: the part the page's panels leave uncovered (see
-        :func:`visible_region`); the look-at point moves off the figure's centre accordingly."""
+        :func:`visible_region`); the camera stays where it sees the figure from ``direction`` and looks past its
+        centre accordingly."""
         st = self.state
         joints, tips = st.joints_and_tips()
         pts = [joints, tips]
@@ -548,13 +549,21 @@ class Viewport:
         th = tv * aspect
         half = np.arctan(min(th * 0.5 * (right - left), tv * 0.5 * (top - bottom)))
         dist = 1.1 * radius / np.sin(half)
-        # camera axes for that direction (y up): the figure's centre projects to the region's centre
-        fwd = -d
-        side = np.cross(fwd, np.array([0.0, 1.0, 0.0]))
-        if np.linalg.norm(side) < 1e-9:
-            side = np.array([1.0, 0.0, 0.0])
-        side /= np.linalg.norm(side)
-        up = np.cross(side, fwd)
+        # the eye stays on the line from the figure's centre along the direction (the figure is seen from
+        # there); the view turns so that the centre projects to the region's centre: in the turned camera's
+        # axes (right R, up U from world y, forward F) the centre's direction is (a, b, 1) with a, b the region
+        # centre's offsets at unit depth (found by a few fixed-point steps)
         u0, v0 = 0.5 * (left + right), 0.5 * (bottom + top)
-        look = center - (u0 * th * dist) * side - (v0 * tv * dist) * up
-        return look + d * dist, look
+        a, b = u0 * th, v0 * tv
+        c = -d
+        fwd = c.copy()
+        for _ in range(8):
+            side = np.cross(fwd, np.array([0.0, 1.0, 0.0]))
+            if np.linalg.norm(side) < 1e-9:
+                side = np.array([1.0, 0.0, 0.0])
+            side /= np.linalg.norm(side)
+            up = np.cross(side, fwd)
+            fwd = c * float(np.sqrt(a * a + b * b + 1.0)) - a * side - b * up
+            fwd /= np.linalg.norm(fwd)
+        eye = center + d * dist
+        return eye, eye + fwd * dist

@@ -43,6 +43,24 @@ def test_active_mask_holds_the_other_dofs(method: str) -> None:
     assert_allclose(r.pose[0], start[0], atol=0)
 
 
+@pytest.mark.parametrize("method", ["dls", "gradient", "ccd", "fabrik"])
+def test_active_mask_holds_a_free_roots_translation(method: str) -> None:
+    # a free root IK may not move keeps its place as well as its rotation; an active one still translates
+    sk = Skeleton.from_arrays(["root", "b", "c"], [-1, 0, 1], [[0, 0, 0], [0, 1, 0], [0, 1, 0]],
+                              [[0, 1, 0], [0, 1, 0], [0, 1, 0]], joint_kinds=["free", "ball", "ball"])
+    start = np.zeros((3, 3))
+    t0 = np.zeros((3, 3))
+    t0[0] = [0.2, 0.1, -0.3]
+    target = [1.0, 2.2, 0.4]
+    r = ik.solve(sk, {"c": target}, start, translations=t0, method=method, active=np.array([False, True, True]))
+    assert r.translations is not None
+    assert_allclose(r.translations[0], t0[0], atol=0)
+    assert_allclose(r.pose[0], start[0], atol=0)
+    assert not np.allclose(r.pose[1:], start[1:])
+    free = ik.solve(sk, {"c": [5.0, 0.5, 0.0]}, start, translations=t0, method=method)
+    assert free.translations is not None and not np.allclose(free.translations[0], t0[0])
+
+
 def test_active_mask_bad_shapes() -> None:
     for bad in (np.ones(2, dtype=bool), np.ones((3, 2), dtype=bool), np.ones(3)):
         with pytest.raises(InvalidInputError, match="active"):
@@ -66,6 +84,16 @@ def test_frame_chain_root_and_pin(tmp_path: Path) -> None:
         if name in res["pose"] and name not in arm - {"LeftForeArm"}:
             assert_allclose(np.deg2rad(res["pose"][name]), m.rotations[100, j], atol=1e-9, err_msg=name)
     assert res["status"] in ("CONVERGED", "UNREACHABLE", "STALLED", "MAX_STEPS")
+    assert_allclose(res["translations"]["Hips"], m.translations[100, 0], atol=1e-9)  # the root stays put
+    # a chain from the spine: the hips (a free root above it) neither turn nor move
+    hand = forward_kinematics(sk, m.rotations[100], m.translations[100]).tips[sk.index("LeftHand")]
+    goal = ",".join(f"{v:.6f}" for v in hand + np.array([3.0, -4.0, 2.0]))
+    assert run_cli("ik", CMU, "--handle", f"LeftHand={goal}", "--frame", 100, "--chain-root", "LowerBack",
+                   "--out", out) == 0
+    res = json.loads(out.read_text())
+    assert_allclose(res["translations"]["Hips"], m.translations[100, 0], atol=1e-9)
+    assert_allclose(np.deg2rad(res["pose"]["Hips"]), m.rotations[100, 0], atol=1e-9)
+    assert not np.allclose(np.deg2rad(res["pose"]["LowerBack"]), m.rotations[100, sk.index("LowerBack")])
     assert run_cli("ik", CMU, "--handle", "LeftHand=1,1,1", "--chain-root", "RightShoulder", "--out", out) == 1
     assert run_cli("ik", CMU, "--handle", "LeftHand=1,1,1", "--frame", 5000, "--out", out) == 1
 

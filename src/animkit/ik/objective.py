@@ -17,6 +17,7 @@ vectorized over leading batch dimensions.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -49,10 +50,15 @@ class Kinematics:
     skeleton: Skeleton
     translations: Array | None = None
     backend: str | None = None
+    held: NDArray[np.bool_] | None = None  # (D,) DoFs kept at their start values besides the skeleton's own
 
-    @property
+    @cached_property
     def dofs(self) -> DofModel:
-        return self.skeleton.dofs
+        model = self.skeleton.dofs
+        if self.held is None or not self.held.any():
+            return model
+        held = self.held
+        return model.memo(("ik.kinematics", "held", held.tobytes()), lambda: model.holding(held))  # type: ignore[no-any-return]
 
     def fk(self, q: Array, rows: Any = None, *, dofs: bool = True) -> FKResult:
         """Forward kinematics (with DoF axes and pivots when ``dofs``) of DoF vectors ``q`` (B, D); ``rows``

@@ -157,7 +157,7 @@ class Problem:
         hs = Handles(bones=h.bones, targets=h.targets[idx], sw=h.sw, has_rot=h.has_rot,
                      rot_targets=h.rot_targets[idx], sw_rot=h.sw_rot)
         t = self.kin.translations
-        kin = self.kin if t is None else Kinematics(self.kin.skeleton, t[idx], self.kin.backend)
+        kin = self.kin if t is None else Kinematics(self.kin.skeleton, t[idx], self.kin.backend, self.kin.held)
         q = self.q0[idx] if q0 is None else q0
         return Problem(kin, hs, q, (int(q.shape[0]),), self.tol, self.rot_tol, self.provably_out[idx], self.lower,
                        self.upper)
@@ -205,10 +205,13 @@ def out_of_reach(skeleton: Skeleton, h: Handles, targets: Array, translations: A
 
 
 def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: ArrayLike | None,
-            tol: float | None, rot_tol: float | None, backend: str | None = None) -> Problem:
-    """Validate the inputs of :func:`solve` and flatten the batch."""
+            tol: float | None, rot_tol: float | None, backend: str | None = None, *,
+            held: NDArray[np.bool_] | None = None) -> Problem:
+    """Validate the inputs of :func:`solve` and flatten the batch (``held``: (D,) DoFs kept at their start
+    values besides the skeleton's inactive ones, see :func:`_restricted`)."""
     sk = require_skeleton(skeleton)
-    model = sk.dofs
+    kin = Kinematics(sk, None, backend, held)
+    model = kin.dofs
     h = make_handles(sk, handles)
     n = sk.n_bones
     nd = model.n_dofs
@@ -250,7 +253,7 @@ def prepare(skeleton: Any, handles: Any, pose: ArrayLike | None, translations: A
     if not math.isfinite(tol_v) or tol_v <= 0 or not math.isfinite(rot_v) or rot_v <= 0:
         raise InvalidInputError(f"tol and rot_tol must be finite and > 0, got {tol!r}, {rot_tol!r}")
     out = out_of_reach(sk, hb, tg, tb, tol_v, pairs=False)
-    return Problem(Kinematics(sk, tb, backend), hb, q0, tuple(batch), tol_v, rot_v, out, lo, hi)
+    return Problem(Kinematics(sk, tb, backend, held), hb, q0, tuple(batch), tol_v, rot_v, out, lo, hi)
 
 
 def wrap_angles(model: DofModel, q: Array) -> Array:
@@ -348,12 +351,13 @@ def solve(
     m = str(method).lower()
     if m not in METHODS:
         raise InvalidInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    held = None
     if active is not None:
-        skeleton = _restricted(skeleton, active)
+        skeleton, held = _restricted(skeleton, active)
     opts = dict(options)
     be = opts.pop("backend", None)
     _backend.requested(be)  # an unknown name fails before any work
-    prob = prepare(skeleton, handles, pose, translations, tol, rot_tol, be)
+    prob = prepare(skeleton, handles, pose, translations, tol, rot_tol, be, held=held)
     steps = _take_steps(opts, {"dls": 500, "gradient": 1000, "ccd": 500, "fabrik": 300}[m])
     run, allowed = _solver(m)
     unknown = set(opts) - allowed
@@ -393,17 +397,26 @@ def chain_mask(skeleton: Skeleton, bones: Any, *, chain_root: str | None = None,
     return active
 
 
-def _restricted(skeleton: Any, active: ArrayLike) -> Any:
-    """``skeleton`` with its ``dof_mask`` limited to ``active`` ((J,) per bone or (J, 3) per DoF, bool)."""
+def _restricted(skeleton: Any, active: ArrayLike) -> tuple[Any, NDArray[np.bool_]]:
+    """``skeleton`` with its ``dof_mask`` limited to ``active`` ((J,) per bone or (J, 3) per DoF, bool), and the
+    (D,) DoFs held besides: the translation of a free joint none of whose components is active (a bone IK may
+    not move keeps its place too)."""
     from dataclasses import replace
 
-    n = int(skeleton.n_bones)
+    from ..rig.dofs import TRANSLATION
+
+    sk = require_skeleton(skeleton)
+    n = int(sk.n_bones)
     a = np.asarray(active)
     if a.dtype != np.bool_ or a.shape not in ((n,), (n, 3)):
         raise InvalidInputError(f"active must be a bool array of shape ({n},) or ({n}, 3), got {a.dtype} {a.shape}")
-    mask = np.asarray(skeleton.dof_mask, dtype=bool) & (a[:, None] if a.ndim == 1 else a)
+    rows = a[:, None] if a.ndim == 1 else a
+    mask = np.asarray(sk.dof_mask, dtype=bool) & rows
     mask.flags.writeable = False
-    return replace(skeleton, dof_mask=mask)
+    model = sk.dofs
+    bone_moves = np.asarray(rows.any(axis=1), dtype=bool)
+    held = (np.asarray(model.kind) == TRANSLATION) & ~bone_moves[np.asarray(model.joint)]
+    return replace(sk, dof_mask=mask), held
 
 
 def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist: Array | None, method: str,

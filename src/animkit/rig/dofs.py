@@ -28,7 +28,7 @@ translations.reshape(3J)])`` (:meth:`DofModel.q_from_pose`, :meth:`DofModel.pose
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any
 
@@ -332,6 +332,14 @@ class DofModel:
             hi[i] = total + slide
             lo[i] = 0.0 if slide > 0 else max(0.0, 2.0 * max(segs) - total)
         return _ro(origin), _ro(lo), _ro(hi)
+
+    def holding(self, held: ArrayLike) -> DofModel:
+        """This model with the DoFs ``held`` ((D,) bool) inactive: solvers keep their start values (a free
+        joint's translation, which :attr:`active` otherwise always includes).  The derived caches start empty."""
+        h = np.asarray(held)
+        if h.dtype != np.bool_ or h.shape != (self.n_dofs,):
+            raise InvalidInputError(f"held must be a bool array of shape ({self.n_dofs},), got {h.dtype} {h.shape}")
+        return replace(self, active=_ro(self.active & ~h, bool), _plans={}, _bounds={})
 
     def memo(self, key: Any, make: Callable[[], Any]) -> Any:
         """A value derived from this model, computed by ``make()`` on first use and kept with the model (the

@@ -34,9 +34,12 @@ def _drag_state(backend: str) -> tuple[EditorState, int, np.ndarray]:
 
 
 def _drag_row(backend: str, rep: int) -> Row:
-    from animkit.ik import solve
+    from animkit.ik import chain_mask, solve
 
     st, b, t0 = _drag_state(backend)
+    sk = st.skeleton
+    chain = st.ik_chain(b)  # the handle's bone and its ancestors that the editor's IK moves
+    active = chain_mask(sk, [sk.names[b]], chain_root=sk.names[chain[-1]])
     k = [0]
 
     def target() -> np.ndarray:
@@ -49,7 +52,7 @@ def _drag_row(backend: str, rep: int) -> Row:
         st.joints_and_tips()
 
     def cold() -> None:
-        solve(st._ik_skeleton(), {b: target()}, pose=st.skeleton.zero_pose(), translations=st.translations,
+        solve(sk, {b: target()}, pose=sk.zero_pose(), translations=st.translations, active=active,
               backend=backend, seed=0)
         st.skinned_vertices()
         st.joints_and_tips()

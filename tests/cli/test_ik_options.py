@@ -61,6 +61,20 @@ def test_active_mask_holds_a_free_roots_translation(method: str) -> None:
     assert free.translations is not None and not np.allclose(free.translations[0], t0[0])
 
 
+def test_one_restricted_rig_per_mask() -> None:
+    # the rig IK solves for a mask is built once and kept with the rig's DoF model (its FK walk is generated once)
+    from animkit.ik.solve import _restricted
+
+    sk = chain3()
+    a = np.array([False, True, True])
+    r1, h1 = _restricted(sk, a)
+    r2, h2 = _restricted(sk, a.copy())
+    assert r1 is r2 and r1.dofs is r2.dofs and not h1.any() and not h2.any()
+    assert_allclose(np.asarray(r1.dof_mask), np.asarray(sk.dof_mask) & a[:, None])
+    r3, _ = _restricted(sk, np.array([True, True, False]))
+    assert r3 is not r1
+
+
 def test_active_mask_bad_shapes() -> None:
     for bad in (np.ones(2, dtype=bool), np.ones((3, 2), dtype=bool), np.ones(3)):
         with pytest.raises(InvalidInputError, match="active"):

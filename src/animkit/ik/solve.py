@@ -416,7 +416,10 @@ def _restricted(skeleton: Any, active: ArrayLike) -> tuple[Any, NDArray[np.bool_
     model = sk.dofs
     bone_moves = np.asarray(rows.any(axis=1), dtype=bool)
     held = (np.asarray(model.kind) == TRANSLATION) & ~bone_moves[np.asarray(model.joint)]
-    return replace(sk, dof_mask=mask), held
+    # one restricted rig per mask, kept with the rig's DoF model: its own model (and the FK walk generated for
+    # it, ~60 ms) is then built once, not on every call with the same mask
+    restricted = model.memo(("ik.solve", "restricted", mask.tobytes()), lambda: replace(sk, dof_mask=mask))
+    return restricted, held
 
 
 def finish(prob: Problem, q: Array, f: Array, steps: Array, status: Array, hist: Array | None, method: str,

@@ -17,6 +17,17 @@ DATA = Path(__file__).resolve().parent / "data"
 # ../shared beside the checkout (present on CI and developer machines, not in a user's clone)
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
 
+# every skinned Khronos sample model: the small ones copied under tests/data, the others from ../shared
+SKINNED_GLTF = {
+    "CesiumMan": DATA / "gltf/CesiumMan/glTF-Binary/CesiumMan.glb",
+    "Fox": DATA / "gltf/Fox/glTF-Binary/Fox.glb",
+    "RiggedFigure": DATA / "gltf/RiggedFigure/glTF-Binary/RiggedFigure.glb",
+    "RiggedSimple": DATA / "gltf/RiggedSimple/glTF-Binary/RiggedSimple.glb",
+    "SimpleSkin": DATA / "gltf/SimpleSkin/glTF-Embedded/SimpleSkin.gltf",
+    "BrainStem": SHARED / "gltf/BrainStem/glTF-Binary/BrainStem.glb",
+    "RecursiveSkeletons": SHARED / "gltf/RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb",
+}
+
 
 def central_difference(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float = 1e-6) -> np.ndarray:
     """Jacobian of ``f`` at ``x`` by central differences: shape ``f(x).shape + x.shape``."""
@@ -141,3 +152,18 @@ def dismiss_notifications(page: Any) -> None:
         with contextlib.suppress(Exception):
             button.click(timeout=2000)
     wait_for(lambda: page.locator(".mantine-Notification-root").count() == 0, what="the notifications to close")
+
+
+def project_to_page(camera: Any, page: Any, points: Any) -> np.ndarray:
+    """Page pixel coordinates (N, 2) of world points seen by a viser client's ``camera`` (OpenCV camera frame,
+    vertical fov) on the page's 3D canvas."""
+    from scipy.spatial.transform import Rotation
+
+    w, x, y, z = np.asarray(camera.wxyz, dtype=float)
+    world_from_cam = Rotation.from_quat([x, y, z, w]).as_matrix()
+    pc = (np.asarray(points, dtype=float) - np.asarray(camera.position)) @ world_from_cam
+    f = 0.5 / np.tan(camera.fov / 2.0)  # vertical fov, in units of the canvas height
+    box = page.locator("canvas").first.bounding_box()
+    u = 0.5 + f * (pc[:, 0] / pc[:, 2]) * box["height"] / box["width"]
+    v = 0.5 + f * (pc[:, 1] / pc[:, 2])
+    return np.stack([box["x"] + u * box["width"], box["y"] + v * box["height"]], axis=1)

@@ -160,7 +160,9 @@ def test_bake_gltf_real_file(capsys, tmp_path):
     assert "times" in np.load(out).files
 
 
-def test_bake_with_progress_bar(capsys, tmp_path, monkeypatch):
+@pytest.fixture()
+def progress_updates(monkeypatch):
+    """Every update of the bake's progress bar, as (task description, keywords); the bar is shown for any file."""
     from rich.progress import Progress
 
     import animkit.cli.rig_cmd as rc
@@ -174,6 +176,11 @@ def test_bake_with_progress_bar(capsys, tmp_path, monkeypatch):
         return real_update(self, task_id, **kw)
 
     monkeypatch.setattr(Progress, "update", update)
+    return calls
+
+
+def test_bake_with_progress_bar(capsys, tmp_path, progress_updates):
+    calls = progress_updates
     out = tmp_path / "o.npz"
     code, _, err = run(capsys, "bake", str(CLIP), "--out", str(out), "--matrices", "--step", "100")
     assert code == 0, err
@@ -187,24 +194,12 @@ def test_bake_with_progress_bar(capsys, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize(("args", "frames"), [(("--step", "3"), 332), (("--fps", "30"), 250),
                                              (("--start", "10", "--end", "19", "--foot-contacts"), 10)])
-def test_bake_schema_progress_totals_are_the_frames(capsys, tmp_path, monkeypatch, args, frames):
+def test_bake_schema_progress_totals_are_the_frames(capsys, tmp_path, progress_updates, args, frames):
     """The schema bake's bar: reading counts the file's frames (994), forward kinematics the rows written
     (994 / 3 rounded up; 993 x 0.0083333 s = 8.275 s at 30 fps: frames 0 .. 248 and the end key, 250; a 10-frame
     range);
     each ends complete."""
-    from rich.progress import Progress
-
-    import animkit.cli.rig_cmd as rc
-
-    monkeypatch.setattr(rc, "_PROGRESS_BYTES", 0)
-    calls = []
-    real_update = Progress.update
-
-    def update(self, task_id, **kw):
-        calls.append((self.tasks[task_id].description, kw))
-        return real_update(self, task_id, **kw)
-
-    monkeypatch.setattr(Progress, "update", update)
+    calls = progress_updates
     out = tmp_path / "o.npz"
     code, _, err = run(capsys, "bake", str(CLIP), "--out", str(out), *args)
     assert code == 0, err
@@ -241,23 +236,11 @@ def test_info_missing_argument_is_one_line(capsys):
 
 
 @pytest.mark.parametrize("matrices", [False, True])
-def test_gltf_bake_progress_has_stages_that_end_complete(capsys, tmp_path, monkeypatch, matrices):
+def test_gltf_bake_progress_has_stages_that_end_complete(capsys, tmp_path, progress_updates, matrices):
     """A glTF bake's bar is never empty: reading the file and sampling its animation (or baking every node with
     --matrices) are stages with totals, each ending complete, and the schema bake's forward kinematics counts the
     rows written (Fox "Survey", 3.4 s at 30 fps: 104 rows with the end key)."""
-    from rich.progress import Progress
-
-    import animkit.cli.rig_cmd as rc
-
-    monkeypatch.setattr(rc, "_PROGRESS_BYTES", 0)
-    calls = []
-    real_update = Progress.update
-
-    def update(self, task_id, **kw):
-        calls.append((self.tasks[task_id].description, kw))
-        return real_update(self, task_id, **kw)
-
-    monkeypatch.setattr(Progress, "update", update)
+    calls = progress_updates
     fox = DATA / "gltf" / "Fox" / "glTF-Binary" / "Fox.glb"
     out = tmp_path / "o.npz"
     extra = ["--matrices"] if matrices else ["--animation", "Survey"]

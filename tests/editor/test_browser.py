@@ -22,6 +22,7 @@ from _helpers import (
     CHROMIUM,
     CHROMIUM_ARGS,
     dismiss_notifications,
+    project_to_page,
     require_chromium,
     wait_for,
 )
@@ -75,18 +76,8 @@ def _client(editor: EditorServer) -> Any:
 
 
 def project(editor: EditorServer, page: Any, points: Any) -> np.ndarray:
-    """Page pixel coordinates (N, 2) of world points, from the client's camera (viser: OpenCV camera frame)."""
-    from scipy.spatial.transform import Rotation
-
-    cam = _client(editor).camera
-    w, x, y, z = np.asarray(cam.wxyz, dtype=float)
-    world_from_cam = Rotation.from_quat([x, y, z, w]).as_matrix()
-    pc = (np.asarray(points, dtype=float) - np.asarray(cam.position)) @ world_from_cam
-    f = 0.5 / np.tan(cam.fov / 2.0)  # vertical fov, in units of the canvas height
-    box = page.locator("canvas").first.bounding_box()
-    u = 0.5 + f * (pc[:, 0] / pc[:, 2]) * box["height"] / box["width"]
-    v = 0.5 + f * (pc[:, 1] / pc[:, 2])
-    return np.stack([box["x"] + u * box["width"], box["y"] + v * box["height"]], axis=1)
+    """Page pixel coordinates (N, 2) of world points, from the client's camera."""
+    return project_to_page(_client(editor).camera, page, points)
 
 
 def open_folder(page: Any, title: str) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _helpers import DATA, SHARED
+from _helpers import DATA, SKINNED_GLTF
 from animkit.editor import EditorState
 from animkit.editor.files import SESSION_KEY, infer_fps
 from animkit.errors import InvalidInputError
@@ -18,16 +18,7 @@ from animkit.io import load
 from animkit.io.gltf import bake, read_gltf
 from animkit.rig import Skeleton, forward_kinematics
 
-# every skinned Khronos sample model: the small ones copied under tests/data, the others from ../shared
-SKINNED = {
-    "CesiumMan": DATA / "gltf/CesiumMan/glTF-Binary/CesiumMan.glb",
-    "Fox": DATA / "gltf/Fox/glTF-Binary/Fox.glb",
-    "RiggedFigure": DATA / "gltf/RiggedFigure/glTF-Binary/RiggedFigure.glb",
-    "RiggedSimple": DATA / "gltf/RiggedSimple/glTF-Binary/RiggedSimple.glb",
-    "SimpleSkin": DATA / "gltf/SimpleSkin/glTF-Embedded/SimpleSkin.gltf",
-    "BrainStem": SHARED / "gltf/BrainStem/glTF-Binary/BrainStem.glb",
-    "RecursiveSkeletons": SHARED / "gltf/RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb",
-}
+SKINNED = SKINNED_GLTF
 
 
 def _path(name: str) -> Path:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from _helpers import BROWSER_TIMEOUT_MS, CHROMIUM, CHROMIUM_ARGS, require_chromium, wait_for
+from _helpers import BROWSER_TIMEOUT_MS, CHROMIUM, CHROMIUM_ARGS, project_to_page, require_chromium, wait_for
 
 pytest.importorskip("viser")
 sync_api = pytest.importorskip("playwright.sync_api")
@@ -77,18 +77,8 @@ def _client(editor: EditorServer) -> Any:
 
 
 def project(editor: EditorServer, page: Any, points: Any) -> np.ndarray:
-    """Page pixel coordinates (N, 2) of world points, from the client's camera (viser: OpenCV camera frame)."""
-    from scipy.spatial.transform import Rotation
-
-    cam = _client(editor).camera
-    w, x, y, z = np.asarray(cam.wxyz, dtype=float)
-    world_from_cam = Rotation.from_quat([x, y, z, w]).as_matrix()
-    pc = (np.asarray(points, dtype=float) - np.asarray(cam.position)) @ world_from_cam
-    f = 0.5 / np.tan(cam.fov / 2.0)
-    box = page.locator("canvas").first.bounding_box()
-    u = 0.5 + f * (pc[:, 0] / pc[:, 2]) * box["height"] / box["width"]
-    v = 0.5 + f * (pc[:, 1] / pc[:, 2])
-    return np.stack([box["x"] + u * box["width"], box["y"] + v * box["height"]], axis=1)
+    """Page pixel coordinates (N, 2) of world points, from the client's camera."""
+    return project_to_page(_client(editor).camera, page, points)
 
 
 def press(page: Any, key: str) -> None:
@@ -121,6 +111,18 @@ def _reset(editor: EditorServer) -> None:
     st.set_pose(st.skeleton.zero_pose(), np.zeros((st.n_bones, 3)))
     st.set_frame(0)
     st.commit()
+
+
+def _forearm_keys(editor: EditorServer) -> int:
+    """A reset document with the left forearm selected and keyed at frames 0, 20, 40 (-0.3, -1.0, -0.5 rad)."""
+    st = editor.state
+    _reset(editor)
+    b = st.select("forearm_l")
+    for f, v in ((0, -0.3), (20, -1.0), (40, -0.5)):
+        st.set_frame(f)
+        st.set_dof(0, v)
+        st.set_key()
+    return b
 
 
 def test_the_figure_is_framed_on_load_and_on_request(editor: EditorServer, page: Any) -> None:
@@ -280,12 +282,7 @@ def test_graph_editor_drags_a_key_and_a_tangent(editor: EditorServer, page: Any)
 
     st = editor.state
     with editor.lock:
-        _reset(editor)
-        b = st.select("forearm_l")
-        for f, v in ((0, -0.3), (20, -1.0), (40, -0.5)):
-            st.set_frame(f)
-            st.set_dof(0, v)
-            st.set_key()
+        b = _forearm_keys(editor)
         st.set_kind("hermite")
         st.commit()
         editor.refresh(gui=True)
@@ -349,12 +346,7 @@ def test_graph_editor_drags_a_key_and_a_tangent(editor: EditorServer, page: Any)
 def test_dope_sheet_moves_copies_pastes_and_deletes_keys(editor: EditorServer, page: Any) -> None:
     st = editor.state
     with editor.lock:
-        _reset(editor)
-        b = st.select("forearm_l")
-        for f, v in ((0, -0.3), (20, -1.0), (40, -0.5)):
-            st.set_frame(f)
-            st.set_dof(0, v)
-            st.set_key()
+        b = _forearm_keys(editor)
         st.set_frame(20)
         st.set_key("upper_arm_l")
         st.commit()

@@ -14,21 +14,13 @@ import pytest
 
 pytest.importorskip("viser")
 
-from _helpers import DATA, SHARED
+from _helpers import DATA, SKINNED_GLTF
 from animkit.editor import EditorState
 from animkit.editor.server import EditorServer
 from animkit.editor.viewport import ray_bone_pick
 from animkit.io.gltf import bake, read_gltf
 
-SKINNED = {
-    "CesiumMan": DATA / "gltf/CesiumMan/glTF-Binary/CesiumMan.glb",
-    "Fox": DATA / "gltf/Fox/glTF-Binary/Fox.glb",
-    "RiggedFigure": DATA / "gltf/RiggedFigure/glTF-Binary/RiggedFigure.glb",
-    "RiggedSimple": DATA / "gltf/RiggedSimple/glTF-Binary/RiggedSimple.glb",
-    "SimpleSkin": DATA / "gltf/SimpleSkin/glTF-Embedded/SimpleSkin.gltf",
-    "BrainStem": SHARED / "gltf/BrainStem/glTF-Binary/BrainStem.glb",
-    "RecursiveSkeletons": SHARED / "gltf/RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb",
-}
+SKINNED = SKINNED_GLTF
 
 
 def _serve(st: EditorState, root: Path) -> EditorServer:

@@ -1141,12 +1141,12 @@ class EditorServer:
 
     def _view_insets(self, client: Any, a: dict[str, Any]) -> None:
         """A page's view size and the panels covering it (pixels); the first report frames that tab's view."""
-        vals = tuple(float(a.get(k, 0.0)) for k in ("width", "height", "right", "bottom"))
-        if not all(np.isfinite(vals)) or vals[0] <= 0 or vals[1] <= 0:
+        w, h, right, bottom = (float(a.get(k, 0.0)) for k in ("width", "height", "right", "bottom"))
+        if not np.isfinite([w, h, right, bottom]).all() or w <= 0 or h <= 0:
             raise InvalidInputError(f"view insets need a positive finite width and height, got {a!r}")
         cid = int(client.client_id)
         first = cid not in self._insets
-        self._insets[cid] = vals  # type: ignore[assignment]
+        self._insets[cid] = (w, h, right, bottom)
         if first:
             self._frame_client(client)
 

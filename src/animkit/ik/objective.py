@@ -58,7 +58,8 @@ class Kinematics:
         if self.held is None or not self.held.any():
             return model
         held = self.held
-        return model.memo(("ik.kinematics", "held", held.tobytes()), lambda: model.holding(held))  # type: ignore[no-any-return]
+        out: DofModel = model.memo(("ik.kinematics", "held", held.tobytes()), lambda: model.holding(held))
+        return out
 
     def fk(self, q: Array, rows: Any = None, *, dofs: bool = True) -> FKResult:
         """Forward kinematics (with DoF axes and pivots when ``dofs``) of DoF vectors ``q`` (B, D); ``rows``
